@@ -1,0 +1,15 @@
+"""pdip-mj: MuJoCo model and offset-free MPC of the parallel-type double inverted pendulum.
+
+Conventions (units, signs, the ``qpos`` order) are stated once, in `pdip_mj.params`.
+"""
+
+import os
+
+# Off-screen rendering without a display: EGL by default, set before mujoco or dm_control is imported.
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from pdip_mj.model import build_model, build_spec, model_path  # noqa: E402
+from pdip_mj.params import CONTROL_TIMESTEP, Params  # noqa: E402
+from pdip_mj.task import SUITE, Physics, load  # noqa: E402
+
+__all__ = ["CONTROL_TIMESTEP", "Params", "Physics", "SUITE", "build_model", "build_spec", "load", "model_path"]
