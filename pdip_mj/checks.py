@@ -42,7 +42,7 @@ class MujocoDynamics:
     def mass_matrix(self, q) -> np.ndarray:
         self.forward(q, np.zeros(4))
         M = np.zeros((self.model.nv, self.model.nv))
-        mujoco.mj_fullM(self.model, M, self.data.qM)
+        mujoco.mj_fullM(self.model, self.data, M)
         return M
 
 
@@ -58,7 +58,7 @@ def max_relative_qacc_error(params: Params | None = None, n: int = 200, seed: in
     return worst
 
 
-def paper_geometry_deviation(box: dict, params: Params | None = None, n: int = 200, seed: int = 0) -> float:
+def paper_geometry_deviation(box: dict, params: Params | None = None, n: int = 500, seed: int = 0) -> float:
     """max relative q̈ difference of the paper's spring geometry from the exact one within ``box``."""
     worst = 0.0
     for q, qd, u in zip(*sample(np.random.default_rng(seed), n, **box)):

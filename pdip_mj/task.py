@@ -107,7 +107,7 @@ class Balance(base.Task):
 
     def action_spec(self, physics: Physics) -> specs.BoundedArray:
         u = self._params.u_max
-        return specs.BoundedArray((2,), np.float64, -u, u, name=",".join(ACTUATORS))
+        return specs.BoundedArray((2,), np.float64, np.full(2, -u), np.full(2, u), name=",".join(ACTUATORS))
 
     def before_step(self, action, physics: Physics) -> None:
         physics.set_control(check_action(action))

@@ -1,0 +1,27 @@
+"""The command line."""
+
+import re
+import subprocess
+import sys
+
+from pdip_mj.cli import main
+
+
+def test_check_model_prints_the_reviewer_numbers(capsys):
+    assert main(["check-model"]) == 0
+    out = capsys.readouterr().out
+    errors = [float(v) for v in re.findall(r"max relative qacc error.*?:\s+([0-9.e+-]+)", out)]
+    assert len(errors) == 2 and max(errors) <= 1e-9
+    assert "paper spring geometry" in out.lower() and "open-loop poles" in out
+    assert re.search(r"stiffness columns 0\.0\d+ \(ERRATA 7 bound 0\.02\)", out)
+
+
+def test_python_dash_m_entry_point():
+    result = subprocess.run([sys.executable, "-m", "pdip_mj", "--help"], capture_output=True, text=True, check=True)
+    assert "check-model" in result.stdout
+
+
+def test_export_model(tmp_path):
+    out = tmp_path / "pdip.xml"
+    assert main(["export-model", "--out", str(out)]) == 0
+    assert out.read_text().startswith("<mujoco")

@@ -1,0 +1,127 @@
+"""The MJCF: names, qpos order, sign convention, Table I values, rails, and the committed XML."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from pdip_mj import Params, build_model, model_path
+from pdip_mj.model import PHYSICS_TIMESTEP, to_xml
+from pdip_mj.params import CONTROL_TIMESTEP
+
+
+@pytest.fixture(scope="module")
+def model():
+    return build_model()
+
+
+def _id(model, kind, name):
+    return mujoco.mj_name2id(model, kind, name)
+
+
+def test_qpos_order_and_joint_types(model):
+    names = [model.joint(i).name for i in range(model.njnt)]
+    assert names == ["x1", "theta1", "x2", "theta2"]
+    assert list(model.jnt_qposadr) == [0, 1, 2, 3]
+    assert list(model.jnt_type) == [mujoco.mjtJoint.mjJNT_SLIDE, mujoco.mjtJoint.mjJNT_HINGE] * 2
+    np.testing.assert_array_equal(model.joint("x1").axis, [1, 0, 0])
+    np.testing.assert_array_equal(model.joint("theta2").axis, [0, -1, 0])
+
+
+def test_sign_convention_centre_of_mass(model):
+    """Pendulum j's centre of mass sits at (x_j − l sin θ_j, l cos θ_j) from the rail centre (ERRATA 1)."""
+    data = mujoco.MjData(model)
+    q = np.array([0.3, 0.4, -0.2, -0.7])
+    data.qpos[:] = q
+    mujoco.mj_forward(model, data)
+    for j, (x, theta) in enumerate([(q[0], q[1]), (q[2], q[3])], start=1):
+        pivot = data.body(f"cart{j}").xpos
+        com = data.body(f"pole{j}").xipos
+        np.testing.assert_allclose(com[[0, 2]] - [0, pivot[2]], [x - 0.25 * np.sin(theta), 0.25 * np.cos(theta)],
+                                   atol=1e-14)
+
+
+def test_table_one_values(model):
+    p = Params()
+    np.testing.assert_allclose(model.body("cart1").mass, p.M1)
+    np.testing.assert_allclose(model.body("pole2").mass, p.m2)
+    np.testing.assert_allclose(model.body("pole1").inertia[1], 4 / 3 * p.m1 * p.l1**2)  # about the hinge (y)
+    np.testing.assert_allclose(model.body("pole1").ipos, [0, 0, p.l1])
+    np.testing.assert_allclose(model.site("A").pos, [0, 0, p.h])
+    np.testing.assert_allclose(model.site("B").pos, [0, 0, p.h])
+    np.testing.assert_allclose(model.body("cart2").pos[1] - model.body("cart1").pos[1], p.d)
+    spring = _id(model, mujoco.mjtObj.mjOBJ_TENDON, "spring")
+    np.testing.assert_allclose(model.tendon_stiffness[spring], p.ks)
+    np.testing.assert_allclose(model.tendon_lengthspring[spring], [p.lo, p.lo])
+    np.testing.assert_allclose(model.joint("x1").damping, p.mu1)
+    np.testing.assert_allclose(model.joint("theta2").damping, p.v2)
+    np.testing.assert_allclose([model.joint(n).frictionloss for n in ("x1", "theta1", "x2", "theta2")], 0)
+    np.testing.assert_allclose(model.opt.gravity, [0, 0, -p.g])
+    assert np.all(model.dof_armature == 0)
+
+
+def test_actuators_are_unit_force_motors_on_the_carts(model):
+    for j in (1, 2):
+        act = model.actuator(f"u{j}")
+        assert act.trntype == mujoco.mjtTrn.mjTRN_JOINT and act.trnid[0] == _id(model, mujoco.mjtObj.mjOBJ_JOINT, f"x{j}")
+        np.testing.assert_array_equal(act.gear[:1], [1])
+        np.testing.assert_array_equal(act.ctrlrange, [-5, 5])
+        assert act.ctrllimited
+    data = mujoco.MjData(model)
+    data.ctrl[:] = [3.0, -2.0]
+    mujoco.mj_forward(model, data)
+    np.testing.assert_allclose(data.qfrc_actuator, [3.0, 0, -2.0, 0])
+
+
+def test_parameters_reach_the_model():
+    p = Params(M1=2.0, ks=50.0, lo=0.15, Fc2=0.3, Tc1=0.01, mu1=0.01, h=0.35, x_max=0.8, u_max=4.0)
+    model = build_model(p)
+    assert model.body("cart1").mass[0] == 2.0
+    spring = _id(model, mujoco.mjtObj.mjOBJ_TENDON, "spring")
+    assert model.tendon_stiffness[spring] == 50.0
+    np.testing.assert_array_equal(model.tendon_lengthspring[spring], [0.15, 0.15])
+    assert model.joint("x2").frictionloss[0] == 0.3
+    assert model.joint("theta1").frictionloss[0] == 0.01
+    assert model.joint("x1").damping[0] == 0.01
+    np.testing.assert_allclose(model.site("A").pos, [0, 0, 0.35])
+    np.testing.assert_allclose(model.joint("x2").range, [-0.8, 0.8])
+    np.testing.assert_allclose(model.actuator("u1").ctrlrange, [-4, 4])
+
+
+def test_rail_end_stops_act_only_outside_the_range(model):
+    data = mujoco.MjData(model)
+    for x, active in ((0.0, 0), (0.999, 0), (-0.999, 0), (1.001, 1), (-1.001, 1)):
+        data.qpos[:] = [x, 0, 0, 0]
+        mujoco.mj_forward(model, data)
+        assert data.nefc == active, x
+
+
+def test_control_step_is_integer_multiple_of_physics_step(model):
+    assert model.opt.timestep == PHYSICS_TIMESTEP
+    n = CONTROL_TIMESTEP / model.opt.timestep
+    assert abs(n - round(n)) < 1e-12 and round(n) >= 1
+
+
+def test_every_element_is_named(model):
+    kinds = {"body": model.nbody - 1, "geom": model.ngeom, "joint": model.njnt, "site": model.nsite,
+             "camera": model.ncam, "light": model.nlight, "tendon": model.ntendon, "actuator": model.nu}
+    for kind, n in kinds.items():
+        for i in range(n):
+            index = i + 1 if kind == "body" else i
+            assert getattr(model, kind)(index).name, f"{kind} {index} has no name"
+    assert {"fixed", "track"} <= {model.camera(i).name for i in range(model.ncam)}
+
+
+def test_committed_xml_is_the_generated_one():
+    assert model_path().read_text() == to_xml(), "models/pdip.xml is stale: run `pdip-mj export-model`"
+
+
+def test_xml_is_the_same_model_as_build_model(model):
+    """Same model, to the 6 significant digits MuJoCo's XML writer prints."""
+    loaded = mujoco.MjModel.from_xml_path(str(model_path()))
+    for field in ("body_mass", "body_inertia", "body_ipos", "body_pos", "site_pos", "jnt_axis", "jnt_range",
+                  "dof_damping", "dof_frictionloss", "tendon_stiffness", "tendon_lengthspring",
+                  "actuator_gear", "actuator_ctrlrange", "geom_size", "geom_rgba", "cam_pos", "cam_quat"):
+        np.testing.assert_allclose(getattr(loaded, field), getattr(model, field), rtol=1e-6, atol=1e-9,
+                                   err_msg=field)
+    assert (loaded.opt.timestep, loaded.opt.integrator) == (model.opt.timestep, model.opt.integrator)
+    assert (loaded.nq, loaded.ntendon, loaded.nu, loaded.ngeom) == (model.nq, model.ntendon, model.nu, model.ngeom)

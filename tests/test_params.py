@@ -1,0 +1,64 @@
+"""Params: Table I defaults, derived inertia, explicit validation."""
+
+import math
+
+import pytest
+
+from pdip_mj import Params
+
+
+def test_defaults_are_table_one():
+    p = Params()
+    assert (p.M1, p.M2, p.m1, p.m2) == (1.096, 1.096, 0.109, 0.109)
+    assert (p.l1, p.l2, p.h, p.d) == (0.25, 0.25, 0.4, 0.187)
+    assert (p.ks, p.lo, p.g) == (24.5, 0.181, 9.81)
+    assert (p.mu1, p.mu2, p.v1, p.v2) == (0.002, 0.002, 0.001, 0.001)
+    assert (p.u_max, p.x_max) == (5.0, 1.0)
+    assert (p.Fc1, p.Fc2, p.Tc1, p.Tc2) == (0.0, 0.0, 0.0, 0.0)
+    # Table I prints J = 9.083e-3 kg m²; it is 4/3 m l² (ERRATA 2).
+    assert p.J1 == pytest.approx(4 / 3 * 0.109 * 0.25**2, rel=1e-15)
+    assert p.J1 == pytest.approx(9.083e-3, abs=1e-6)
+
+
+def test_inertia_follows_mass_and_length_unless_given():
+    p = Params(m1=0.2, l2=0.3)
+    assert p.J1 == pytest.approx(4 / 3 * 0.2 * 0.25**2)
+    assert p.J2 == pytest.approx(4 / 3 * 0.109 * 0.3**2)
+    assert Params(J1=0.01).J1 == 0.01
+    assert Params().replace(m1=0.2).J1 == pytest.approx(4 / 3 * 0.2 * 0.25**2)
+    assert Params().replace(m1=0.2, J1=0.05).J1 == 0.05
+
+
+def test_frozen():
+    with pytest.raises(AttributeError):
+        Params().M1 = 2.0
+
+
+@pytest.mark.parametrize("field", ["M1", "M2", "m1", "m2", "l1", "l2", "h", "d", "ks", "lo", "J1", "u_max"])
+@pytest.mark.parametrize("value", [-1.0, 0.0, math.nan, math.inf])
+def test_physical_quantities_must_be_positive_and_finite(field, value):
+    with pytest.raises(ValueError, match=f"Params.{field} must be"):
+        Params(**{field: value})
+
+
+@pytest.mark.parametrize("field", ["mu1", "v2", "Fc1", "Tc2"])
+def test_friction_may_be_zero_not_negative(field):
+    assert getattr(Params(**{field: 0.0}), field) == 0.0
+    with pytest.raises(ValueError, match=f"Params.{field} must be >= 0"):
+        Params(**{field: -0.1})
+
+
+def test_non_numbers_rejected():
+    with pytest.raises(ValueError, match="Params.ks must be a number, got 'stiff'"):
+        Params(ks="stiff")
+
+
+def test_replace_rejects_unknown_fields():
+    with pytest.raises(TypeError, match="unknown Params field"):
+        Params().replace(mass=1.0)
+
+
+def test_scaled_masses():
+    p = Params().scaled_masses(1.2)
+    assert (p.M1, p.m2) == pytest.approx((1.2 * 1.096, 1.2 * 0.109))
+    assert p.J1 == pytest.approx(1.2 * Params().J1)

@@ -1,0 +1,150 @@
+"""The dm_control task, in the spirit of dm_control's suite_test.py, and its bad-input errors."""
+
+import numpy as np
+import pytest
+from dm_control.rl import control
+
+import pdip_mj
+from pdip_mj import Params, paper
+from pdip_mj.params import CONTROL_TIMESTEP
+
+
+def _rollout(env, actions):
+    steps = [env.reset()]
+    for a in actions:
+        steps.append(env.step(a))
+    return steps
+
+
+@pytest.fixture
+def env():
+    return pdip_mj.load(task_kwargs={"random": 7})
+
+
+def test_task_registered_like_the_suite():
+    assert "balance" in pdip_mj.SUITE
+    assert isinstance(pdip_mj.load(), control.Environment)
+
+
+def test_observations_match_spec_and_are_finite(env):
+    spec = env.observation_spec()
+    assert set(spec) == {"position", "velocity"}
+    rng = np.random.default_rng(0)
+    for ts in _rollout(env, rng.uniform(-5, 5, (30, 2))):
+        for name, value in ts.observation.items():
+            assert value.dtype == np.float64 and value.shape == spec[name].shape == (4,)
+            assert np.all(np.isfinite(value))
+        if not ts.first():
+            assert 0.0 <= ts.reward <= 1.0
+
+
+def test_action_spec(env):
+    spec = env.action_spec()
+    assert spec.shape == (2,)
+    np.testing.assert_array_equal(spec.minimum, [-5, -5])
+    np.testing.assert_array_equal(spec.maximum, [5, 5])
+    assert pdip_mj.load(task_kwargs={"params": Params(u_max=3.0)}).action_spec().maximum.tolist() == [3, 3]
+
+
+def test_same_seed_same_trajectory():
+    actions = np.random.default_rng(1).uniform(-5, 5, (20, 2))
+    a = _rollout(pdip_mj.load(task_kwargs={"random": 42}), actions)
+    b = _rollout(pdip_mj.load(task_kwargs={"random": 42}), actions)
+    c = _rollout(pdip_mj.load(task_kwargs={"random": 43}), actions)
+    for sa, sb in zip(a, b):
+        np.testing.assert_array_equal(sa.observation["position"], sb.observation["position"])
+        np.testing.assert_array_equal(sa.observation["velocity"], sb.observation["velocity"])
+    assert not np.array_equal(a[0].observation["position"], c[0].observation["position"])
+
+
+def test_timing(env):
+    n = env.control_timestep() / env.physics.timestep()
+    assert abs(n - round(n)) < 1e-9
+    assert env.control_timestep() == pytest.approx(CONTROL_TIMESTEP)
+    steps = _rollout(env, np.zeros((int(round(10 / CONTROL_TIMESTEP)), 2)))
+    assert steps[-1].last() and env.physics.data.time == pytest.approx(10.0)
+    short = pdip_mj.load(environment_kwargs={"time_limit": 1.0})
+    steps = _rollout(short, np.zeros((20, 2)))
+    assert steps[-1].last() and short.physics.data.time == pytest.approx(1.0)
+
+
+def test_initial_state_is_honoured():
+    x0 = paper.X_BARBAR + np.array([0, 0, 0, 0, 0.1, -0.2, 0.3, 0.05])
+    env = pdip_mj.load(task_kwargs={"initial_state": x0})
+    ts = env.reset()
+    np.testing.assert_array_equal(np.concatenate([ts.observation["position"], ts.observation["velocity"]]), x0)
+    np.testing.assert_array_equal(env.physics.state(), x0)
+
+
+def test_default_start_is_small_and_random():
+    starts = np.array([pdip_mj.load(task_kwargs={"random": s}).reset().observation["position"] for s in range(5)])
+    assert np.abs(starts).max() <= 0.05 and np.ptp(starts, axis=0).min() > 0
+
+
+def test_plant_params_reach_the_physics():
+    env = pdip_mj.load(task_kwargs={"params": Params(ks=40.0, M1=2.0)})
+    assert env.physics.named.model.tendon_stiffness["spring"] == 40.0
+    assert env.physics.named.model.body_mass["cart1"] == 2.0
+
+
+def test_physics_accessors(env):
+    env.reset()
+    x = np.array([0.1, 0.2, -0.1, -0.1, 0, 0, 0, 0])
+    env.physics.set_state_vector(x)
+    np.testing.assert_array_equal(env.physics.cart_positions(), [0.1, -0.1])
+    np.testing.assert_array_equal(env.physics.pole_angles(), [0.2, -0.1])
+    p = Params()
+    length = pdip_mj.lagrangian.spring_length(x[:4], p)
+    assert env.physics.spring_length() == pytest.approx(length, rel=1e-12)
+    assert env.physics.spring_tension() == pytest.approx(p.ks * (length - p.lo), rel=1e-12)
+
+
+def test_reward_is_one_only_at_rest_upright():
+    env = pdip_mj.load(task_kwargs={"initial_state": np.zeros(8)})
+    env.reset()
+    assert env.step(np.zeros(2)).reward == pytest.approx(1.0)
+    env = pdip_mj.load(task_kwargs={"initial_state": [0.5, 0.8, -0.5, -0.8, 0, 0, 0, 0]})
+    env.reset()
+    assert env.step(np.zeros(2)).reward < 0.8
+
+
+# Bad input: each gets a clear error.
+@pytest.mark.parametrize("x0, message", [
+    (np.zeros(7), "needs 8 values"),
+    (np.zeros(9), "needs 8 values"),
+    ([0, np.nan, 0, 0, 0, 0, 0, 0], "must be finite"),
+    ([0, 0, 0, 0, np.inf, 0, 0, 0], "must be finite"),
+    ([1.2, 0, 0, 0, 0, 0, 0, 0], "outside the rails"),
+    ([0, 0, -1.01, 0, 0, 0, 0, 0], "outside the rails"),
+])
+def test_bad_initial_state(x0, message):
+    with pytest.raises(ValueError, match=message):
+        pdip_mj.load(task_kwargs={"initial_state": x0})
+
+
+@pytest.mark.parametrize("action, message", [
+    (np.zeros(3), "shape"), (np.zeros((2, 1)), "shape"), ([np.nan, 0.0], "finite"), ([0.0, np.inf], "finite"),
+])
+def test_bad_action(env, action, message):
+    env.reset()
+    before = env.physics.state()
+    with pytest.raises(ValueError, match=message):
+        env.step(action)
+    np.testing.assert_array_equal(env.physics.state(), before)  # nothing was simulated
+
+
+def test_bad_params():
+    with pytest.raises(ValueError, match="Params.m1 must be > 0"):
+        pdip_mj.load(task_kwargs={"params": Params(m1=-0.1)})
+    with pytest.raises(TypeError, match="must be a pdip_mj.Params"):
+        pdip_mj.load(task_kwargs={"params": {"m1": 0.1}})
+
+
+def test_unknown_task_lists_the_tasks():
+    with pytest.raises(ValueError, match="unknown task 'swingup'; tasks: balance"):
+        pdip_mj.load("swingup")
+
+
+def test_unknown_task_kwargs_rejected():
+    with pytest.raises(TypeError, match="unknown task_kwargs"):
+        pdip_mj.load(task_kwargs={"seed": 1})
