@@ -1,0 +1,37 @@
+r"""The "conventional method": discrete LQR with input saturation (the paper's refs [13], [14]).
+
+Sign convention: **u = −K x**, saturated at ±u_max.  K minimises, on the discrete design model,
+
+.. math::  J = \tfrac12 \sum_{k \ge 0} x(k)^\top C^\top Q C\, x(k) + u(k)^\top R\, u(k) = \tfrac12 x_0^\top P x_0
+
+with the OfMPC's output weight Q = diag(1.5, 0.1, 1.5, 0.1) moved onto the state and R = 0.05 I.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from controllers import design
+from controllers.base import CLOSED_FORM, Controller, Diagnostics
+
+
+class LQR(Controller):
+    """Saturated discrete LQR, u = clip(−K x̂, ±u_max).
+
+    Args:
+      params: design model `Params` (default: nominal Table I); the plant may differ.
+      Ts: sampling period, s (default T_s = 0.05).
+      Q: 4×4 output weight (default the paper's); R: 2×2 input weight (default 0.05 I).
+      observer: ``"full"`` (default, true state) or ``"kalman"`` (noisy ``measured`` positions).
+    """
+
+    name = "lqr"
+
+    def __init__(self, *, params=None, Ts: float | None = None, Q=None, R=None, observer: str | None = None):
+        super().__init__(params, Ts, observer)
+        self.Q = design.Q_PAPER if Q is None else np.asarray(Q, float)
+        self.R = design.R_PAPER if R is None else np.asarray(R, float)
+        self.K, self.P = design.dlqr(self.plant.A, self.plant.B, self.plant.C.T @ self.Q @ self.plant.C, self.R)
+
+    def _control(self, x_hat, y):
+        return -self.K @ x_hat, Diagnostics(0.0, 0, CLOSED_FORM)
