@@ -8,8 +8,12 @@ import os
 # Off-screen rendering without a display: EGL by default, set before mujoco or dm_control is imported.
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+from pdip_mj import lagrangian  # noqa: E402
+from pdip_mj.disturbance import Disturbance  # noqa: E402
 from pdip_mj.model import build_model, build_spec, model_path  # noqa: E402
 from pdip_mj.params import CONTROL_TIMESTEP, Params  # noqa: E402
+from pdip_mj.runner import Trajectory, simulate  # noqa: E402
 from pdip_mj.task import SUITE, Physics, load  # noqa: E402
 
-__all__ = ["CONTROL_TIMESTEP", "Params", "Physics", "SUITE", "build_model", "build_spec", "load", "model_path"]
+__all__ = ["CONTROL_TIMESTEP", "Disturbance", "Params", "Physics", "SUITE", "Trajectory", "build_model",
+           "build_spec", "lagrangian", "load", "model_path", "simulate"]

@@ -39,6 +39,101 @@ def _check_model(args) -> int:
     return 0
 
 
+def _floats(text: str) -> list[float]:
+    try:
+        return [float(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
+
+
+def _writable_dir(path) -> "pathlib.Path":
+    """``path`` created if needed and checked writable, before any simulation runs."""
+    import pathlib
+    import tempfile
+
+    out = pathlib.Path(path)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=out):
+            pass
+    except OSError as error:
+        raise ValueError(f"cannot write to output folder {str(out)!r}: {error.strerror or error}") from None
+    return out
+
+
+def _initial_state(values):
+    """4 positions (velocities zero) or the full 8-state."""
+    if values is None:
+        return None
+    if len(values) == 4:
+        return np.concatenate([values, np.zeros(4)])
+    if len(values) == 8:
+        return np.array(values)
+    raise ValueError(f"--initial-state takes 4 positions x1,θ1,x2,θ2 or 8 states, got {len(values)} values")
+
+
+def _runs(args) -> tuple[list, str, dict]:
+    """The (controller, simulate-kwargs) runs a `simulate` command asks for, its title and output stem."""
+    import controllers
+    from pdip_mj import scenarios
+
+    if args.scenario:
+        sc = scenarios.get(args.scenario)
+        kwargs = sc.run_kwargs()
+        name, observer, title = args.controller or sc.controller, args.observer or sc.observer, sc.description
+        if args.noise_snr is not None:
+            kwargs["noise_snr_db"] = args.noise_snr
+    else:
+        kwargs = {"initial_state": None, "duration": 10.0, "noise_snr_db": args.noise_snr}
+        name, observer, title = args.controller or "ofmpc", args.observer, ""
+    if args.initial_state is not None:
+        kwargs["initial_state"] = _initial_state(args.initial_state)
+    if args.duration is not None:
+        kwargs["duration"] = args.duration
+    if kwargs["initial_state"] is None:
+        from pdip_mj import paper
+
+        kwargs["initial_state"] = paper.X_BARBAR
+    kwargs["seed"] = args.seed
+    names = [name] + [c for c in (args.compare.split(",") if args.compare else []) if c != name]
+    runs = [(controllers.make(n, observer=observer), kwargs) for n in names]
+    return runs, title or f"{', '.join(names)} from x0 = {np.round(kwargs['initial_state'], 4).tolist()}", kwargs
+
+
+def _simulate(args) -> int:
+    from pdip_mj import plots
+    from pdip_mj.runner import simulate
+
+    out = _writable_dir(args.out or f"out/{args.scenario or args.controller or 'ofmpc'}")
+    runs, title, _ = _runs(args)
+    trajectories = []
+    for k, (controller, kwargs) in enumerate(runs):
+        tr = simulate(controller, progress=not args.quiet, info={"scenario": args.scenario}, **kwargs)
+        stem = "" if k == 0 else f"{controller.name}_"
+        paths = tr.save(out, stem)
+        trajectories.append(tr)
+        s = tr.summary()
+        print(f"{controller.name}{'+' + controller.observer.name if controller.observer.name != 'full' else ''}: "
+              f"settling {s['settling_time_s']} s, max|u| {s['max_abs_u_N']:.3f} N, max|x| {s['max_abs_x_m']:.3f} m, "
+              f"offset {s['max_abs_steady_state_offset']:.2e}, solve median {s['solve_time_us']['median']:.0f} us, "
+              f"fallbacks {s['fallback_count']}")
+        print(f"  wrote {paths['trajectory']} and {paths['summary']}")
+    if args.plot:
+        for path in (plots.plot_outputs(trajectories, out / "outputs.png", title),
+                     plots.plot_controls(trajectories, out / "control.png", title)):
+            print(f"  wrote {path}")
+    return 0
+
+
+def _scenarios(args) -> int:
+    from pdip_mj.scenarios import SCENARIOS
+
+    width = max(map(len, SCENARIOS))
+    for name, sc in SCENARIOS.items():
+        print(f"{name:<{width}}  {sc.description}")
+    return 0
+
+
 def _export_model(args) -> int:
     from pdip_mj.model import export
 
@@ -54,12 +149,30 @@ def build_parser() -> argparse.ArgumentParser:
     export = sub.add_parser("export-model", help="write the MJCF of the default Params (models/pdip.xml)")
     export.add_argument("--out", default=None, help="path to write (default: the packaged models/pdip.xml)")
     export.set_defaults(run=_export_model)
+    sim = sub.add_parser("simulate", help="run a controller on the MuJoCo plant; write trajectory.csv, summary.json")
+    sim.add_argument("--controller", help="ofmpc (default) or lqr, or any registered plug-in")
+    sim.add_argument("--observer", choices=["full", "kalman"], help="state estimate (default: full state)")
+    sim.add_argument("--noise-snr", type=float, help="measurement noise SNR in dB (e.g. 35)")
+    sim.add_argument("--initial-state", type=_floats, help="x1,θ1,x2,θ2 (m, rad) or all 8 states (default x̿)")
+    sim.add_argument("--scenario", help="a named scenario (see `pdip-mj scenarios`)")
+    sim.add_argument("--duration", type=float, help="simulated time, s (default 10)")
+    sim.add_argument("--compare", help="also run these controllers (comma-separated) from the same start")
+    sim.add_argument("--plot", action="store_true", help="draw outputs.png and control.png (paper style)")
+    sim.add_argument("--seed", type=int, default=0, help="seed of the measurement noise (default 0)")
+    sim.add_argument("--out", help="output folder (default out/<scenario or controller>)")
+    sim.add_argument("--quiet", action="store_true", help="no progress bar")
+    sim.set_defaults(run=_simulate)
+    sub.add_parser("scenarios", help="list the named scenarios").set_defaults(run=_scenarios)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    return args.run(args)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.run(args)
+    except (ValueError, TypeError) as error:  # bad input: one clear line, no traceback
+        parser.exit(2, f"pdip-mj: error: {error}\n")
 
 
 if __name__ == "__main__":

@@ -28,7 +28,7 @@ def test_task_registered_like_the_suite():
 
 def test_observations_match_spec_and_are_finite(env):
     spec = env.observation_spec()
-    assert set(spec) == {"position", "velocity"}
+    assert set(spec) == {"position", "velocity", "measured"}
     rng = np.random.default_rng(0)
     for ts in _rollout(env, rng.uniform(-5, 5, (30, 2))):
         for name, value in ts.observation.items():

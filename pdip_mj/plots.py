@@ -1,0 +1,61 @@
+"""Paper-style figures as PNG (matplotlib, no display): outputs with the ±x_max cart limits, controls with
+the ±u_max limits, several controllers overlaid."""
+
+from __future__ import annotations
+
+import pathlib
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from pdip_mj.runner import Trajectory  # noqa: E402
+
+_LABELS = ("$x_1$ (m)", r"$\theta_1$ (rad)", "$x_2$ (m)", r"$\theta_2$ (rad)")
+_STYLES = ("-", "--", ":", "-.")
+
+
+def plot_outputs(trajectories: list[Trajectory], path, title: str = "") -> pathlib.Path:
+    """Four panels y = [x1, θ1, x2, θ2] against t; dashed ±x_max on the cart panels."""
+    fig, axes = plt.subplots(4, 1, figsize=(7, 8), sharex=True)
+    for k, tr in enumerate(trajectories):
+        for i, ax in enumerate(axes):
+            ax.plot(tr.t, tr.y[:, i], _STYLES[k % 4], label=tr.controller)
+    x_max = trajectories[0].params.x_max
+    for i in (0, 2):
+        for sign in (-1, 1):
+            axes[i].axhline(sign * x_max, color="k", ls="--", lw=0.8)
+    for ax, label in zip(axes, _LABELS):
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="upper right")
+    axes[-1].set_xlabel("t (s)")
+    fig.suptitle(title or "outputs")
+    return _save(fig, path)
+
+
+def plot_controls(trajectories: list[Trajectory], path, title: str = "") -> pathlib.Path:
+    """Two panels u1, u2 (N) as held over each control step; dashed ±u_max."""
+    fig, axes = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+    for k, tr in enumerate(trajectories):
+        for j, ax in enumerate(axes):
+            ax.step(tr.t[:-1], tr.u[:, j], _STYLES[k % 4], where="post", label=tr.controller)
+    u_max = trajectories[0].params.u_max
+    for j, ax in enumerate(axes):
+        for sign in (-1, 1):
+            ax.axhline(sign * u_max, color="k", ls="--", lw=0.8)
+        ax.set_ylabel(f"$u_{j + 1}$ (N)")
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="upper right")
+    axes[-1].set_xlabel("t (s)")
+    fig.suptitle(title or "control")
+    return _save(fig, path)
+
+
+def _save(fig, path) -> pathlib.Path:
+    path = pathlib.Path(path)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
