@@ -12,8 +12,13 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e ".[test]"
 	touch $(STAMP)
 
+# The headline: the paper's hard start x̿, OfMPC against saturated LQR (summaries, CSVs, paper-style plots).
 demo: $(STAMP)
 	$(VENV)/bin/pdip-mj check-model
+	$(VENV)/bin/pdip-mj simulate --scenario fig4-5 --compare lqr --plot --out out/demo
+
+bench: $(STAMP)
+	$(PY) bench/bench_control.py
 
 test: $(STAMP)
 	$(PY) -m pytest

@@ -18,7 +18,8 @@ S = Q (``terminal="output"``), whose loop is unstable at N = 10.
 **Soft cart limits, exact penalty.**  One slack ε ≥ 0 relaxes all 2N cart-position rows, so the QP is
 always feasible.  Its linear price ρ is an exact (ℓ∞) penalty: whenever the hard QP is feasible and
 ρ > Σ of its cart-row multipliers, the soft QP's solution is the hard QP's with ε = 0.  The default
-ρ = 1e4 exceeds the largest multiplier sum seen on this plant by two orders of magnitude (tested).
+ρ = 1e4 is about 5× the largest multiplier sum seen on this plant (2.1e3, both carts at 0.9 m heading
+out at 0.6 m/s; tested).  A larger ρ slows OSQP down (1e5 left that case unsolved after 4000 iterations).
 
 **Per step** only q, l, u change; they are one affine map of s = [x̃; u(k−1); 1], precomputed, evaluated
 into a preallocated buffer (OSQP's ±1e30 stand for ±∞).  OSQP is warm-started; its status is checked.

@@ -36,7 +36,21 @@ def _check_model(args) -> int:
         print(f"  B lower block: {B[4:, 0][:2]} (per cart)")
         poles = np.linalg.eigvals(A)
         print("  open-loop poles:", np.array2string(poles[np.argsort(-poles.real)], precision=4))
+    _print_kalman()
     return 0
+
+
+def _print_kalman() -> None:
+    """The steady-state Kalman gain (Q_n = I8, R_n = I4, T_s = 0.05 s) in both forms beside the printed L (25)."""
+    from controllers import design
+    from pdip_mj import paper
+
+    L_f, L_p, _ = design.kalman_gains(design.Plant.from_params())
+    print("Kalman gain L (ERRATA 12), columns: filter form (used) | predictor form | printed (25), first column:")
+    for i, name in enumerate(("x1", "th1", "x2", "th2", "x1'", "th1'", "x2'", "th2'")):
+        print(f"  {name:>4s}: {L_f[i, 0]:8.4f} | {L_p[i, 0]:8.4f} | {paper.L_KALMAN[i, 0]:8.4f}")
+    print(f"  L[5,1] (theta1' from theta1): filter {L_f[5, 1]:.4f}, predictor {L_p[5, 1]:.4f}, "
+          f"printed {paper.L_KALMAN[5, 1]:.4f}")
 
 
 def _floats(text: str) -> list[float]:
@@ -129,8 +143,20 @@ def _scenarios(args) -> int:
     from pdip_mj.scenarios import SCENARIOS
 
     width = max(map(len, SCENARIOS))
+    if not args.run_all:
+        for name, sc in SCENARIOS.items():
+            print(f"{name:<{width}}  {sc.description}")
+        return 0
+    import controllers
+    from pdip_mj.runner import simulate
+
+    print(f"{'scenario':<{width}}  settle(s)  max|u|  max|x|  offset    IAE(x1)  fallbacks  solve med/p99 (us)")
     for name, sc in SCENARIOS.items():
-        print(f"{name:<{width}}  {sc.description}")
+        s = simulate(controllers.make(sc.controller, observer=sc.observer), **sc.run_kwargs()).summary()
+        settle = "never" if s["settling_time_s"] is None else f"{s['settling_time_s']:.2f}"
+        print(f"{name:<{width}}  {settle:>9s}  {s['max_abs_u_N']:6.3f}  {s['max_abs_x_m']:6.3f}  "
+              f"{s['max_abs_steady_state_offset']:.1e}  {s['iae']['x1']:7.4f}  {s['fallback_count']:9d}  "
+              f"{s['solve_time_us']['median']:6.0f} / {s['solve_time_us']['p99']:.0f}")
     return 0
 
 
@@ -162,7 +188,9 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--out", help="output folder (default out/<scenario or controller>)")
     sim.add_argument("--quiet", action="store_true", help="no progress bar")
     sim.set_defaults(run=_simulate)
-    sub.add_parser("scenarios", help="list the named scenarios").set_defaults(run=_scenarios)
+    scen = sub.add_parser("scenarios", help="list the named scenarios")
+    scen.add_argument("--run", dest="run_all", action="store_true", help="run every scenario and print a table")
+    scen.set_defaults(run=_scenarios)
     return parser
 
 

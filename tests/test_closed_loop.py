@@ -1,0 +1,85 @@
+"""Acceptance on the MuJoCo plant: the paper's experiments, offset-freeness, LQR side by side, robustness."""
+
+import numpy as np
+import pytest
+
+import controllers
+import pdip_mj
+from pdip_mj import Disturbance, Params, paper, scenarios
+
+
+def _within_from(tr, band, before):
+    """Every output within ±band from some time before ``before`` onward."""
+    t = tr.settling_time(np.array([band[0], band[1], band[0], band[1]]))
+    return t is not None and t < before, t
+
+
+def _limits(tr):
+    assert tr.summary()["finite"]
+    assert np.abs(tr.u).max() <= 5.0 + 1e-12
+    assert np.abs(tr.x[:, [0, 2]]).max() <= 1.0
+
+
+@pytest.mark.parametrize("x0", [paper.X_BAR, paper.X_BARBAR], ids=["xbar", "xbarbar"])
+def test_full_state_ofmpc_reproduces_figs_2_to_5(x0):
+    tr = pdip_mj.simulate(controllers.make("ofmpc"), x0)
+    ok, t = _within_from(tr, (0.01, 0.01), 5.0)
+    assert ok, f"settling time {t}"
+    _limits(tr)
+    assert tr.summary()["fallback_count"] == 0
+    if x0 is paper.X_BARBAR:
+        assert np.abs(tr.u).max() == pytest.approx(5.0, abs=1e-9)  # the input reaches its limit
+
+
+@pytest.mark.parametrize("x0", [paper.X_BAR, paper.X_BARBAR], ids=["xbar", "xbarbar"])
+def test_observer_ofmpc_at_35_db_reproduces_figs_6_to_9(x0):
+    tr = pdip_mj.simulate(controllers.make("ofmpc", observer="kalman"), x0, noise_snr_db=35, seed=3)
+    ok, t = _within_from(tr, (0.02, 0.02), 5.0)
+    assert ok, f"settling time {t}"
+    _limits(tr)
+    assert np.abs(tr.measured - tr.y).max() > 0  # it really read noisy measurements
+
+
+def test_constant_push_ofmpc_is_offset_free_lqr_is_not():
+    sc_mpc, sc_lqr = scenarios.get("push"), scenarios.get("push-lqr")
+    mpc = pdip_mj.simulate(controllers.make("ofmpc"), **sc_mpc.run_kwargs())
+    lqr = pdip_mj.simulate(controllers.make("lqr"), **sc_lqr.run_kwargs())
+    assert np.abs(mpc.y[-20:]).max() <= 1e-3  # all four outputs at steady state
+    assert mpc.summary()["max_abs_steady_state_offset"] <= 1e-3
+    # Side by side: LQR under the same force cannot hold zero; it drifts to the rail end or keeps an offset.
+    assert lqr.summary()["max_abs_steady_state_offset"] > 1e-2
+
+
+def test_heavier_plant_ofmpc_stays_offset_free():
+    kwargs = scenarios.get("mass+20").run_kwargs()
+    assert kwargs["params"].M1 == pytest.approx(1.2 * Params().M1)
+    tr = pdip_mj.simulate(controllers.make("ofmpc"), **kwargs)  # designed on the nominal model
+    assert tr.summary()["max_abs_steady_state_offset"] <= 1e-3
+    _limits(tr)
+
+
+def test_gust_and_dry_friction_runs_stay_within_limits():
+    for name in ("gust", "dry-friction"):
+        tr = pdip_mj.simulate(controllers.make("ofmpc"), **scenarios.get(name).run_kwargs())
+        _limits(tr)
+        assert np.abs(tr.x[-1, [1, 3]]).max() < 0.05  # still balancing
+
+
+HOPELESS = [
+    [0.0, 1.2, 0.0, -1.2, 0, 0, 0, 0],  # pendulums far beyond recovery
+    [0.95, 0.3, 0.95, 0.3, 3.0, 0, 3.0, 0],  # carts racing into the rail ends
+    [-1.0, 0.5, 1.0, -0.5, -2.0, 4.0, 2.0, -4.0],
+]
+
+
+@pytest.mark.parametrize("name", ["ofmpc", "lqr"])
+@pytest.mark.parametrize("observer", ["full", "kalman"])
+def test_robustness_no_raise_no_nan_no_excess(name, observer):
+    """No start, disturbance or noise makes a controller raise, output NaN or exceed ±5 N."""
+    cases = [dict(initial_state=x0) for x0 in HOPELESS]
+    cases += [dict(initial_state=paper.X_BARBAR, disturbance=Disturbance((5.0, 0.5, -5.0, 0.0), "step", 0.5)),
+              dict(initial_state=paper.X_BARBAR, noise_snr_db=5.0),
+              dict(initial_state=paper.X_BAR, params=Params(Fc1=1.0, Tc2=0.05))]
+    for case in cases:
+        tr = pdip_mj.simulate(controllers.make(name, observer=observer), duration=3.0, **case)
+        assert np.isfinite(tr.u).all() and np.abs(tr.u).max() <= 5.0 + 1e-12, case

@@ -1,0 +1,114 @@
+"""Runner, noise, disturbances, outputs and the simulate CLI."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+import controllers
+import pdip_mj
+from pdip_mj import Disturbance, paper
+from pdip_mj.cli import main
+
+
+def test_noise_definition_and_seed():
+    """σ = rms(y(0)) / 10^(SNR/20), one σ for the four channels, reproducible from the seed."""
+    env = pdip_mj.load(task_kwargs={"initial_state": paper.X_BARBAR, "noise_snr_db": 35, "random": 5})
+    env.reset()
+    sigma = np.sqrt(np.mean(paper.X_BARBAR[:4] ** 2)) / 10 ** (35 / 20)
+    assert env.task.noise_std == pytest.approx(sigma, rel=1e-12)
+    assert sigma == pytest.approx(1.68e-3, abs=1e-5)
+    errors = []
+    for _ in range(400):
+        ts = env.step(np.zeros(2))
+        errors.append(ts.observation["measured"] - ts.observation["position"])
+    assert np.std(errors) == pytest.approx(sigma, rel=0.06)
+    a = pdip_mj.simulate(controllers.make("lqr", observer="kalman"), paper.X_BARBAR, 1.0, noise_snr_db=35, seed=1)
+    b = pdip_mj.simulate(controllers.make("lqr", observer="kalman"), paper.X_BARBAR, 1.0, noise_snr_db=35, seed=1)
+    c = pdip_mj.simulate(controllers.make("lqr", observer="kalman"), paper.X_BARBAR, 1.0, noise_snr_db=35, seed=2)
+    np.testing.assert_array_equal(a.measured, b.measured)
+    assert not np.array_equal(a.measured, c.measured)
+
+
+def test_noise_errors():
+    with pytest.raises(ValueError, match="give noise_std instead"):
+        pdip_mj.load(task_kwargs={"initial_state": np.zeros(8), "noise_snr_db": 35}).reset()
+    with pytest.raises(ValueError, match="not both"):
+        pdip_mj.load(task_kwargs={"noise_snr_db": 35, "noise_std": 0.01})
+
+
+def test_disturbance_profiles():
+    gust = Disturbance((1, 0, 0, 0), "gust", start=1.0, duration=2.0)
+    assert gust(0.5)[0] == 0 and gust(2.0)[0] == pytest.approx(1.0) and gust(3.5)[0] == 0
+    step = Disturbance((0, 0, -2, 0), "step", start=1.0)
+    assert step(0.99)[2] == 0 and step(1.0)[2] == -2
+    for bad in (dict(magnitude=(1, 2)), dict(magnitude=(1, 0, 0, 0), kind="wind"),
+                dict(magnitude=(1, 0, 0, 0), duration=0)):
+        with pytest.raises(ValueError, match="disturbance"):
+            Disturbance(**bad)
+
+
+def test_step_disturbance_acts_on_the_physics_at_its_time():
+    """A step force on cart 1 changes nothing before its start time and pushes cart 1 towards +x after."""
+    x0 = np.zeros(8)
+    free = pdip_mj.simulate(lambda ts: np.zeros(2), x0, 2.0)
+    pushed = pdip_mj.simulate(lambda ts: np.zeros(2), x0, 2.0, disturbance=Disturbance((1, 0, 0, 0), "step", 1.0))
+    before = pushed.t <= 1.0
+    np.testing.assert_array_equal(pushed.x[before], free.x[before])
+    # A 1 N force on the cart alone accelerates it by ~1/(M + m) at first.
+    assert pushed.x[-1, 0] > 0.2 and abs(pushed.x[-1, 2]) < pushed.x[-1, 0]
+
+
+def test_trajectory_files(tmp_path):
+    tr = pdip_mj.simulate(controllers.make("ofmpc"), paper.X_BAR, 1.0)
+    paths = tr.save(tmp_path)
+    rows = list(csv.DictReader(paths["trajectory"].open()))
+    assert len(rows) == 21 and float(rows[-1]["t"]) == pytest.approx(1.0)
+    assert {"t", "x1", "theta2_dot", "x1_measured", "u1", "u2", "solve_time_s", "status"} <= set(rows[0])
+    assert rows[0]["status"] == "solved"
+    summary = json.loads(paths["summary"].read_text())
+    for key in ("settling_time_s", "max_abs_u_N", "max_abs_x_m", "input_violations", "cart_limit_violations",
+                "iae", "ise", "steady_state_offset", "solve_time_us", "fallback_count", "definitions"):
+        assert key in summary
+    assert summary["solve_time_us"]["median"] > 0
+
+
+def test_cli_simulate_scenario_with_plots(tmp_path, capsys):
+    assert main(["simulate", "--scenario", "fig2-3", "--compare", "lqr", "--plot", "--duration", "2",
+                 "--out", str(tmp_path), "--quiet"]) == 0
+    for name in ("trajectory.csv", "summary.json", "lqr_trajectory.csv", "lqr_summary.json", "outputs.png",
+                 "control.png"):
+        assert (tmp_path / name).stat().st_size > 0, name
+    assert "ofmpc: settling" in capsys.readouterr().out
+
+
+def test_cli_simulate_options(tmp_path):
+    assert main(["simulate", "--controller", "lqr", "--observer", "kalman", "--noise-snr", "35",
+                 "--initial-state", "0.04,-0.1,0.04,-0.15", "--duration", "1", "--out", str(tmp_path),
+                 "--quiet"]) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["controller"] == "lqr" and summary["noise_snr_db"] == 35
+    assert summary["initial_state"] == [0.04, -0.1, 0.04, -0.15, 0, 0, 0, 0]
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["simulate", "--initial-state", "0.1,0.2"], "4 positions"),
+    (["simulate", "--initial-state", "3,0,0,0"], "outside the rails"),
+    (["simulate", "--scenario", "nope"], "unknown scenario 'nope'; scenarios: fig2-3"),
+    (["simulate", "--controller", "pid"], "unknown controller 'pid'"),
+    (["simulate", "--out", "/proc/forbidden/x"], "cannot write to output folder"),
+])
+def test_cli_bad_input_is_one_clear_line(argv, message, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(argv + ["--quiet"])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+
+
+def test_cli_scenarios_lists_paper_and_beyond(capsys):
+    assert main(["scenarios"]) == 0
+    out = capsys.readouterr().out
+    for name in ("fig2-3", "fig4-5-lqr", "fig6-7", "fig8-9-lqr", "push", "gust", "mass+20", "dry-friction-lqr"):
+        assert name in out
