@@ -29,22 +29,16 @@ def test_velocity_form_has_two_unreachable_unit_modes():
 
 
 def test_velocity_form_is_eq21():
+    """x̃(k+1) = Ã x̃(k) + B̃ Δu(k) and y(k) = C̃ x̃(k) along the plant x(k+1) = A_d x(k) + B_d u(k)."""
     plant = design.Plant.from_params()
     At, Bt, Ct = design.velocity_form(plant)
-    x_prev, x, u = np.random.default_rng(0).normal(size=(3, 8))
-    u = u[:2]
-    x_next = plant.A @ x + plant.B @ u
-    du = u - 0.3
-    # x̃(k+1) = Ã x̃(k) + B̃ Δu(k) holds for the plant x(k+1) = A x + B u when x(k) = A x(k−1) + B (u − Δu)
-    x = plant.A @ x_prev + plant.B @ (u - du)
+    rng = np.random.default_rng(0)
+    x_prev, u_prev, du = rng.normal(size=8), rng.normal(size=2), rng.normal(size=2)
+    x = plant.A @ x_prev + plant.B @ u_prev
+    x_next = plant.A @ x + plant.B @ (u_prev + du)
     xt = np.concatenate([x - x_prev, plant.C @ x_prev])
-    np.testing.assert_allclose(At @ xt + Bt @ du, np.concatenate([x_next_from(plant, x, u) - x, plant.C @ x]),
-                               atol=1e-12)
+    np.testing.assert_allclose(At @ xt + Bt @ du, np.concatenate([x_next - x, plant.C @ x]), atol=1e-12)
     np.testing.assert_allclose(Ct @ xt, plant.C @ x, atol=1e-12)
-
-
-def x_next_from(plant, x, u):
-    return plant.A @ x + plant.B @ u
 
 
 def _closed_loop_qps(controller, x0, steps=200):
