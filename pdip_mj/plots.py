@@ -45,6 +45,7 @@ def plot_controls(trajectories: list[Trajectory], path, title: str = "") -> path
     for j, ax in enumerate(axes):
         for sign in (-1, 1):
             ax.axhline(sign * u_max, color="k", ls="--", lw=0.8)
+        ax.set_ylim(-1.15 * u_max, 1.15 * u_max)
         ax.set_ylabel(f"$u_{j + 1}$ (N)")
         ax.grid(alpha=0.3)
     axes[0].legend(loc="upper right")

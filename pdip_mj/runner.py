@@ -169,4 +169,5 @@ def simulate(controller, initial_state=None, duration: float = 10.0, params: Par
 def _progress(total: int, enabled: bool, name: str):
     from tqdm import tqdm
 
-    return tqdm(total=total, desc=f"simulating {name}", unit="step", disable=not enabled, leave=False)
+    # disable=None: shown on a terminal only, so logs and CI output stay clean.
+    return tqdm(total=total, desc=f"simulating {name}", unit="step", disable=None if enabled else True, leave=False)
