@@ -49,7 +49,7 @@ class Physics(dm_mujoco.Physics):
     def step(self, nstep: int = 1) -> None:
         if self.disturbance is None:
             return super().step(nstep)
-        dofs = self.model.jnt_dofadr[[self.model.name2id(j, "joint") for j in JOINTS]]
+        dofs = self._joint_dofs()
         if self.disturbance.kind == "constant":
             self.data.qfrc_applied[dofs] = self.disturbance(0.0)
             return super().step(nstep)
@@ -61,6 +61,12 @@ class Physics(dm_mujoco.Physics):
     def from_params(cls, params: Params | None = None) -> "Physics":
         """A `Physics` of the MJCF compiled for ``params`` (default Table I)."""
         return cls.from_model(wrapper.MjModel(build_model(params)))
+
+    def _joint_dofs(self) -> np.ndarray:
+        """dof indices of `JOINTS`, looked up by name once."""
+        if getattr(self, "_dofs", None) is None:
+            self._dofs = self.model.jnt_dofadr[[self.model.name2id(j, "joint") for j in JOINTS]]
+        return self._dofs
 
     def cart_positions(self) -> np.ndarray:
         """[x1, x2], m."""
