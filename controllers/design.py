@@ -101,7 +101,6 @@ class Prediction:
 
 def prediction(At, Bt, Ct, Q, R, P_N, N: int, Nu: int) -> Prediction:
     nx, m = Bt.shape
-    p = Ct.shape[0]
     powers = [np.eye(nx)]
     for _ in range(N):
         powers.append(At @ powers[-1])
@@ -147,6 +146,11 @@ def dlqr(A, B, Qx, R) -> tuple[np.ndarray, np.ndarray]:
     P = scipy.linalg.solve_discrete_are(A, B, Qx, R)
     K = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
     return K, P
+
+
+def output_lqr(plant: Plant, Q, R) -> tuple[np.ndarray, np.ndarray]:
+    """`dlqr` of ``plant`` with the output weight moved onto the state: Q_x = Cᵀ Q C."""
+    return dlqr(plant.A, plant.B, plant.C.T @ Q @ plant.C, R)
 
 
 def kalman_gains(plant: Plant, Qn=None, Rn=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

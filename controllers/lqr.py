@@ -31,7 +31,7 @@ class LQR(Controller):
         super().__init__(params, Ts, observer)
         self.Q = design.Q_PAPER if Q is None else np.asarray(Q, float)
         self.R = design.R_PAPER if R is None else np.asarray(R, float)
-        self.K, self.P = design.dlqr(self.plant.A, self.plant.B, self.plant.C.T @ self.Q @ self.plant.C, self.R)
+        self.K, self.P = design.output_lqr(self.plant, self.Q, self.R)
 
     def _control(self, x_hat, y):
         return -self.K @ x_hat, Diagnostics(0.0, 0, CLOSED_FORM)

@@ -94,7 +94,7 @@ class OfMPC(Controller):
             self.P_N, self.riccati_iterations = Qx, 0
         self.pred = design.prediction(self.At, self.Bt, self.Ct, self.Q, self.R, self.P_N, self.N, self.Nu)
         self.K_mpc = design.unconstrained_gain(self.pred, 2)
-        self.lqr_K, _ = design.dlqr(self.plant.A, self.plant.B, self.plant.C.T @ self.Q @ self.plant.C, self.R)
+        self.lqr_K, _ = design.output_lqr(self.plant, self.Q, self.R)
         self.soft_penalty, self.slack_weight = float(soft_penalty), float(slack_weight)
         self.solver_settings = {**DEFAULT_SOLVER_SETTINGS, **(solver_settings or {})}
         self._build_qp()
@@ -138,6 +138,7 @@ class OfMPC(Controller):
         self._s = np.zeros(ns)
         self._s[-1] = 1.0
         self._buf = np.empty(self._G.shape[0])
+        self._kkt_cache = {}  # active set -> KKT inverse; depends only on P and A
         nv, nrow = nz + 1, self.qp_A.shape[0]
         self._q, self._l, self._u = self._buf[:nv], self._buf[nv:nv + nrow], self._buf[nv + nrow:]
         np.dot(self._G, self._s, out=self._buf)
@@ -199,7 +200,6 @@ class OfMPC(Controller):
     # --- online --------------------------------------------------------------------------------------
     def reset(self) -> None:
         super().reset()
-        self._kkt_cache = getattr(self, "_kkt_cache", {})
         self._x_prev = None
         self._y_prev = None
         self._plan = None

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import pathlib
 import sys
+import tempfile
 
 import numpy as np
 
@@ -14,7 +16,7 @@ def _check_model(args) -> int:
 
     heavy = Params().replace(M1=2.0, M2=1.5, ks=60.0)
     print("MuJoCo against the analytic Lagrangian (exact 3-D spring geometry), 200 random states")
-    print(f"  |x| <= 0.8 m, |theta| <= 0.5 rad, |qdot| <= 2, |u| <= 5 N")
+    print("  |x| <= 0.8 m, |theta| <= 0.5 rad, |qdot| <= 2, |u| <= 5 N")
     print(f"  max relative qacc error, Table I params:          {checks.max_relative_qacc_error():.2e}")
     print(f"  max relative qacc error, heavy carts, ks = 60:    {checks.max_relative_qacc_error(heavy):.2e}")
     print("Paper spring geometry l_d = sqrt(d^2 + w^2) against the exact one (ERRATA 6), max relative qacc:")
@@ -60,10 +62,8 @@ def _floats(text: str) -> list[float]:
         raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
 
 
-def _writable_dir(path) -> "pathlib.Path":
+def _writable_dir(path) -> pathlib.Path:
     """``path`` created if needed and checked writable, before any simulation runs."""
-    import pathlib
-    import tempfile
 
     out = pathlib.Path(path)
     try:
@@ -86,8 +86,8 @@ def _initial_state(values):
     raise ValueError(f"--initial-state takes 4 positions x1,θ1,x2,θ2 or 8 states, got {len(values)} values")
 
 
-def _runs(args) -> tuple[list, str, dict]:
-    """The (controller, simulate-kwargs) runs a `simulate` command asks for, its title and output stem."""
+def _runs(args) -> tuple[list, str]:
+    """The (controller, simulate-kwargs) runs a `simulate` command asks for, and the plots' title."""
     import controllers
     from pdip_mj import scenarios
 
@@ -111,7 +111,7 @@ def _runs(args) -> tuple[list, str, dict]:
     kwargs["seed"] = args.seed
     names = [name] + [c for c in (args.compare.split(",") if args.compare else []) if c != name]
     runs = [(controllers.make(n, observer=observer), kwargs) for n in names]
-    return runs, title or f"{', '.join(names)} from x0 = {np.round(kwargs['initial_state'], 4).tolist()}", kwargs
+    return runs, title or f"{', '.join(names)} from x0 = {np.round(kwargs['initial_state'], 4).tolist()}"
 
 
 def _simulate(args) -> int:
@@ -119,7 +119,7 @@ def _simulate(args) -> int:
     from pdip_mj.runner import simulate
 
     out = _writable_dir(args.out or f"out/{args.scenario or args.controller or 'ofmpc'}")
-    runs, title, _ = _runs(args)
+    runs, title = _runs(args)
     trajectories = []
     for k, (controller, kwargs) in enumerate(runs):
         tr = simulate(controller, progress=not args.quiet, info={"scenario": args.scenario}, **kwargs)

@@ -70,7 +70,7 @@ def test_osqp_moves_agree_with_exact_active_set_solution(x0, hard_qp):
 
 def test_first_move_equals_unconstrained_gain_when_nothing_is_active():
     c = OfMPC()
-    for x_tilde, u_prev, plan, _ in _closed_loop_qps(c, paper.X_BAR, steps=40):
+    for x_tilde, _, plan, _ in _closed_loop_qps(c, paper.X_BAR, steps=40):
         np.testing.assert_allclose(plan[:2], -c.K_mpc @ x_tilde, atol=1e-8)
 
 
