@@ -3,10 +3,10 @@
 Conventions (units, signs, the ``qpos`` order) are stated once, in `pdip_mj.params`.
 """
 
-import os
+from pdip_mj import gl
 
-# Off-screen rendering without a display: EGL by default, set before mujoco or dm_control is imported.
-os.environ.setdefault("MUJOCO_GL", "egl")
+# Off-screen rendering without a display (EGL, else OSMesa), decided before mujoco or dm_control is imported.
+gl.configure()
 
 from pdip_mj import lagrangian  # noqa: E402
 from pdip_mj.disturbance import Disturbance  # noqa: E402

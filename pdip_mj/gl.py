@@ -1,0 +1,102 @@
+"""Off-screen OpenGL for rendering, chosen before ``mujoco`` or ``dm_control`` is imported.
+
+``MUJOCO_GL`` unset: ``egl`` if an EGL display initialises (on a CPU-only machine that is Mesa's llvmpipe),
+else ``osmesa`` if libOSMesa loads.  If the chosen or requested backend (``egl``/``osmesa``) cannot start, this
+process runs with ``MUJOCO_GL=disable``: dm_control imports its renderer eagerly and would otherwise fail
+simulation too.  Rendering then raises `RenderingUnavailable`, which says why and what to install.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import os
+import sys
+
+#: Debian/Ubuntu packages that provide each backend.
+PACKAGES = {"egl": "libegl1 libgl1-mesa-dri", "osmesa": "libosmesa6"}
+
+_EGL_PLATFORM_DEVICE_EXT = 0x313F
+
+
+class RenderingUnavailable(RuntimeError):
+    """No off-screen OpenGL context can be created in this process."""
+
+
+#: Why no backend is usable in this process (None: not known to be broken).
+problem: str | None = None
+#: What the user set ``MUJOCO_GL`` to before the package chose (None: unset).
+requested: str | None = None
+#: Whether ``mujoco`` was imported before `configure` ran, and so never saw the chosen ``MUJOCO_GL``.
+too_late = False
+
+
+def configure() -> None:
+    """Set ``MUJOCO_GL`` to a backend that starts, or to ``disable`` and record `problem`."""
+    global problem, requested, too_late
+    requested = os.environ.get("MUJOCO_GL")
+    too_late = requested is None and "mujoco" in sys.modules
+    if requested is not None and requested.lower() not in PACKAGES:
+        return  # glfw, glx, disable, ...: the user's choice, not second-guessed
+    problems = []
+    for backend in (requested.lower(),) if requested else tuple(PACKAGES):
+        reason = _PROBES[backend]()
+        if reason is None:
+            os.environ["MUJOCO_GL"] = backend
+            return
+        problems.append(f"{backend}: {reason}")
+    problem = "; ".join(problems)
+    os.environ["MUJOCO_GL"] = "disable"
+
+
+def unavailable(detail: str | None = None) -> RenderingUnavailable:
+    """The error to raise when a context cannot be created: the cause, ``MUJOCO_GL`` and the packages."""
+    set_by = f"MUJOCO_GL={requested}" if requested else "MUJOCO_GL unset (tried egl, then osmesa)"
+    if too_late:
+        set_by += "; mujoco was imported before pdip_mj and never saw it: set MUJOCO_GL=egl in the environment"
+    return RenderingUnavailable(
+        f"cannot start off-screen OpenGL ({set_by}): {detail or problem}. "
+        f"Install EGL (Debian/Ubuntu: apt-get install {PACKAGES['egl']}) or OSMesa (apt-get install "
+        f"{PACKAGES['osmesa']}, then MUJOCO_GL=osmesa)")
+
+
+def _egl_problem() -> str | None:
+    """None if some EGL device display initialises (as dm_control and mujoco.egl create theirs), else why not."""
+    try:
+        egl = ctypes.CDLL("libEGL.so.1")
+    except OSError as error:
+        return f"libEGL.so.1 not loadable ({error})"
+    egl.eglGetProcAddress.restype = ctypes.c_void_p
+    egl.eglGetProcAddress.argtypes = [ctypes.c_char_p]
+    query, get = (egl.eglGetProcAddress(name) for name in (b"eglQueryDevicesEXT", b"eglGetPlatformDisplayEXT"))
+    if not (query and get):
+        return "EGL lacks the device extensions"
+    query = ctypes.CFUNCTYPE(ctypes.c_uint, ctypes.c_int, ctypes.POINTER(ctypes.c_void_p),
+                             ctypes.POINTER(ctypes.c_int))(query)
+    get = ctypes.CFUNCTYPE(ctypes.c_void_p, ctypes.c_uint, ctypes.c_void_p, ctypes.c_void_p)(get)
+    devices, count = (ctypes.c_void_p * 16)(), ctypes.c_int()
+    if not query(16, devices, ctypes.byref(count)) or count.value == 0:
+        return "no EGL device found (is an EGL vendor library such as Mesa's installed?)"
+    egl.eglInitialize.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
+    egl.eglTerminate.argtypes = [ctypes.c_void_p]
+    for device in devices[:count.value]:
+        display = get(_EGL_PLATFORM_DEVICE_EXT, device, None)
+        if display and egl.eglInitialize(display, None, None):
+            egl.eglTerminate(display)
+            return None
+    return f"none of the {count.value} EGL devices initialises"
+
+
+def _osmesa_problem() -> str | None:
+    """None if libOSMesa can be loaded, else why not."""
+    name = ctypes.util.find_library("OSMesa")
+    if name is None:
+        return "libOSMesa not installed"
+    try:
+        ctypes.CDLL(name)
+    except OSError as error:
+        return f"{name} not loadable ({error})"
+    return None
+
+
+_PROBES = {"egl": _egl_problem, "osmesa": _osmesa_problem}
