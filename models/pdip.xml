@@ -16,16 +16,16 @@
   </asset>
 
   <worldbody>
-    <geom name="floor" size="3 2 0.05" type="plane" material="grid"/>
-    <geom name="backdrop" size="3 0.01 1.5" pos="0 1.2 1.5" type="box" rgba="0.93 0.94 0.96 1"/>
+    <geom name="floor" size="8 4 0.05" type="plane" material="grid"/>
+    <geom name="backdrop" size="8 0.01 2.5" pos="0 1.2 2.5" type="box" rgba="0.93 0.94 0.96 1"/>
     <geom name="rail1" size="1.08 0.008 0.008" pos="0 -0.0935 0.54" type="box" rgba="0.35 0.37 0.4 1"/>
     <geom name="stop1_minus" size="0.01 0.03 0.04" pos="-1.09 -0.0935 0.54" type="box" rgba="0.75 0.15 0.12 1"/>
     <geom name="stop1_plus" size="0.01 0.03 0.04" pos="1.09 -0.0935 0.54" type="box" rgba="0.75 0.15 0.12 1"/>
     <geom name="rail2" size="1.08 0.008 0.008" pos="0 0.0935 0.54" type="box" rgba="0.35 0.37 0.4 1"/>
     <geom name="stop2_minus" size="0.01 0.03 0.04" pos="-1.09 0.0935 0.54" type="box" rgba="0.75 0.15 0.12 1"/>
     <geom name="stop2_plus" size="0.01 0.03 0.04" pos="1.09 0.0935 0.54" type="box" rgba="0.75 0.15 0.12 1"/>
-    <camera name="fixed" quat="0.788205 0.615412 0 0" pos="0 -3 1.45"/>
-    <camera name="track" quat="0.784368 0.620296 0 0" pos="0 -1.9 1.15" mode="trackcom"/>
+    <camera name="fixed" quat="0.776039 0.606308 0.106908 0.136837" pos="0.746687 -2.0515 1.26432"/>
+    <camera name="track" quat="0.774913 0.583939 0.145592 0.193207" pos="0.654363 -1.23068 1.11967" mode="trackcom"/>
     <light name="key" castshadow="false" pos="0.5 -2 3" dir="-0.150195 0.550716 -0.821068"/>
     <light name="fill" castshadow="false" pos="-1.5 -1.5 2" dir="0.502519 0.502519 -0.703526" diffuse="0.3 0.3 0.3"/>
     <body name="cart1" pos="0 -0.0935 0.6">

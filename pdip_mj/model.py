@@ -28,9 +28,17 @@ INTEGRATOR = mujoco.mjtIntegrator.mjINT_RK4
 #: Height of the pivots above the floor, m (room for a pendulum hanging down).
 PIVOT_HEIGHT = 0.6
 
+#: Cameras: name -> (distance from `CAMERA_TARGET` in m, azimuth and elevation in degrees, mode).  Azimuth 0
+#: looks along +y from the cart-1 side; positive azimuth moves the eye towards +x, so cart 2 shows beside
+#: cart 1 instead of behind it.  ``fixed`` sees both rails end to end; ``track`` follows the system's centre
+#: of mass (MuJoCo ``trackcom``) from closer.
+CAMERAS = {"fixed": (2.25, 20.0, 14.0, mujoco.mjtCamLight.mjCAMLIGHT_FIXED),
+           "track": (1.45, 28.0, 16.0, mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM)}
+CAMERA_TARGET = (0.0, 0.0, PIVOT_HEIGHT + 0.12)
+
 _CART_SIZE = (0.08, 0.045, 0.03)  # half-extents of a cart box, m
 _ROD_RADIUS = 0.012
-_COLOURS = {
+COLOURS = {
     "floor": (0.82, 0.84, 0.86, 1),
     "backdrop": (0.93, 0.94, 0.96, 1),
     "rail": (0.35, 0.37, 0.40, 1),
@@ -71,7 +79,7 @@ def build_spec(params: Params | None = None) -> mujoco.MjSpec:
     for j, y in ((1, -p.d / 2), (2, p.d / 2)):
         _add_cart_and_pendulum(spec, p, j, y)
     spring = spec.add_tendon(name="spring", stiffness=[p.ks, 0, 0], springlength=[p.lo, p.lo],
-                             width=0.006, rgba=_COLOURS["spring"])
+                             width=0.006, rgba=COLOURS["spring"])
     spring.wrap_site("A")
     spring.wrap_site("B")
     for j in (1, 2):
@@ -105,25 +113,24 @@ def _add_scene(spec: mujoco.MjSpec, p: Params) -> None:
     spec.add_texture(name="grid", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
                      rgb1=[0.80, 0.82, 0.85], rgb2=[0.74, 0.76, 0.79], width=256, height=256)
     spec.add_material(name="grid", textures=["", "grid"], texrepeat=[8, 8], texuniform=True)
-    world.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[3, 2, 0.05], material="grid")
-    world.add_geom(name="backdrop", type=mujoco.mjtGeom.mjGEOM_BOX, size=[3, 0.01, 1.5], pos=[0, 1.2, 1.5],
-                   rgba=_COLOURS["backdrop"])
+    world.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[8, 4, 0.05], material="grid")
+    world.add_geom(name="backdrop", type=mujoco.mjtGeom.mjGEOM_BOX, size=[8, 0.01, 2.5], pos=[0, 1.2, 2.5],
+                   rgba=COLOURS["backdrop"])
     half = p.x_max + _CART_SIZE[0]
     for j, y in ((1, -p.d / 2), (2, p.d / 2)):
         z = PIVOT_HEIGHT - 2 * _CART_SIZE[2]
         world.add_geom(name=f"rail{j}", type=mujoco.mjtGeom.mjGEOM_BOX, size=[half, 0.008, 0.008], pos=[0, y, z],
-                       rgba=_COLOURS["rail"])
+                       rgba=COLOURS["rail"])
         for side, sign in (("minus", -1), ("plus", 1)):
             world.add_geom(name=f"stop{j}_{side}", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.01, 0.03, 0.04],
-                           pos=[sign * (half + 0.01), y, z], rgba=_COLOURS["stop"])
+                           pos=[sign * (half + 0.01), y, z], rgba=COLOURS["stop"])
     world.add_light(name="key", pos=[0.5, -2.0, 3.0], dir=[-0.15, 0.55, -0.82], diffuse=[0.7, 0.7, 0.7],
                     castshadow=False)
     world.add_light(name="fill", pos=[-1.5, -1.5, 2.0], dir=[0.5, 0.5, -0.7], diffuse=[0.3, 0.3, 0.3],
                     castshadow=False)
-    target = [0, 0, PIVOT_HEIGHT + 0.1]
-    for name, eye, mode in (("fixed", [0, -3.0, 1.45], mujoco.mjtCamLight.mjCAMLIGHT_FIXED),
-                            ("track", [0, -1.9, 1.15], mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM)):
-        world.add_camera(name=name, pos=eye, quat=_look_at(eye, target), mode=mode, fovy=45)
+    for name, (distance, azimuth, elevation, mode) in CAMERAS.items():
+        eye = _orbit(CAMERA_TARGET, distance, azimuth, elevation)
+        world.add_camera(name=name, pos=eye, quat=_look_at(eye, CAMERA_TARGET), mode=mode, fovy=45)
 
 
 def _add_cart_and_pendulum(spec: mujoco.MjSpec, p: Params, j: int, y: float) -> None:
@@ -134,13 +141,19 @@ def _add_cart_and_pendulum(spec: mujoco.MjSpec, p: Params, j: int, y: float) -> 
     cart.add_joint(name=f"x{j}", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[1, 0, 0], range=[-p.x_max, p.x_max],
                    damping=getattr(p, f"mu{j}"), frictionloss=getattr(p, f"Fc{j}"))
     cart.add_geom(name=f"cart{j}", type=mujoco.mjtGeom.mjGEOM_BOX, size=list(_CART_SIZE),
-                  pos=[0, 0, -_CART_SIZE[2]], rgba=_COLOURS[f"cart{j}"])
+                  pos=[0, 0, -_CART_SIZE[2]], rgba=COLOURS[f"cart{j}"])
     pole = cart.add_body(name=f"pole{j}", mass=m, ipos=[0, 0, l], inertia=[J, J, 1e-6], explicitinertial=True)
     pole.add_joint(name=f"theta{j}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, -1, 0],
                    damping=getattr(p, f"v{j}"), frictionloss=getattr(p, f"Tc{j}"))
     pole.add_geom(name=f"pole{j}", type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[_ROD_RADIUS, 0, 0],
-                  fromto=[0, 0, 0, 0, 0, 2 * l], rgba=_COLOURS[f"pole{j}"])
-    pole.add_site(name="AB"[j - 1], pos=[0, 0, p.h], size=[0.018, 0, 0], rgba=_COLOURS["spring"])
+                  fromto=[0, 0, 0, 0, 0, 2 * l], rgba=COLOURS[f"pole{j}"])
+    pole.add_site(name="AB"[j - 1], pos=[0, 0, p.h], size=[0.018, 0, 0], rgba=COLOURS["spring"])
+
+
+def _orbit(target, distance: float, azimuth: float, elevation: float) -> np.ndarray:
+    """Eye position ``distance`` from ``target`` at ``azimuth``, ``elevation`` (degrees, see `CAMERAS`)."""
+    az, el = np.radians(azimuth), np.radians(elevation)
+    return np.add(target, distance * np.array([np.sin(az) * np.cos(el), -np.cos(az) * np.cos(el), np.sin(el)]))
 
 
 def _look_at(eye, target) -> np.ndarray:

@@ -116,12 +116,12 @@ def test_committed_xml_is_the_generated_one():
 
 
 def test_xml_is_the_same_model_as_build_model(model):
-    """Same model, to the 6 significant digits MuJoCo's XML writer prints."""
+    """Same model, to the 6 significant digits MuJoCo's XML writer prints (relative error <= 5e-6)."""
     loaded = mujoco.MjModel.from_xml_path(str(model_path()))
     for field in ("body_mass", "body_inertia", "body_ipos", "body_pos", "site_pos", "jnt_axis", "jnt_range",
                   "dof_damping", "dof_frictionloss", "tendon_stiffness", "tendon_lengthspring",
                   "actuator_gear", "actuator_ctrlrange", "geom_size", "geom_rgba", "cam_pos", "cam_quat"):
-        np.testing.assert_allclose(getattr(loaded, field), getattr(model, field), rtol=1e-6, atol=1e-9,
+        np.testing.assert_allclose(getattr(loaded, field), getattr(model, field), rtol=5e-6, atol=1e-9,
                                    err_msg=field)
     assert (loaded.opt.timestep, loaded.opt.integrator) == (model.opt.timestep, model.opt.integrator)
     assert (loaded.nq, loaded.ntendon, loaded.nu, loaded.ngeom) == (model.nq, model.ntendon, model.nu, model.ngeom)
