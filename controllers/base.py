@@ -46,6 +46,8 @@ class Controller:
     """
 
     name = "controller"
+    #: How plots and videos name the controller.
+    label = "controller"
 
     def __init__(self, params=None, Ts: float | None = None, observer: str | None = None):
         from pdip_mj.params import CONTROL_TIMESTEP, Params

@@ -26,6 +26,7 @@ class LQR(Controller):
     """
 
     name = "lqr"
+    label = "LQR"
 
     def __init__(self, *, params=None, Ts: float | None = None, Q=None, R=None, observer: str | None = None):
         super().__init__(params, Ts, observer)

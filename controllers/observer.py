@@ -23,6 +23,7 @@ class FullState:
     """The true state x = [q, q̇] from the observations (the paper's Section IV-A)."""
 
     name = "full"
+    label = "full state"
 
     def reset(self) -> None:
         pass
@@ -39,6 +40,7 @@ class Kalman:
     """Steady-state Kalman filter (filter form) on the discrete design model; see the module docstring."""
 
     name = "kalman"
+    label = "Kalman"
 
     def __init__(self, plant: design.Plant, Qn=None, Rn=None):
         self.plant = plant

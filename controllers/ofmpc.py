@@ -72,6 +72,7 @@ class OfMPC(Controller):
     """
 
     name = "ofmpc"
+    label = "OfMPC"
 
     def __init__(self, *, params=None, Ts: float | None = None, N: int = 10, Nu: int = 3, Q=None, R=None,
                  terminal: str = "riccati", soft_penalty: float = 1e4, slack_weight: float = 1.0,

@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import pathlib
 import sys
-import tempfile
 
 import numpy as np
 
@@ -62,17 +61,12 @@ def _floats(text: str) -> list[float]:
         raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
 
 
-def _writable_dir(path) -> pathlib.Path:
-    """``path`` created if needed and checked writable, before any simulation runs."""
-
-    out = pathlib.Path(path)
+def _size(text: str) -> tuple[int, int]:
     try:
-        out.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=out):
-            pass
-    except OSError as error:
-        raise ValueError(f"cannot write to output folder {str(out)!r}: {error.strerror or error}") from None
-    return out
+        width, height = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT in pixels, e.g. 640x480, got {text!r}") from None
+    return width, height
 
 
 def _initial_state(values):
@@ -116,9 +110,13 @@ def _runs(args) -> tuple[list, str]:
 
 def _simulate(args) -> int:
     from pdip_mj import plots
-    from pdip_mj.runner import simulate
+    from pdip_mj.runner import simulate, writable_dir
 
-    out = _writable_dir(args.out or f"out/{args.scenario or args.controller or 'ofmpc'}")
+    out = writable_dir(args.out or f"out/{args.scenario or args.controller or 'ofmpc'}")
+    if args.video:  # settings and path checked before anything runs
+        from pdip_mj import render
+
+        render.check_video_args(args.video, args.fps, args.size, args.camera, args.quality)
     runs, title = _runs(args)
     trajectories = []
     for k, (controller, kwargs) in enumerate(runs):
@@ -136,7 +134,34 @@ def _simulate(args) -> int:
         for path in (plots.plot_outputs(trajectories, out / "outputs.png", title),
                      plots.plot_controls(trajectories, out / "control.png", title)):
             print(f"  wrote {path}")
+    if args.video:
+        return _video(trajectories, args)
     return 0
+
+
+def _video(trajectories, args) -> int:
+    from pdip_mj import gl, render
+
+    try:
+        path = render.write_video(trajectories, args.video, args.fps, args.size, args.camera, args.quality,
+                                  poster=args.poster, progress=not args.quiet)
+    except gl.RenderingUnavailable as error:
+        print(f"pdip-mj: error: no video written: {error}\n"
+              "  (the trajectories and summaries above were written)", file=sys.stderr)
+        return 3
+    print(f"  wrote {path} ({len(trajectories)} panel{'s' if len(trajectories) > 1 else ''}, "
+          f"{args.size[0]}x{args.size[1]} each, {args.fps:g} fps, camera {args.camera})")
+    if args.poster is not None:
+        print(f"  wrote {path.with_suffix('.png')} (frame at t = {args.poster:g} s)")
+    return 0
+
+
+def _compare(args) -> int:
+    names = [n for n in args.controllers.split(",") if n]
+    if len(names) < 2:
+        raise ValueError(f"--controllers needs at least two comma-separated names, got {args.controllers!r}")
+    args.controller, args.compare = names[0], ",".join(names[1:])
+    return _simulate(args)
 
 
 def _scenarios(args) -> int:
@@ -177,21 +202,42 @@ def build_parser() -> argparse.ArgumentParser:
     export.set_defaults(run=_export_model)
     sim = sub.add_parser("simulate", help="run a controller on the MuJoCo plant; write trajectory.csv, summary.json")
     sim.add_argument("--controller", help="ofmpc (default) or lqr, or any registered plug-in")
+    sim.add_argument("--compare", help="also run these controllers (comma-separated) from the same start")
+    _add_run_options(sim)
+    sim.set_defaults(run=_simulate)
+    comp = sub.add_parser("compare", help="run several controllers from the same start; video side by side")
+    comp.add_argument("--controllers", required=True, help="comma-separated, e.g. ofmpc,lqr")
+    _add_run_options(comp)
+    comp.set_defaults(run=_compare)
+    scen = sub.add_parser("scenarios", help="list the named scenarios")
+    scen.add_argument("--run", dest="run_all", action="store_true", help="run every scenario and print a table")
+    scen.set_defaults(run=_scenarios)
+    return parser
+
+
+def _add_run_options(sim: argparse.ArgumentParser) -> None:
+    """Options shared by `simulate` and `compare`."""
+    from pdip_mj import render
+
     sim.add_argument("--observer", choices=["full", "kalman"], help="state estimate (default: full state)")
     sim.add_argument("--noise-snr", type=float, help="measurement noise SNR in dB (e.g. 35)")
     sim.add_argument("--initial-state", type=_floats, help="x1,θ1,x2,θ2 (m, rad) or all 8 states (default x̿)")
     sim.add_argument("--scenario", help="a named scenario (see `pdip-mj scenarios`)")
     sim.add_argument("--duration", type=float, help="simulated time, s (default 10)")
-    sim.add_argument("--compare", help="also run these controllers (comma-separated) from the same start")
     sim.add_argument("--plot", action="store_true", help="draw outputs.png and control.png (paper style)")
     sim.add_argument("--seed", type=int, default=0, help="seed of the measurement noise (default 0)")
     sim.add_argument("--out", help="output folder (default out/<scenario or controller>)")
-    sim.add_argument("--quiet", action="store_true", help="no progress bar")
-    sim.set_defaults(run=_simulate)
-    scen = sub.add_parser("scenarios", help="list the named scenarios")
-    scen.add_argument("--run", dest="run_all", action="store_true", help="run every scenario and print a table")
-    scen.set_defaults(run=_scenarios)
-    return parser
+    sim.add_argument("--quiet", action="store_true", help="no progress bars")
+    video = sim.add_argument_group("video (off-screen EGL, else OSMesa)")
+    video.add_argument("--video", metavar="PATH.mp4", help="render the run(s) to this MP4, side by side")
+    video.add_argument("--fps", type=float, default=render.DEFAULT_FPS, help="frames per second (default %(default)g)")
+    video.add_argument("--size", type=_size, default=render.DEFAULT_SIZE, metavar="WxH",
+                       help="pixels per panel (default 640x480)")
+    video.add_argument("--camera", choices=sorted(render.CAMERAS), default=render.DEFAULT_CAMERA,
+                       help="track: follows the centre of mass; fixed: both rails end to end (default %(default)s)")
+    video.add_argument("--quality", choices=sorted(render.QUALITY), default="fast",
+                       help="fast: no anti-aliasing, x264 ultrafast; high: 4x MSAA, x264 medium (default fast)")
+    video.add_argument("--poster", type=float, metavar="SECONDS", help="also save the frame at this time as PNG")
 
 
 def main(argv: list[str] | None = None) -> int:

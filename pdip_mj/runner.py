@@ -10,6 +10,7 @@ import csv
 import dataclasses
 import json
 import pathlib
+import tempfile
 
 import numpy as np
 
@@ -112,6 +113,18 @@ class Trajectory:
         return {"trajectory": csv_path, "summary": json_path}
 
 
+def writable_dir(path) -> pathlib.Path:
+    """``path`` as a folder, created if needed and checked writable (so a run never ends unable to save)."""
+    out = pathlib.Path(path)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=out):
+            pass
+    except OSError as error:
+        raise ValueError(f"cannot write to output folder {str(out)!r}: {error.strerror or error}") from None
+    return out
+
+
 SUMMARY_DOC = {
     "settling_time_s": "earliest t after which |x_j| <= 0.01 m and |theta_j| <= 0.01 rad until the end; null: never",
     "input_violations": "control steps with |u_j| > u_max",
@@ -158,7 +171,11 @@ def simulate(controller, initial_state=None, duration: float = 10.0, params: Par
         ts = env.step(action)
         bar.update(1)
     bar.close()
-    meta = {"noise_snr_db": noise_snr_db, "noise_std": env.task.noise_std, "seed": seed,
+    observer = getattr(controller, "observer", None)
+    label = getattr(controller, "label", getattr(controller, "name", type(controller).__name__))
+    if getattr(observer, "name", "full") != "full":
+        label += f" + {getattr(observer, 'label', observer.name)}"
+    meta = {"label": label, "observer": getattr(observer, "name", None), "noise_snr_db": noise_snr_db, "noise_std": env.task.noise_std, "seed": seed,
             "initial_state": np.asarray(x[0]).tolist(),
             "disturbance": dataclasses.asdict(disturbance) if disturbance else None, **(info or {})}
     return Trajectory(getattr(controller, "name", type(controller).__name__), np.array(t), np.array(x),

@@ -1,0 +1,217 @@
+"""Headless MP4 videos of closed-loop runs: ``write_video(trajectories, "run.mp4")``.
+
+Frames come from `mujoco.Renderer` off-screen (EGL, else OSMesa: see `pdip_mj.gl`), the overlay is drawn
+with Pillow, and mediapy encodes H.264 through imageio-ffmpeg's ffmpeg binary (no system ffmpeg needed).
+Several trajectories are shown side by side, one panel each.
+
+Time base: frame i shows the plant at t_i = i / fps, i = 0 … N − 1 with N = round(T · fps), so a run of T s
+gives T s of video.  The run is replayed physics step by physics step from its x(0), inputs and
+disturbance (MuJoCo is deterministic, and the replay is checked against the recorded states), and
+q(t_i) is interpolated linearly between the two physics steps, 2.5 ms apart, around t_i.  The overlay
+shows u(k), held on t_k ≤ t_i < t_{k+1}.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import pathlib
+
+import mujoco
+import numpy as np
+from PIL import Image, ImageDraw, ImageFont
+
+from pdip_mj import gl
+from pdip_mj.disturbance import Disturbance
+from pdip_mj.model import CAMERAS, COLOURS, build_model
+from pdip_mj.params import CONTROL_TIMESTEP
+from pdip_mj.runner import Trajectory, writable_dir
+from pdip_mj.task import Physics
+
+DEFAULT_FPS = 30.0
+DEFAULT_SIZE = (640, 480)  # width, height of one panel, pixels
+DEFAULT_CAMERA = "track"
+
+
+@dataclasses.dataclass(frozen=True)
+class Quality:
+    """Render and encode settings: MSAA samples and the libx264 preset and CRF (shadows are always off:
+    the lights cast none, which costs 4× and would only show the rig floating above the floor)."""
+
+    offsamples: int
+    preset: str
+    crf: int
+
+
+#: ``fast`` (default) renders and encodes several times faster than ``high``; see ``make bench``.
+QUALITY = {"fast": Quality(offsamples=0, preset="ultrafast", crf=23),
+           "high": Quality(offsamples=4, preset="medium", crf=18)}
+
+
+def check_video_args(path, fps: float = DEFAULT_FPS, size=DEFAULT_SIZE, camera: str = DEFAULT_CAMERA,
+                     quality: str = "fast") -> pathlib.Path:
+    """Validate the video settings and that ``path`` can be written, before anything is simulated."""
+    path = pathlib.Path(path)
+    if path.suffix.lower() != ".mp4":
+        raise ValueError(f"video path must end in .mp4, got {str(path)!r}")
+    if not (np.isfinite(fps) and 0 < fps <= 240):
+        raise ValueError(f"fps must be in (0, 240], got {fps!r}")
+    width, height = size
+    if not all(isinstance(n, (int, np.integer)) and 16 <= n <= 4096 and n % 2 == 0 for n in size):
+        raise ValueError(f"video size must be two even integers in [16, 4096] (H.264 4:2:0), got {size!r}")
+    if camera not in CAMERAS:
+        raise ValueError(f"camera must be one of {sorted(CAMERAS)}, got {camera!r}")
+    if quality not in QUALITY:
+        raise ValueError(f"quality must be one of {sorted(QUALITY)}, got {quality!r}")
+    writable_dir(path.parent)
+    if path.is_dir() or (path.exists() and not os.access(path, os.W_OK)):
+        raise ValueError(f"cannot write video {str(path)!r}")
+    return path
+
+
+def frame_positions(trajectory: Trajectory, fps: float = DEFAULT_FPS) -> tuple[np.ndarray, np.ndarray]:
+    """Frame times t_i = i / fps (N,) and positions q(t_i) (N, 4), by replaying the run (module docstring)."""
+    t_phys, q_phys = _replay(trajectory)
+    t = np.arange(int(round(trajectory.t[-1] * fps))) / fps
+    return t, np.column_stack([np.interp(t, t_phys, q_phys[:, j]) for j in range(4)])
+
+
+def write_video(trajectories, path, fps: float = DEFAULT_FPS, size=DEFAULT_SIZE, camera: str = DEFAULT_CAMERA,
+                quality: str = "fast", poster: float | None = None, progress: bool = True) -> pathlib.Path:
+    """Render one `Trajectory` (or several, side by side) to the MP4 ``path`` and return its path.
+
+    size: (width, height) of one panel in pixels.  camera: ``"track"`` (follows the centre of mass) or
+    ``"fixed"`` (both rails end to end).  quality: a key of `QUALITY`.  poster: if a time in s, also
+    save that frame as a PNG beside the video (same name, ``.png``).  The video is written to a temporary
+    file and moved into place only when complete.
+    Raises `pdip_mj.gl.RenderingUnavailable` if no off-screen OpenGL context can be created.
+    """
+    import imageio_ffmpeg
+    import mediapy
+
+    path = check_video_args(path, fps, tuple(size), camera, quality)
+    runs = [trajectories] if isinstance(trajectories, Trajectory) else list(trajectories)
+    if not runs or not all(isinstance(tr, Trajectory) for tr in runs):
+        raise TypeError("write_video takes a pdip_mj.Trajectory or a list of them")
+    settings = QUALITY[quality]
+    painters = [_Panel(tr, fps, size, camera, settings) for tr in runs]
+    frames = min(len(p.t) for p in painters)
+    mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
+    partial = path.with_name(f".{path.stem}.partial.mp4")
+    poster_frame = None if poster is None else int(np.clip(round(poster * fps), 0, frames - 1))
+    try:
+        with mediapy.VideoWriter(partial, shape=(size[1], size[0] * len(runs)), fps=fps, codec="h264",
+                                 crf=settings.crf, ffmpeg_args=["-preset", settings.preset,
+                                                                "-movflags", "+faststart"]) as writer:
+            for i in _progress(frames, progress):
+                image = np.concatenate([p.frame(i) for p in painters], axis=1)
+                writer.add_image(image)
+                if i == poster_frame:
+                    Image.fromarray(image).save(path.with_suffix(".png"))
+        os.replace(partial, path)
+    finally:
+        partial.unlink(missing_ok=True)
+        for p in painters:
+            p.close()
+    return path
+
+
+class _Panel:
+    """One run's frames: the MuJoCo scene at the frame times and the overlay on top."""
+
+    def __init__(self, trajectory: Trajectory, fps: float, size, camera: str, quality: Quality):
+        if gl.problem:
+            raise gl.unavailable()
+        self.trajectory = trajectory
+        self.t, self.q = frame_positions(trajectory, fps)
+        model = build_model(trajectory.params)
+        model.vis.global_.offwidth, model.vis.global_.offheight = max(size[0], 1280), max(size[1], 960)
+        model.vis.quality.offsamples = quality.offsamples
+        try:
+            self.renderer = mujoco.Renderer(model, height=size[1], width=size[0])
+        except Exception as error:  # no display, library or device: whatever the backend raises
+            raise gl.unavailable(f"{type(error).__name__}: {error}") from error
+        self.model, self.data, self.camera = model, mujoco.MjData(model), camera
+        self.overlay = _Overlay(size, trajectory)
+
+    def frame(self, i: int) -> np.ndarray:
+        self.data.qpos[:] = self.q[i]
+        mujoco.mj_fwdPosition(self.model, self.data)  # kinematics, centre of mass (track camera), spring path
+        self.renderer.update_scene(self.data, camera=self.camera)
+        return self.overlay.draw(self.renderer.render(), self.t[i], self.q[i])
+
+    def close(self) -> None:
+        if getattr(self, "renderer", None) is not None:
+            self.renderer.close()
+
+
+class _Overlay:
+    """Controller name and time (top left); u1, u2 against ±u_max and x1, x2 against ±x_max (bottom)."""
+
+    def __init__(self, size, trajectory: Trajectory):
+        self.width, self.height = size
+        s = self.height / 480
+        self.s, self.trajectory = s, trajectory
+        self.big, self.small = (ImageFont.load_default(size=max(9, round(n * s))) for n in (20, 14))
+        self.colours = {j: tuple(round(255 * c) for c in COLOURS[f"cart{j}"][:3]) for j in (1, 2)}
+        self.k_max = len(trajectory.u) - 1
+
+    def draw(self, frame: np.ndarray, t: float, q: np.ndarray) -> np.ndarray:
+        tr, s, w, h = self.trajectory, self.s, self.width, self.height
+        p = tr.params
+        u = tr.u[min(int(t / CONTROL_TIMESTEP + 1e-9), self.k_max)]
+        image = Image.fromarray(frame)
+        d = ImageDraw.Draw(image, "RGBA")
+        label = tr.info.get("label", tr.controller)
+        d.rounded_rectangle([8 * s, 8 * s, 8 * s + max(d.textlength(label, self.big), 120 * s) + 16 * s, 62 * s],
+                            6 * s, fill=(255, 255, 255, 200))
+        d.text((16 * s, 12 * s), label, fill=(20, 20, 20), font=self.big)
+        d.text((16 * s, 38 * s), f"t = {t:5.2f} s", fill=(50, 50, 50), font=self.small)
+        top = h - 86 * s
+        d.rectangle([0, top, w, h], fill=(255, 255, 255, 200))
+        x0, x1 = 92 * s, w - 120 * s  # gauge extent
+        for row, (name, value, scale, unit) in enumerate(
+                (("u1", [u[0]], p.u_max, "N"), ("u2", [u[1]], p.u_max, "N"), ("x1, x2", [q[0], q[2]], p.x_max, "m"))):
+            y = top + (8 + 26 * row) * s
+            d.text((10 * s, y), f"{name} ±{scale:g} {unit}", fill=(30, 30, 30), font=self.small)
+            mid, half = (x0 + x1) / 2, (x1 - x0) / 2
+            saturated = any(abs(v) >= scale - 1e-9 for v in value)
+            d.rectangle([x0, y + 2 * s, x1, y + 16 * s], outline=(200, 30, 30) if saturated else (110, 110, 110),
+                        width=max(1, round(s)))
+            d.line([mid, y, mid, y + 18 * s], fill=(110, 110, 110), width=max(1, round(s)))
+            if unit == "N":
+                end = mid + np.clip(value[0] / scale, -1, 1) * half
+                d.rectangle([min(mid, end), y + 4 * s, max(mid, end), y + 14 * s], fill=self.colours[row + 1])
+                text = f"{value[0]:+6.2f} N"
+            else:
+                for j, v in zip((1, 2), value):  # cart 1 in the upper half, cart 2 in the lower
+                    c = mid + np.clip(v / scale, -1, 1) * half
+                    d.rectangle([c - 3 * s, y + (9 * j - 9) * s, c + 3 * s, y + (9 * j) * s], fill=self.colours[j])
+                text = f"{value[0]:+.2f} {value[1]:+.2f} m"
+            d.text((x1 + 8 * s, y), text, fill=(30, 30, 30), font=self.small)
+        return np.asarray(image)
+
+
+def _replay(tr: Trajectory) -> tuple[np.ndarray, np.ndarray]:
+    """Times and positions q at every physics step of the run, re-simulated from x(0) with the recorded u."""
+    physics = Physics.from_params(tr.params)
+    disturbance = tr.info.get("disturbance")
+    physics.disturbance = Disturbance(**disturbance) if disturbance else None
+    physics.set_state_vector(tr.x[0])
+    substeps = int(round(CONTROL_TIMESTEP / physics.timestep()))
+    q = [physics.data.qpos.copy()]
+    for k, u in enumerate(tr.u):
+        physics.set_control(u)
+        for _ in range(substeps):
+            physics.step()
+            q.append(physics.data.qpos.copy())
+        if not np.allclose(physics.state(), tr.x[k + 1], rtol=0, atol=1e-9):
+            raise ValueError(f"the trajectory does not replay at t = {tr.t[k + 1]:.2f} s: it must come from "
+                             "pdip_mj.simulate, unmodified, with its plant params and disturbance")
+    return np.arange(len(q)) * physics.timestep(), np.array(q)
+
+
+def _progress(total: int, enabled: bool):
+    from tqdm import tqdm
+
+    return tqdm(range(total), desc="rendering", unit="frame", disable=None if enabled else True, leave=False)

@@ -1,0 +1,180 @@
+"""Headless video: MP4 container facts, the time base, what the frames show, the overlay, failure paths.
+
+Pixels are checked by colour class, not by hash: EGL output may differ by a bit per pixel between machines.
+"""
+
+import os
+import subprocess
+import sys
+
+import imageio_ffmpeg
+import numpy as np
+import pytest
+
+import controllers
+from pdip_mj import gl, paper, render, simulate
+from pdip_mj.cli import main
+from pdip_mj.params import CONTROL_TIMESTEP
+
+SCENE = np.s_[70:390]  # frame rows between the title box and the gauge strip at 640x480
+
+
+@pytest.fixture(scope="module")
+def run():
+    """2 s of OfMPC from the hard start x̿: the pendulums swing and the carts move."""
+    return simulate(controllers.make("ofmpc"), initial_state=paper.X_BARBAR, duration=2.0)
+
+
+@pytest.fixture(scope="module")
+def video(run, tmp_path_factory):
+    path = tmp_path_factory.mktemp("video") / "run.mp4"
+    render.write_video(run, path, poster=1.0, progress=False)
+    reader = imageio_ffmpeg.read_frames(str(path))
+    meta = next(reader)
+    width, height = meta["size"]
+    frames = np.array([np.frombuffer(f, np.uint8).reshape(height, width, 3) for f in reader])
+    return path, meta, frames
+
+
+def _colour_class(image, name):
+    """Boolean mask of the pixels of one colour family (shading changes brightness, not the family)."""
+    r, g, b = (image[..., i].astype(int) for i in range(3))
+    return {"blue": (b > r + 60) & (b > g + 20),
+            "orange": (r > 150) & (r > g + 40) & (g > b + 15),
+            "green": (g > r + 40) & (g > b + 15)}[name]
+
+
+def test_two_second_video_has_the_frames_size_and_rate_asked_for(video):
+    path, meta, frames = video
+    assert meta["size"] == (640, 480) and meta["fps"] == pytest.approx(30.0)
+    assert abs(len(frames) - 60) <= 1
+    assert meta["duration"] == pytest.approx(2.0, abs=1 / 30 + 1e-6)
+    assert path.with_suffix(".png").exists() and not any(path.parent.glob(".*partial*"))
+
+
+def test_frames_show_both_carts_pendulums_and_the_spring(video):
+    _, _, frames = video
+    for frame in frames[[0, len(frames) // 2, -1]]:
+        scene = frame[SCENE]
+        assert 60 < scene.mean() < 245, "a blank or black frame"
+        # cart 1 + pendulum 1 are blue, cart 2 + pendulum 2 orange/yellow, the spring green
+        assert _colour_class(scene, "blue").sum() > 2000
+        assert _colour_class(scene, "orange").sum() > 2000
+        assert _colour_class(scene, "green").sum() > 50
+
+
+def test_frames_change_as_the_pendulums_swing(video):
+    _, _, frames = video
+    blue_x = [np.nonzero(_colour_class(f[SCENE], "blue"))[1].mean() for f in frames]
+    assert np.abs(frames[-1][SCENE].astype(int) - frames[0][SCENE]).mean() > 2
+    assert np.ptp(blue_x) > 5, "cart 1 and pendulum 1 never moved in the picture"
+
+
+def test_frame_times_are_the_video_clock_and_replay_the_physics(run):
+    t, q = render.frame_positions(run, fps=30)
+    assert len(t) == 60 and t[1] == pytest.approx(1 / 30)
+    # where a frame falls on a control step, it shows exactly the recorded state
+    for i in (0, 3, 30, 57):
+        k = int(round(t[i] / CONTROL_TIMESTEP))
+        np.testing.assert_allclose(q[i], run.x[k, :4], atol=1e-9)
+    # between control steps it shows the motion in between, not a held sample
+    k = 0  # t = 1/30 lies in (t_0, t_1)
+    assert np.all(np.abs(q[1] - run.x[k, :4]) > 1e-6) and np.all(np.abs(q[1] - run.x[k + 1, :4]) > 1e-6)
+    lo, hi = np.minimum(run.x[0, :4], run.x[1, :4]), np.maximum(run.x[0, :4], run.x[1, :4])
+    assert np.all((q[1] > lo - 1e-3) & (q[1] < hi + 1e-3))
+
+
+def test_a_trajectory_that_does_not_replay_is_refused(run):
+    import dataclasses
+
+    tampered = dataclasses.replace(run, u=run.u + 0.1)
+    with pytest.raises(ValueError, match="does not replay"):
+        render.frame_positions(tampered)
+
+
+def test_overlay_shows_name_time_inputs_and_carts(run):
+    size = (640, 480)
+    overlay = render._Overlay(size, run)
+    k = 4  # a step where u1 is neither 0 nor saturated
+    u1 = run.u[k, 0]
+    assert 0.5 < abs(u1) < run.params.u_max - 0.5
+    drawn = overlay.draw(np.zeros((480, 640, 3), np.uint8), k * CONTROL_TIMESTEP, run.x[k, :4])
+    assert drawn[10:60, 10:140].mean() > 150, "no title box"
+    assert drawn[400:, :].mean() > 150, "no gauge strip"
+    # the u1 bar runs from the gauge centre to u1 / u_max of the half-width, in cart 1's colour
+    row = drawn[400 + 9]
+    blue = np.nonzero(_colour_class(row[None], "blue")[0])[0]
+    x0, x1 = 92, 640 - 120
+    expected = abs(u1) / run.params.u_max * (x1 - x0) / 2
+    assert abs((blue.max() - blue.min()) - expected) <= 3
+    assert (blue.mean() > (x0 + x1) / 2) == (u1 > 0)
+
+
+def test_side_by_side_comparison(run, tmp_path):
+    lqr = simulate(controllers.make("lqr"), initial_state=paper.X_BARBAR, duration=0.5)
+    path = render.write_video([run, lqr], tmp_path / "both.mp4", size=(320, 240), progress=False)
+    meta = next(imageio_ffmpeg.read_frames(str(path)))
+    assert meta["size"] == (640, 240)  # the shorter run sets the length
+    assert meta["duration"] == pytest.approx(0.5, abs=1 / 30 + 1e-6)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"path": "run.avi"}, "must end in .mp4"),
+    ({"size": (641, 480)}, "even integers"),
+    ({"fps": 0}, "fps"),
+    ({"camera": "top"}, "camera"),
+    ({"quality": "best"}, "quality"),
+])
+def test_bad_video_settings_are_refused(run, tmp_path, kwargs, match):
+    args = {"path": "run.mp4", **kwargs}
+    args["path"] = tmp_path / args["path"]
+    with pytest.raises(ValueError, match=match):
+        render.write_video(run, **args)
+
+
+def test_unwritable_video_path_is_reported_before_simulating(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    out = tmp_path / "out"
+    with pytest.raises(SystemExit) as exit_info:
+        main(["simulate", "--duration", "0.5", "--out", str(out), "--video", str(blocker / "v.mp4"), "--quiet"])
+    assert exit_info.value.code == 2
+    assert "cannot write to output folder" in capsys.readouterr().err
+    assert not (out / "trajectory.csv").exists()
+
+
+def test_without_any_gl_the_results_are_still_written(tmp_path):
+    """EGL with no vendor library (what a missing libgl1-mesa-dri looks like): exit 3, clear message, results."""
+    env = {**os.environ, "MUJOCO_GL": "egl", "__EGL_VENDOR_LIBRARY_FILENAMES": str(tmp_path / "none.json")}
+    video = tmp_path / "v.mp4"
+    result = subprocess.run([sys.executable, "-m", "pdip_mj", "simulate", "--duration", "0.5", "--quiet",
+                             "--out", str(tmp_path), "--video", str(video)], capture_output=True, text=True, env=env)
+    assert result.returncode == 3, result.stderr
+    for needle in ("MUJOCO_GL=egl", "libegl1", "libgl1-mesa-dri", "libosmesa6"):
+        assert needle in result.stderr
+    assert "Traceback" not in result.stderr
+    assert (tmp_path / "trajectory.csv").exists() and (tmp_path / "summary.json").exists()
+    assert not video.exists()
+
+
+@pytest.mark.parametrize("requested, egl, osmesa, chosen", [
+    (None, None, None, "egl"),
+    (None, "no EGL device", None, "osmesa"),
+    (None, "no EGL device", "libOSMesa not installed", "disable"),
+    ("osmesa", None, "libOSMesa not installed", "disable"),
+    ("glfw", "no EGL device", "libOSMesa not installed", "glfw"),
+])
+def test_backend_choice(monkeypatch, requested, egl, osmesa, chosen):
+    monkeypatch.setattr(gl, "_PROBES", {"egl": lambda: egl, "osmesa": lambda: osmesa})
+    for name in ("problem", "requested", "too_late"):
+        monkeypatch.setattr(gl, name, getattr(gl, name))
+    if requested is None:
+        monkeypatch.delenv("MUJOCO_GL", raising=False)
+    else:
+        monkeypatch.setenv("MUJOCO_GL", requested)
+    gl.configure()
+    assert os.environ["MUJOCO_GL"] == chosen
+    assert (gl.problem is not None) == (chosen == "disable")
+    if chosen == "disable":
+        message = str(gl.unavailable())
+        assert "MUJOCO_GL" in message and "libegl1 libgl1-mesa-dri" in message and "libosmesa6" in message
