@@ -12,13 +12,16 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e ".[test]"
 	touch $(STAMP)
 
-# The headline: the paper's hard start x̿, OfMPC against saturated LQR (summaries, CSVs, paper-style plots).
+# The headline: the paper's hard start x̿, OfMPC against saturated LQR: summaries, CSVs, paper-style plots,
+# and the side-by-side video (headless, EGL) with its poster frame.
 demo: $(STAMP)
 	$(VENV)/bin/pdip-mj check-model
-	$(VENV)/bin/pdip-mj simulate --scenario fig4-5 --compare lqr --plot --out out/demo
+	$(VENV)/bin/pdip-mj compare --controllers ofmpc,lqr --scenario fig4-5 --plot --out out/demo \
+		--video videos/ofmpc_vs_lqr_xbarbar.mp4 --poster 1.5
 
 bench: $(STAMP)
 	$(PY) bench/bench_control.py
+	$(PY) bench/bench_render.py
 
 test: $(STAMP)
 	$(PY) -m pytest

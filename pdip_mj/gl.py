@@ -1,7 +1,8 @@
 """Off-screen OpenGL for rendering, chosen before ``mujoco`` or ``dm_control`` is imported.
 
 ``MUJOCO_GL`` unset: ``egl`` if an EGL display initialises (on a CPU-only machine that is Mesa's llvmpipe),
-else ``osmesa`` if libOSMesa loads.  If the chosen or requested backend (``egl``/``osmesa``) cannot start, this
+else ``osmesa`` if libOSMesa loads.  If ``mujoco`` was imported first (and so picked GLFW, which needs a
+display), its ``GLContext`` is re-bound to the chosen backend, as ``MUJOCO_GL`` set in time would have done.  If the chosen or requested backend (``egl``/``osmesa``) cannot start, this
 process runs with ``MUJOCO_GL=disable``: dm_control imports its renderer eagerly and would otherwise fail
 simulation too.  Rendering then raises `RenderingUnavailable`, which says why and what to install.
 """
@@ -10,6 +11,7 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import importlib
 import os
 import sys
 
@@ -27,15 +29,12 @@ class RenderingUnavailable(RuntimeError):
 problem: str | None = None
 #: What the user set ``MUJOCO_GL`` to before the package chose (None: unset).
 requested: str | None = None
-#: Whether ``mujoco`` was imported before `configure` ran, and so never saw the chosen ``MUJOCO_GL``.
-too_late = False
 
 
 def configure() -> None:
     """Set ``MUJOCO_GL`` to a backend that starts, or to ``disable`` and record `problem`."""
-    global problem, requested, too_late
+    global problem, requested
     requested = os.environ.get("MUJOCO_GL")
-    too_late = requested is None and "mujoco" in sys.modules
     if requested is not None and requested.lower() not in PACKAGES:
         return  # glfw, glx, disable, ...: the user's choice, not second-guessed
     problems = []
@@ -43,6 +42,8 @@ def configure() -> None:
         reason = _PROBES[backend]()
         if reason is None:
             os.environ["MUJOCO_GL"] = backend
+            if requested is None and "mujoco" in sys.modules:
+                _rebind_mujoco(backend)
             return
         problems.append(f"{backend}: {reason}")
     problem = "; ".join(problems)
@@ -52,12 +53,25 @@ def configure() -> None:
 def unavailable(detail: str | None = None) -> RenderingUnavailable:
     """The error to raise when a context cannot be created: the cause, ``MUJOCO_GL`` and the packages."""
     set_by = f"MUJOCO_GL={requested}" if requested else "MUJOCO_GL unset (tried egl, then osmesa)"
-    if too_late:
-        set_by += "; mujoco was imported before pdip_mj and never saw it: set MUJOCO_GL=egl in the environment"
     return RenderingUnavailable(
         f"cannot start off-screen OpenGL ({set_by}): {detail or problem}. "
         f"Install EGL (Debian/Ubuntu: apt-get install {PACKAGES['egl']}) or OSMesa (apt-get install "
         f"{PACKAGES['osmesa']}, then MUJOCO_GL=osmesa)")
+
+
+def _rebind_mujoco(backend: str) -> None:
+    """Point the already-imported mujoco's ``GLContext`` at ``backend`` (what MUJOCO_GL at import selects)."""
+    global problem
+    try:
+        context = importlib.import_module(f"mujoco.{backend}").GLContext
+    except ImportError as error:  # PyOpenGL already bound to another platform
+        problem = (f"mujoco was imported before pdip_mj with MUJOCO_GL unset, and {backend} cannot be bound now "
+                   f"({error}); set MUJOCO_GL={backend} in the environment")
+        return
+    import mujoco
+    from mujoco.rendering.classic import gl_context
+
+    gl_context.GLContext = mujoco.GLContext = context
 
 
 def _egl_problem() -> str | None:

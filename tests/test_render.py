@@ -166,7 +166,8 @@ def test_without_any_gl_the_results_are_still_written(tmp_path):
 ])
 def test_backend_choice(monkeypatch, requested, egl, osmesa, chosen):
     monkeypatch.setattr(gl, "_PROBES", {"egl": lambda: egl, "osmesa": lambda: osmesa})
-    for name in ("problem", "requested", "too_late"):
+    monkeypatch.setattr(gl, "_rebind_mujoco", lambda backend: None)  # this process's mujoco stays as it is
+    for name in ("problem", "requested"):
         monkeypatch.setattr(gl, name, getattr(gl, name))
     if requested is None:
         monkeypatch.delenv("MUJOCO_GL", raising=False)
@@ -178,3 +179,13 @@ def test_backend_choice(monkeypatch, requested, egl, osmesa, chosen):
     if chosen == "disable":
         message = str(gl.unavailable())
         assert "MUJOCO_GL" in message and "libegl1 libgl1-mesa-dri" in message and "libosmesa6" in message
+
+
+def test_importing_mujoco_first_still_renders_headless():
+    """``import mujoco`` before ``pdip_mj`` (isort order) binds mujoco to GLFW; the package re-binds it."""
+    code = ("import mujoco, pdip_mj; r = mujoco.Renderer(pdip_mj.build_model(), 48, 64); d = mujoco.MjData(r.model); "
+            "mujoco.mj_forward(r.model, d); r.update_scene(d, 'fixed'); print(r.render().mean())")
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+    assert result.returncode == 0, result.stderr
+    assert float(result.stdout) > 30
