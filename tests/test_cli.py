@@ -4,6 +4,8 @@ import re
 import subprocess
 import sys
 
+import pytest
+
 from pdip_mj.cli import main
 
 
@@ -25,3 +27,18 @@ def test_export_model(tmp_path):
     out = tmp_path / "pdip.xml"
     assert main(["export-model", "--out", str(out)]) == 0
     assert out.read_text().startswith("<mujoco")
+
+
+def test_compare_writes_both_runs_and_one_side_by_side_video(tmp_path, capsys):
+    video = tmp_path / "both.mp4"
+    assert main(["compare", "--controllers", "ofmpc,lqr", "--duration", "0.5", "--out", str(tmp_path),
+                 "--video", str(video), "--size", "160x120", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "2 panels, 160x120 each" in out and video.stat().st_size > 0
+    assert (tmp_path / "summary.json").exists() and (tmp_path / "lqr_summary.json").exists()
+
+
+def test_compare_needs_two_controllers(capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["compare", "--controllers", "ofmpc"])
+    assert exit_info.value.code == 2 and "at least two" in capsys.readouterr().err
