@@ -189,3 +189,26 @@ def test_importing_mujoco_first_still_renders_headless():
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
     assert result.returncode == 0, result.stderr
     assert float(result.stdout) > 30
+
+
+def test_broken_egl_falls_back_to_osmesa(tmp_path):
+    """MUJOCO_GL unset and EGL without a vendor library: OSMesa renders instead (needs libosmesa6)."""
+    import ctypes.util
+
+    if ctypes.util.find_library("OSMesa") is None:
+        if os.environ.get("PDIP_REQUIRE_OSMESA"):
+            pytest.fail("libosmesa6 is not installed, and .ci/run requires it")
+        pytest.skip("libosmesa6 not installed (apt-get install libosmesa6); CI installs it and runs this")
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
+    env["__EGL_VENDOR_LIBRARY_FILENAMES"] = str(tmp_path / "none.json")
+    video = tmp_path / "v.mp4"
+    code = ("import os, pdip_mj, controllers; from pdip_mj import render; print(os.environ['MUJOCO_GL']); "
+            f"render.write_video(pdip_mj.simulate(controllers.make('lqr'), duration=0.2), {str(video)!r}, "
+            "size=(64, 48), progress=False)")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.split() == ["osmesa"]
+    reader = imageio_ffmpeg.read_frames(str(video))
+    meta = next(reader)
+    frames = [np.frombuffer(f, np.uint8) for f in reader]
+    assert meta["size"] == (64, 48) and len(frames) == 6 and frames[-1].mean() > 30
