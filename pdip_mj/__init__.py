@@ -8,7 +8,7 @@ from pdip_mj import gl
 # Off-screen rendering without a display (EGL, else OSMesa), decided before mujoco or dm_control is imported.
 gl.configure()
 
-from pdip_mj import lagrangian  # noqa: E402
+from pdip_mj import lagrangian, render  # noqa: E402
 from pdip_mj.disturbance import Disturbance  # noqa: E402
 from pdip_mj.model import build_model, build_spec, model_path  # noqa: E402
 from pdip_mj.params import CONTROL_TIMESTEP, Params  # noqa: E402
@@ -16,4 +16,4 @@ from pdip_mj.runner import Trajectory, simulate  # noqa: E402
 from pdip_mj.task import SUITE, Physics, load  # noqa: E402
 
 __all__ = ["CONTROL_TIMESTEP", "Disturbance", "Params", "Physics", "SUITE", "Trajectory", "build_model",
-           "build_spec", "lagrangian", "load", "model_path", "simulate"]
+           "build_spec", "lagrangian", "load", "model_path", "render", "simulate"]

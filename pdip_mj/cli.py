@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 import numpy as np
@@ -149,7 +150,8 @@ def _video(trajectories, args) -> int:
               "  (the trajectories and summaries above were written)", file=sys.stderr)
         return 3
     print(f"  wrote {path} ({len(trajectories)} panel{'s' if len(trajectories) > 1 else ''}, "
-          f"{args.size[0]}x{args.size[1]} each, {args.fps:g} fps, camera {args.camera})")
+          f"{args.size[0]}x{args.size[1]} each, {args.fps:g} fps, camera {args.camera}, "
+          f"MUJOCO_GL={os.environ['MUJOCO_GL']})")
     if args.poster is not None:
         print(f"  wrote {path.with_suffix('.png')} (frame at t = {args.poster:g} s)")
     return 0

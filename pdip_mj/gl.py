@@ -2,9 +2,11 @@
 
 ``MUJOCO_GL`` unset: ``egl`` if an EGL display initialises (on a CPU-only machine that is Mesa's llvmpipe),
 else ``osmesa`` if libOSMesa loads.  If ``mujoco`` was imported first (and so picked GLFW, which needs a
-display), its ``GLContext`` is re-bound to the chosen backend, as ``MUJOCO_GL`` set in time would have done.  If the chosen or requested backend (``egl``/``osmesa``) cannot start, this
-process runs with ``MUJOCO_GL=disable``: dm_control imports its renderer eagerly and would otherwise fail
-simulation too.  Rendering then raises `RenderingUnavailable`, which says why and what to install.
+display), its ``GLContext`` is re-bound to the chosen backend, as ``MUJOCO_GL`` set in time would have done.
+
+If the chosen or requested backend (``egl``/``osmesa``) cannot start, this process runs with
+``MUJOCO_GL=disable``: dm_control imports its renderer eagerly and would otherwise fail simulation too.
+Rendering then raises `RenderingUnavailable`, which says why and what to install.
 """
 
 from __future__ import annotations

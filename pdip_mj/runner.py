@@ -175,7 +175,8 @@ def simulate(controller, initial_state=None, duration: float = 10.0, params: Par
     label = getattr(controller, "label", getattr(controller, "name", type(controller).__name__))
     if getattr(observer, "name", "full") != "full":
         label += f" + {getattr(observer, 'label', observer.name)}"
-    meta = {"label": label, "observer": getattr(observer, "name", None), "noise_snr_db": noise_snr_db, "noise_std": env.task.noise_std, "seed": seed,
+    meta = {"label": label, "observer": getattr(observer, "name", None), "noise_snr_db": noise_snr_db,
+            "noise_std": env.task.noise_std, "seed": seed,
             "initial_state": np.asarray(x[0]).tolist(),
             "disturbance": dataclasses.asdict(disturbance) if disturbance else None, **(info or {})}
     return Trajectory(getattr(controller, "name", type(controller).__name__), np.array(t), np.array(x),
