@@ -84,6 +84,15 @@ def test_frame_times_are_the_video_clock_and_replay_the_physics(run):
     assert np.all((q[1] > lo - 1e-3) & (q[1] < hi + 1e-3))
 
 
+def test_replay_reproduces_a_disturbed_heavier_plant():
+    from pdip_mj import Disturbance, Params
+
+    tr = simulate(controllers.make("lqr"), initial_state=paper.X_BAR, duration=1.0,
+                  params=Params().scaled_masses(1.2), disturbance=Disturbance((0.5, 0, 0, 0), "step", start=0.3))
+    t, q = render.frame_positions(tr, fps=20)  # 20 fps: every frame is a control step
+    np.testing.assert_allclose(q, tr.x[:-1, :4], atol=1e-9)
+
+
 def test_a_trajectory_that_does_not_replay_is_refused(run):
     import dataclasses
 
