@@ -82,8 +82,8 @@ def write_video(trajectories, path, fps: float = DEFAULT_FPS, size=DEFAULT_SIZE,
 
     size: (width, height) of one panel in pixels.  camera: ``"track"`` (follows the centre of mass) or
     ``"fixed"`` (both rails end to end).  quality: a key of `QUALITY`.  poster: if a time in s, also
-    save that frame as a PNG beside the video (same name, ``.png``).  The video is written to a temporary
-    file and moved into place only when complete.
+    save that frame as a PNG beside the video (same name, ``.png``).  Side by side, the shortest run
+    sets the length.  The video is written to a temporary file and moved into place only when complete.
     Raises `pdip_mj.gl.RenderingUnavailable` if no off-screen OpenGL context can be created.
     """
     import imageio_ffmpeg
@@ -93,13 +93,15 @@ def write_video(trajectories, path, fps: float = DEFAULT_FPS, size=DEFAULT_SIZE,
     runs = [trajectories] if isinstance(trajectories, Trajectory) else list(trajectories)
     if not runs or not all(isinstance(tr, Trajectory) for tr in runs):
         raise TypeError("write_video takes a pdip_mj.Trajectory or a list of them")
-    settings = QUALITY[quality]
-    painters = [_Panel(tr, fps, size, camera, settings) for tr in runs]
-    frames = min(len(p.t) for p in painters)
+    frames = min(int(round(tr.t[-1] * fps)) for tr in runs)
+    if frames == 0:
+        raise ValueError(f"a run of {min(tr.t[-1] for tr in runs):g} s is shorter than one frame at {fps:g} fps")
     mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
     partial = path.with_name(f".{path.stem}.partial.mp4")
     poster_frame = None if poster is None else int(np.clip(round(poster * fps), 0, frames - 1))
+    settings, painters = QUALITY[quality], []
     try:
+        painters.extend(_Panel(tr, fps, size, camera, settings) for tr in runs)
         with mediapy.VideoWriter(partial, shape=(size[1], size[0] * len(runs)), fps=fps, codec="h264",
                                  crf=settings.crf, ffmpeg_args=["-preset", settings.preset,
                                                                 "-movflags", "+faststart"]) as writer:

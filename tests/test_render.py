@@ -221,3 +221,8 @@ def test_broken_egl_falls_back_to_osmesa(tmp_path):
     meta = next(reader)
     frames = [np.frombuffer(f, np.uint8) for f in reader]
     assert meta["size"] == (64, 48) and len(frames) == 6 and frames[-1].mean() > 30
+
+
+def test_a_run_shorter_than_one_frame_is_refused(run, tmp_path):
+    with pytest.raises(ValueError, match="shorter than one frame"):
+        render.write_video(run, tmp_path / "v.mp4", fps=0.2)
