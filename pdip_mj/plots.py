@@ -21,7 +21,7 @@ def plot_outputs(trajectories: list[Trajectory], path, title: str = "") -> pathl
     fig, axes = plt.subplots(4, 1, figsize=(7, 8), sharex=True)
     for k, tr in enumerate(trajectories):
         for i, ax in enumerate(axes):
-            ax.plot(tr.t, tr.y[:, i], _STYLES[k % 4], label=tr.controller)
+            ax.plot(tr.t, tr.y[:, i], _STYLES[k % 4], label=tr.label)
     x_max = trajectories[0].params.x_max
     for i in (0, 2):
         for sign in (-1, 1):
@@ -40,7 +40,7 @@ def plot_controls(trajectories: list[Trajectory], path, title: str = "") -> path
     fig, axes = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
     for k, tr in enumerate(trajectories):
         for j, ax in enumerate(axes):
-            ax.step(tr.t[:-1], tr.u[:, j], _STYLES[k % 4], where="post", label=tr.controller)
+            ax.step(tr.t[:-1], tr.u[:, j], _STYLES[k % 4], where="post", label=tr.label)
     u_max = trajectories[0].params.u_max
     for j, ax in enumerate(axes):
         for sign in (-1, 1):

@@ -164,7 +164,7 @@ class _Overlay:
         u = tr.u[min(int(t / CONTROL_TIMESTEP + 1e-9), self.k_max)]
         image = Image.fromarray(frame)
         d = ImageDraw.Draw(image, "RGBA")
-        label = tr.info.get("label", tr.controller)
+        label = tr.label
         d.rounded_rectangle([8 * s, 8 * s, 8 * s + max(d.textlength(label, self.big), 120 * s) + 16 * s, 62 * s],
                             6 * s, fill=(255, 255, 255, 200))
         d.text((16 * s, 12 * s), label, fill=(20, 20, 20), font=self.big)

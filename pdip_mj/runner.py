@@ -47,6 +47,11 @@ class Trajectory:
     info: dict = dataclasses.field(default_factory=dict)
 
     @property
+    def label(self) -> str:
+        """How plots and videos name the run: the controller's label, with the observer's if not full state."""
+        return self.info.get("label", self.controller)
+
+    @property
     def y(self) -> np.ndarray:
         """True outputs [x1, θ1, x2, θ2], (K+1, 4)."""
         return self.x[:, :4]
