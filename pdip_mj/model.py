@@ -50,7 +50,9 @@ COLOURS = {
     "spring": (0.15, 0.65, 0.30, 1),
 }
 
-if int(round(CONTROL_TIMESTEP / PHYSICS_TIMESTEP)) * PHYSICS_TIMESTEP != CONTROL_TIMESTEP:
+#: Physics steps per control step T_s.
+SUBSTEPS = int(round(CONTROL_TIMESTEP / PHYSICS_TIMESTEP))
+if SUBSTEPS * PHYSICS_TIMESTEP != CONTROL_TIMESTEP:
     raise AssertionError("CONTROL_TIMESTEP must be an integer multiple of PHYSICS_TIMESTEP")
 
 

@@ -23,9 +23,9 @@ from PIL import Image, ImageDraw, ImageFont
 
 from pdip_mj import gl
 from pdip_mj.disturbance import Disturbance
-from pdip_mj.model import CAMERAS, COLOURS, build_model
+from pdip_mj.model import CAMERAS, COLOURS, PHYSICS_TIMESTEP, SUBSTEPS, build_model
 from pdip_mj.params import CONTROL_TIMESTEP
-from pdip_mj.runner import Trajectory, writable_dir
+from pdip_mj.runner import Trajectory, progress_bar, writable_dir
 from pdip_mj.task import Physics
 
 DEFAULT_FPS = 30.0
@@ -69,10 +69,15 @@ def check_video_args(path, fps: float = DEFAULT_FPS, size=DEFAULT_SIZE, camera: 
     return path
 
 
+def frame_times(trajectory: Trajectory, fps: float = DEFAULT_FPS) -> np.ndarray:
+    """t_i = i / fps, i = 0 … N − 1, N = round(T · fps) for a run of T s."""
+    return np.arange(int(round(trajectory.t[-1] * fps))) / fps
+
+
 def frame_positions(trajectory: Trajectory, fps: float = DEFAULT_FPS) -> tuple[np.ndarray, np.ndarray]:
-    """Frame times t_i = i / fps (N,) and positions q(t_i) (N, 4), by replaying the run (module docstring)."""
+    """Frame times t_i (N,) and positions q(t_i) (N, 4), by replaying the run (module docstring)."""
     t_phys, q_phys = _replay(trajectory)
-    t = np.arange(int(round(trajectory.t[-1] * fps))) / fps
+    t = frame_times(trajectory, fps)
     return t, np.column_stack([np.interp(t, t_phys, q_phys[:, j]) for j in range(4)])
 
 
@@ -93,7 +98,7 @@ def write_video(trajectories, path, fps: float = DEFAULT_FPS, size=DEFAULT_SIZE,
     runs = [trajectories] if isinstance(trajectories, Trajectory) else list(trajectories)
     if not runs or not all(isinstance(tr, Trajectory) for tr in runs):
         raise TypeError("write_video takes a pdip_mj.Trajectory or a list of them")
-    frames = min(int(round(tr.t[-1] * fps)) for tr in runs)
+    frames = min(len(frame_times(tr, fps)) for tr in runs)
     if frames == 0:
         raise ValueError(f"a run of {min(tr.t[-1] for tr in runs):g} s is shorter than one frame at {fps:g} fps")
     mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
@@ -105,11 +110,13 @@ def write_video(trajectories, path, fps: float = DEFAULT_FPS, size=DEFAULT_SIZE,
         with mediapy.VideoWriter(partial, shape=(size[1], size[0] * len(runs)), fps=fps, codec="h264",
                                  crf=settings.crf, ffmpeg_args=["-preset", settings.preset,
                                                                 "-movflags", "+faststart"]) as writer:
-            for i in _progress(frames, progress):
-                image = np.concatenate([p.frame(i) for p in painters], axis=1)
-                writer.add_image(image)
-                if i == poster_frame:
-                    Image.fromarray(image).save(path.with_suffix(".png"))
+            with progress_bar(frames, progress, "rendering", "frame") as bar:
+                for i in range(frames):
+                    image = np.concatenate([p.frame(i) for p in painters], axis=1)
+                    writer.add_image(image)
+                    if i == poster_frame:
+                        Image.fromarray(image).save(path.with_suffix(".png"))
+                    bar.update()
         os.replace(partial, path)
     finally:
         partial.unlink(missing_ok=True)
@@ -127,7 +134,8 @@ class _Panel:
         self.trajectory = trajectory
         self.t, self.q = frame_positions(trajectory, fps)
         model = build_model(trajectory.params)
-        model.vis.global_.offwidth, model.vis.global_.offheight = max(size[0], 1280), max(size[1], 960)
+        buffer = model.vis.global_
+        buffer.offwidth, buffer.offheight = max(size[0], buffer.offwidth), max(size[1], buffer.offheight)
         model.vis.quality.offsamples = quality.offsamples
         try:
             self.renderer = mujoco.Renderer(model, height=size[1], width=size[0])
@@ -164,19 +172,18 @@ class _Overlay:
         u = tr.u[min(int(t / CONTROL_TIMESTEP + 1e-9), self.k_max)]
         image = Image.fromarray(frame)
         d = ImageDraw.Draw(image, "RGBA")
-        label = tr.label
-        d.rounded_rectangle([8 * s, 8 * s, 8 * s + max(d.textlength(label, self.big), 120 * s) + 16 * s, 62 * s],
+        d.rounded_rectangle([8 * s, 8 * s, 8 * s + max(d.textlength(tr.label, self.big), 120 * s) + 16 * s, 62 * s],
                             6 * s, fill=(255, 255, 255, 200))
-        d.text((16 * s, 12 * s), label, fill=(20, 20, 20), font=self.big)
+        d.text((16 * s, 12 * s), tr.label, fill=(20, 20, 20), font=self.big)
         d.text((16 * s, 38 * s), f"t = {t:5.2f} s", fill=(50, 50, 50), font=self.small)
         top = h - 86 * s
         d.rectangle([0, top, w, h], fill=(255, 255, 255, 200))
         x0, x1 = 92 * s, w - 120 * s  # gauge extent
+        mid, half = (x0 + x1) / 2, (x1 - x0) / 2
         for row, (name, value, scale, unit) in enumerate(
                 (("u1", [u[0]], p.u_max, "N"), ("u2", [u[1]], p.u_max, "N"), ("x1, x2", [q[0], q[2]], p.x_max, "m"))):
             y = top + (8 + 26 * row) * s
             d.text((10 * s, y), f"{name} ±{scale:g} {unit}", fill=(30, 30, 30), font=self.small)
-            mid, half = (x0 + x1) / 2, (x1 - x0) / 2
             saturated = any(abs(v) >= scale - 1e-9 for v in value)
             d.rectangle([x0, y + 2 * s, x1, y + 16 * s], outline=(200, 30, 30) if saturated else (110, 110, 110),
                         width=max(1, round(s)))
@@ -200,20 +207,14 @@ def _replay(tr: Trajectory) -> tuple[np.ndarray, np.ndarray]:
     disturbance = tr.info.get("disturbance")
     physics.disturbance = Disturbance(**disturbance) if disturbance else None
     physics.set_state_vector(tr.x[0])
-    substeps = int(round(CONTROL_TIMESTEP / physics.timestep()))
     q = [physics.data.qpos.copy()]
     for k, u in enumerate(tr.u):
         physics.set_control(u)
-        for _ in range(substeps):
+        for _ in range(SUBSTEPS):
             physics.step()
             q.append(physics.data.qpos.copy())
         if not np.allclose(physics.state(), tr.x[k + 1], rtol=0, atol=1e-9):
             raise ValueError(f"the trajectory does not replay at t = {tr.t[k + 1]:.2f} s: it must come from "
                              "pdip_mj.simulate, unmodified, with its plant params and disturbance")
-    return np.arange(len(q)) * physics.timestep(), np.array(q)
+    return np.arange(len(q)) * PHYSICS_TIMESTEP, np.array(q)
 
-
-def _progress(total: int, enabled: bool):
-    from tqdm import tqdm
-
-    return tqdm(range(total), desc="rendering", unit="frame", disable=None if enabled else True, leave=False)

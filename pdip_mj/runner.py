@@ -158,7 +158,7 @@ def simulate(controller, initial_state=None, duration: float = 10.0, params: Par
                environment_kwargs={"time_limit": duration})
     steps = int(round(duration / env.control_timestep()))
     t, x, measured, u, solve, iters, status, fallback = [], [], [], [], [], [], [], []
-    bar = _progress(steps, progress, getattr(controller, "name", "controller"))
+    bar = progress_bar(steps, progress, f"simulating {getattr(controller, 'name', 'controller')}", "step")
     ts = env.reset()
     while True:
         t.append(env.physics.data.time)
@@ -189,8 +189,9 @@ def simulate(controller, initial_state=None, duration: float = 10.0, params: Par
                       status, fallback, plant, meta)
 
 
-def _progress(total: int, enabled: bool, name: str):
+def progress_bar(total: int, enabled: bool, desc: str, unit: str):
+    """A tqdm bar of ``total`` ``unit``s, or none if not ``enabled``."""
     from tqdm import tqdm
 
     # disable=None: shown on a terminal only, so logs and CI output stay clean.
-    return tqdm(total=total, desc=f"simulating {name}", unit="step", disable=None if enabled else True, leave=False)
+    return tqdm(total=total, desc=desc, unit=unit, disable=None if enabled else True, leave=False)
