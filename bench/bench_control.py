@@ -11,9 +11,8 @@ import time
 import mujoco
 import numpy as np
 
-import controllers
 import pdip_mj
-from pdip_mj import paper
+from pdip_mj import controllers, paper
 
 
 def bare_physics_seconds(duration=10.0) -> float:

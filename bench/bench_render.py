@@ -12,9 +12,8 @@ import time
 
 import mujoco
 
-import controllers
 import pdip_mj
-from pdip_mj import paper, render
+from pdip_mj import controllers, paper, render
 
 FRAMES = 300
 

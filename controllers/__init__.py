@@ -1,9 +1,10 @@
 """Controller plug-ins for pdip-mj.
 
 ``controllers.make(name, **options)`` builds one by name; ``controllers.available()`` lists them.  Built in:
-``"ofmpc"`` (`controllers.ofmpc.OfMPC`) and ``"lqr"`` (`controllers.lqr.LQR`).  Third parties register
-theirs through the entry-point group ``pdip_mj.controllers`` (``name = "package.module:Class"``); a
-controller is any callable ``action = controller(time_step)`` with ``reset()`` (see `controllers.base`).
+``"ofmpc"`` (`pdip_mj.controllers.ofmpc.OfMPC`) and ``"lqr"`` (`pdip_mj.controllers.lqr.LQR`).  Third
+parties register theirs through the entry-point group ``pdip_mj.controllers``
+(``name = "package.module:Class"``).  A controller is a `Policy`: ``action = controller(time_step)`` with
+``name``, ``label`` and ``reset()``; a plain callable works too (`as_policy`).
 """
 
 from __future__ import annotations
@@ -12,10 +13,11 @@ import importlib
 import importlib.metadata
 import inspect
 
-from controllers.base import Controller, Diagnostics
+from pdip_mj.controllers.base import Controller, Diagnostics, Policy, as_policy
+from pdip_mj.errors import InputError
 
 ENTRY_POINT_GROUP = "pdip_mj.controllers"
-_BUILTIN = {"ofmpc": "controllers.ofmpc:OfMPC", "lqr": "controllers.lqr:LQR"}
+_BUILTIN = {"ofmpc": "pdip_mj.controllers.ofmpc:OfMPC", "lqr": "pdip_mj.controllers.lqr:LQR"}
 
 
 def _registry() -> dict[str, str]:
@@ -37,20 +39,20 @@ def make(name: str, **options):
     """Build controller ``name`` with ``options`` (e.g. ``params=``, ``Ts=``, ``N=``, ``observer="kalman"``).
 
     Raises:
-      ValueError: unknown name (the message lists the registered ones).
-      TypeError: an option the controller does not take (the message lists those it does).
+      InputError: unknown name (the message lists the registered ones), or an option the controller does
+        not take (the message lists those it does), or a bad option value.
     """
     registry = _registry()
     if name not in registry:
-        raise ValueError(f"unknown controller {name!r}; available: {', '.join(sorted(registry))}")
+        raise InputError(f"unknown controller {name!r}; available: {', '.join(sorted(registry))}")
     factory = _load(registry[name])
     parameters = inspect.signature(factory).parameters
     if not any(p.kind is p.VAR_KEYWORD for p in parameters.values()):
         unknown = set(options) - set(parameters)
         if unknown:
-            raise TypeError(f"controller {name!r} takes no option(s) {sorted(unknown)}; "
-                            f"its options: {', '.join(parameters)}")
+            raise InputError(f"controller {name!r} takes no option(s) {sorted(unknown)}; "
+                             f"its options: {', '.join(parameters) or 'none'}")
     return factory(**options)
 
 
-__all__ = ["Controller", "Diagnostics", "available", "make"]
+__all__ = ["Controller", "Diagnostics", "Policy", "as_policy", "available", "make"]

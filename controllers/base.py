@@ -2,18 +2,22 @@
 
 A controller reads ``time_step.observation``, resets itself when ``time_step.first()``, and returns the
 cart forces [u1, u2] in N, always finite and within ±u_max.  So it plugs into the runner and into
-``dm_control.viewer.launch(env, policy=controller)`` alike.  After each call `diagnostics` holds the step's
-`Diagnostics`; `history` keeps them all since the last reset.
+``dm_control.viewer.launch(env, policy=controller)`` alike.  `Policy` is that protocol; after each call
+the optional ``diagnostics`` holds the step's `Diagnostics`.  `as_policy` makes a plain callable one.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import time
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from controllers import design, observer as observers
+from pdip_mj.controllers import design
+from pdip_mj.controllers import observer as observers
+from pdip_mj.errors import real
+from pdip_mj.params import CONTROL_TIMESTEP, as_params
 
 #: Solver statuses a controller may report besides the solver's own.
 CLOSED_FORM = "closed-form"
@@ -28,7 +32,7 @@ class Diagnostics:
     status: the solver's status string (``"solved"`` on success), or ``"closed-form"``.
     fallback: ``None``, or which fallback produced the action (``"shifted_plan"``, ``"lqr"``).
     predicted_outputs: for MPC, y(k+1..k+N) of the applied plan, shape (N, 4); else None.
-    refined: for MPC, whether the solution was certified exact on OSQP's active set (KKT check).
+    raw_action: the law's u(k) before the guard clips it to ±u_max (the QP's own input, for MPC).
     """
 
     solve_time: float
@@ -36,38 +40,80 @@ class Diagnostics:
     status: str
     fallback: str | None = None
     predicted_outputs: np.ndarray | None = None
-    refined: bool = False
+    raw_action: np.ndarray | None = None
+
+
+@runtime_checkable
+class Policy(Protocol):
+    """What the runner, the CLI and the video rely on.  ``diagnostics`` (a `Diagnostics` or None) is optional.
+
+    name: the registry name (``"ofmpc"``).  label: how plots and videos name it (``"OfMPC + Kalman"``).
+    """
+
+    name: str
+    label: str
+
+    def reset(self) -> None: ...
+
+    def __call__(self, time_step) -> np.ndarray: ...
+
+
+@dataclasses.dataclass
+class _Callable:
+    """A plain callable ``u = f(time_step)`` as a `Policy` without diagnostics (its own ``reset`` if it has one)."""
+
+    function: object
+    name: str
+    label: str
+    diagnostics = None
+
+    def reset(self) -> None:
+        getattr(self.function, "reset", lambda: None)()
+
+    def __call__(self, time_step) -> np.ndarray:
+        return self.function(time_step)
+
+
+def as_policy(controller) -> Policy:
+    """``controller`` itself if it is a `Policy`, else a callable wrapped as one, named after itself."""
+    if isinstance(controller, Policy):
+        return controller
+    if not callable(controller):
+        raise TypeError(f"a controller is a callable action = controller(time_step), got {type(controller).__name__}")
+    name = getattr(controller, "name", None) or getattr(controller, "__name__", type(controller).__name__)
+    return _Callable(controller, name, getattr(controller, "label", name))
 
 
 class Controller:
     """Base class: estimator handling, input bookkeeping and the output guard.
 
-    Subclasses implement ``_control(x_hat, y_prev) -> (u, Diagnostics)`` and may extend ``reset``.
+    Subclasses set `name` and `title` and implement ``_control(x_hat, y_prev) -> (u, Diagnostics)``, and may
+    extend ``reset``.
     """
 
     name = "controller"
-    #: How plots and videos name the controller.
-    label = "controller"
+    #: The controller's own name in plots and videos; `label` adds the observer's.
+    title = "controller"
 
     def __init__(self, params=None, Ts: float | None = None, observer: str | None = None):
-        from pdip_mj.params import CONTROL_TIMESTEP, Params
-
-        self.params = Params() if params is None else params
-        if not isinstance(self.params, Params):
-            raise TypeError(f"params must be a pdip_mj.Params, got {type(self.params).__name__}")
-        self.Ts = CONTROL_TIMESTEP if Ts is None else float(Ts)
-        if not self.Ts > 0:
-            raise ValueError(f"Ts must be > 0 s, got {Ts!r}")
+        self.params = as_params(params)
+        self.Ts = CONTROL_TIMESTEP if Ts is None else real("Ts", Ts, low=0.0, strict_low=True, unit="s")
         self.plant = design.Plant.from_params(self.params, self.Ts)
         self.observer = observers.make_observer(observer, self.plant)
         self.u_max = self.params.u_max
         Controller.reset(self)
 
+    @property
+    def label(self) -> str:
+        """``title``, with the observer's label unless the state is read in full (``"OfMPC + Kalman"``)."""
+        if self.observer.name == observers.FullState.name:
+            return self.title
+        return f"{self.title} + {self.observer.label}"
+
     def reset(self) -> None:
         """Forget the past: u(k−1) = 0, no previous state or plan."""
         self.observer.reset()
         self.u_prev = np.zeros(2)
-        self.history = []
         self.diagnostics = None
 
     def __call__(self, time_step) -> np.ndarray:
@@ -80,13 +126,13 @@ class Controller:
             u, diag = self._control(x_hat, y)
         else:
             u, diag = np.zeros(2), Diagnostics(0.0, 0, "non-finite observation", "zero")
+        diag.raw_action = u
         if not (u.shape == (2,) and np.isfinite(u).all()):  # last guard: never apply a NaN
             u, diag.fallback = np.zeros(2), "zero"
         u = np.minimum(np.maximum(u, -self.u_max), self.u_max)
         diag.solve_time = time.perf_counter() - start
         self.u_prev = u
         self.diagnostics = diag
-        self.history.append(diag)
         return u.copy()
 
     def _control(self, x_hat: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, Diagnostics]:

@@ -20,16 +20,39 @@ import numpy as np
 import scipy.linalg
 
 from pdip_mj import lagrangian
-from pdip_mj.params import CONTROL_TIMESTEP, Params
+from pdip_mj.errors import InputError
+from pdip_mj.params import CONTROL_TIMESTEP, Params, as_params
 
 #: Output map: the four measured positions (ERRATA 8).
 C_OUT = np.hstack([np.eye(4), np.zeros((4, 4))])
-#: Indices of the cart positions x1, x2 in y.
-CART_OUTPUTS = (0, 2)
 
 #: Section IV weights: Q on the outputs, R on the input moves (MPC) or inputs (LQR).
 Q_PAPER = np.diag([1.5, 0.1, 1.5, 0.1])
 R_PAPER = 0.05 * np.eye(2)
+
+
+def weights(Q=None, R=None) -> tuple[np.ndarray, np.ndarray]:
+    """(Q, R): the paper's weights where None; else checked: Q 4×4 symmetric PSD, R 2×2 symmetric PD, finite."""
+    return (_weight("Q", Q_PAPER if Q is None else Q, 4, definite=False),
+            _weight("R", R_PAPER if R is None else R, 2, definite=True))
+
+
+def _weight(name: str, value, n: int, definite: bool) -> np.ndarray:
+    try:
+        W = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be a {n}x{n} matrix of numbers, got {value!r}") from None
+    if W.shape != (n, n):
+        raise InputError(f"{name} must be {n}x{n}, got shape {W.shape}")
+    if not np.isfinite(W).all():
+        raise InputError(f"{name} must be finite, got {W.tolist()}")
+    if not np.allclose(W, W.T, rtol=1e-12, atol=0):
+        raise InputError(f"{name} must be symmetric, got {W.tolist()}")
+    lowest = np.linalg.eigvalsh(W).min()
+    if (lowest <= 0) if definite else (lowest < -1e-12 * max(1.0, np.abs(W).max())):
+        raise InputError(f"{name} must be positive {'definite' if definite else 'semi-definite'}; "
+                         f"its smallest eigenvalue is {lowest:.3g}")
+    return W
 
 
 @dataclasses.dataclass(frozen=True)
@@ -43,8 +66,8 @@ class Plant:
     params: Params
 
     @classmethod
-    def from_params(cls, params: Params | None = None, Ts: float = CONTROL_TIMESTEP) -> "Plant":
-        params = Params() if params is None else params
+    def from_params(cls, params: Params | None = None, Ts: float = CONTROL_TIMESTEP) -> Plant:
+        params = as_params(params)
         Ad, Bd = lagrangian.discretize(*lagrangian.linearize(params), Ts)
         return cls(Ad, Bd, C_OUT.copy(), Ts, params)
 

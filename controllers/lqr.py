@@ -9,10 +9,8 @@ with the OfMPC's output weight Q = diag(1.5, 0.1, 1.5, 0.1) moved onto the state
 
 from __future__ import annotations
 
-import numpy as np
-
-from controllers import design
-from controllers.base import CLOSED_FORM, Controller, Diagnostics
+from pdip_mj.controllers import design
+from pdip_mj.controllers.base import CLOSED_FORM, Controller, Diagnostics
 
 
 class LQR(Controller):
@@ -26,12 +24,11 @@ class LQR(Controller):
     """
 
     name = "lqr"
-    label = "LQR"
+    title = "LQR"
 
     def __init__(self, *, params=None, Ts: float | None = None, Q=None, R=None, observer: str | None = None):
         super().__init__(params, Ts, observer)
-        self.Q = design.Q_PAPER if Q is None else np.asarray(Q, float)
-        self.R = design.R_PAPER if R is None else np.asarray(R, float)
+        self.Q, self.R = design.weights(Q, R)
         self.K, self.P = design.output_lqr(self.plant, self.Q, self.R)
 
     def _control(self, x_hat, y):

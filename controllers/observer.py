@@ -16,7 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers import design
+from pdip_mj.controllers import design
+from pdip_mj.errors import InputError
 
 
 class FullState:
@@ -64,10 +65,14 @@ class Kalman:
         return self._x.copy()
 
 
+#: The observers by name; the first is the default.
+OBSERVERS = {FullState.name: FullState, Kalman.name: Kalman}
+
+
 def make_observer(observer: str | None, plant: design.Plant):
     """``None`` or ``"full"``: `FullState`; ``"kalman"``: `Kalman` on ``plant``."""
-    if observer in (None, "full"):
+    if observer is None or observer == FullState.name:
         return FullState()
-    if observer == "kalman":
+    if observer == Kalman.name:
         return Kalman(plant)
-    raise ValueError(f"unknown observer {observer!r}; observers: 'full' (default), 'kalman'")
+    raise InputError(f"unknown observer {observer!r}; observers: {', '.join(OBSERVERS)} (default {FullState.name})")

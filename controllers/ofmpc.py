@@ -38,8 +38,10 @@ import osqp
 import scipy.linalg
 import scipy.sparse as sparse
 
-from controllers import design
-from controllers.base import Controller, Diagnostics
+from pdip_mj.controllers import design
+from pdip_mj.controllers.base import Controller, Diagnostics
+from pdip_mj.errors import InputError, integer, real
+from pdip_mj.params import CART_OUTPUTS
 
 OSQP_INFINITY = 1e30
 _SOLVED = osqp.SolverStatus.OSQP_SOLVED
@@ -72,21 +74,21 @@ class OfMPC(Controller):
     """
 
     name = "ofmpc"
-    label = "OfMPC"
+    title = "OfMPC"
 
     def __init__(self, *, params=None, Ts: float | None = None, N: int = 10, Nu: int = 3, Q=None, R=None,
                  terminal: str = "riccati", soft_penalty: float = 1e4, slack_weight: float = 1.0,
                  solver_settings: dict | None = None, observer: str | None = None):
         super().__init__(params, Ts, observer)
-        if not (int(N) == N and int(Nu) == Nu and 1 <= Nu <= N):
-            raise ValueError(f"need integer horizons 1 <= Nu <= N, got N={N!r}, Nu={Nu!r}")
+        N, Nu = integer("N", N, low=1), integer("Nu", Nu, low=1)
+        if Nu > N:
+            raise InputError(f"need horizons 1 <= Nu <= N, got N={N!r}, Nu={Nu!r}")
         if terminal not in ("riccati", "output"):
-            raise ValueError(f"terminal must be 'riccati' or 'output', got {terminal!r}")
-        if not (soft_penalty > 0 and slack_weight > 0):
-            raise ValueError("soft_penalty and slack_weight must be > 0")
-        self.N, self.Nu, self.terminal = int(N), int(Nu), terminal
-        self.Q = design.Q_PAPER if Q is None else np.asarray(Q, float)
-        self.R = design.R_PAPER if R is None else np.asarray(R, float)
+            raise InputError(f"terminal must be 'riccati' or 'output', got {terminal!r}")
+        soft_penalty = real("soft_penalty", soft_penalty, low=0.0, strict_low=True)
+        slack_weight = real("slack_weight", slack_weight, low=0.0, strict_low=True)
+        self.N, self.Nu, self.terminal = N, Nu, terminal
+        self.Q, self.R = design.weights(Q, R)
         self.At, self.Bt, self.Ct = design.velocity_form(self.plant)
         Qx = self.Ct.T @ self.Q @ self.Ct
         if terminal == "riccati":
@@ -96,7 +98,7 @@ class OfMPC(Controller):
         self.pred = design.prediction(self.At, self.Bt, self.Ct, self.Q, self.R, self.P_N, self.N, self.Nu)
         self.K_mpc = design.unconstrained_gain(self.pred, 2)
         self.lqr_K, _ = design.output_lqr(self.plant, self.Q, self.R)
-        self.soft_penalty, self.slack_weight = float(soft_penalty), float(slack_weight)
+        self.soft_penalty, self.slack_weight = soft_penalty, slack_weight
         self.solver_settings = {**DEFAULT_SOLVER_SETTINGS, **(solver_settings or {})}
         self._build_qp()
         self.reset()
@@ -106,7 +108,7 @@ class OfMPC(Controller):
         """P and A of the QP once; G, the affine map s = [x̃; u(k−1); 1] ↦ [q; l; u]."""
         m, Nu, N, nx = 2, self.Nu, self.N, self.At.shape[0]
         nz = m * Nu
-        cart_rows = [i * 4 + c for i in range(N) for c in design.CART_OUTPUTS]
+        cart_rows = [i * 4 + c for i in range(N) for c in CART_OUTPUTS]
         Gx, Px = self.pred.Y_Gamma[cart_rows], self.pred.Y_Phi[cart_rows]
         nc = len(cart_rows)
         Lam = np.kron(np.tril(np.ones((Nu, Nu))), np.eye(m))  # u(k+j) − u(k−1) = Λ z
@@ -121,7 +123,8 @@ class OfMPC(Controller):
         ]))
         ns = nx + m + 1
         zero = np.zeros
-        q_map = np.block([[self.pred.F.T, zero((nz, m)), zero((nz, 1))], [zero((1, nx + m)), np.full((1, 1), self.soft_penalty)]])
+        q_map = np.block([[self.pred.F.T, zero((nz, m)), zero((nz, 1))],
+                          [zero((1, nx + m)), np.full((1, 1), self.soft_penalty)]])
         umax, xmax, inf = self.u_max, self.params.x_max, OSQP_INFINITY
         l_map = np.block([
             [zero((nz, nx)), -T, -umax * one],
@@ -150,7 +153,7 @@ class OfMPC(Controller):
             self.solver.setup(self.qp_P, self._q.copy(), self.qp_A, self._l.copy(), self._u.copy(),
                               **self.solver_settings)
         except ValueError as error:  # OSQP names the unrecognised settings
-            raise TypeError(f"bad solver_settings: {error}") from None
+            raise InputError(f"bad solver_settings: {error}") from None
 
     def qp_data(self, x_tilde, u_prev):
         """(P, q, A, l, u) of the QP for x̃ and u(k−1): for tests and reference solvers."""
@@ -225,7 +228,6 @@ class OfMPC(Controller):
         x = result.x
         if info.status_val == _SOLVED and x is not None and np.isfinite(x).all():
             exact = self._refine(result.y)
-            diag.refined = exact is not None
             self._plan, self._shift = (x[:-1] if exact is None else exact[:-1]).copy(), 0
             z = self._plan
         elif self._plan is not None and self._shift + 1 < self.Nu:

@@ -4,16 +4,20 @@ Conventions (units, signs, the ``qpos`` order) are stated once, in `pdip_mj.para
 """
 
 from pdip_mj import gl
+from pdip_mj.version import __version__
 
 # Off-screen rendering without a display (EGL, else OSMesa), decided before mujoco or dm_control is imported.
 gl.configure()
 
-from pdip_mj import lagrangian, render  # noqa: E402
+from pdip_mj import controllers, lagrangian, paper, render  # noqa: E402
 from pdip_mj.disturbance import Disturbance  # noqa: E402
+from pdip_mj.errors import InputError  # noqa: E402
 from pdip_mj.model import build_model, build_spec, model_path  # noqa: E402
 from pdip_mj.params import CONTROL_TIMESTEP, Params  # noqa: E402
-from pdip_mj.runner import Trajectory, simulate  # noqa: E402
+from pdip_mj.runner import simulate  # noqa: E402
 from pdip_mj.task import SUITE, Physics, load  # noqa: E402
+from pdip_mj.trajectory import Trajectory  # noqa: E402
 
-__all__ = ["CONTROL_TIMESTEP", "Disturbance", "Params", "Physics", "SUITE", "Trajectory", "build_model",
-           "build_spec", "lagrangian", "load", "model_path", "render", "simulate"]
+__all__ = ["__version__", "CONTROL_TIMESTEP", "Disturbance", "InputError", "Params", "Physics", "SUITE",
+           "Trajectory", "build_model", "build_spec", "controllers", "lagrangian", "load", "model_path", "paper",
+           "render", "simulate"]

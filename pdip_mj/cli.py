@@ -1,12 +1,21 @@
-"""The ``pdip-mj`` command line (also ``python -m pdip_mj``)."""
+"""The ``pdip-mj`` command line (also ``python -m pdip_mj``).
+
+Bad input (`pdip_mj.InputError`) is one line on stderr and exit status 2; no video for want of OpenGL is
+exit 3; Ctrl-C or SIGTERM ends the command with one line, exit 130 or 143, leaving no partial file.
+Anything else is a bug and keeps its traceback.
+"""
 
 from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 
 import numpy as np
+
+from pdip_mj.errors import InputError
+from pdip_mj.params import DEFAULT_DURATION
 
 
 def _check_model(args) -> int:
@@ -43,8 +52,8 @@ def _check_model(args) -> int:
 
 def _print_kalman() -> None:
     """The steady-state Kalman gain (Q_n = I8, R_n = I4, T_s = 0.05 s) in both forms beside the printed L (25)."""
-    from controllers import design
     from pdip_mj import paper
+    from pdip_mj.controllers import design
 
     L_f, L_p, _ = design.kalman_gains(design.Plant.from_params())
     print("Kalman gain L (ERRATA 12), columns: filter form (used) | predictor form | printed (25), first column:")
@@ -77,13 +86,12 @@ def _initial_state(values):
         return np.concatenate([values, np.zeros(4)])
     if len(values) == 8:
         return np.array(values)
-    raise ValueError(f"--initial-state takes 4 positions x1,θ1,x2,θ2 or 8 states, got {len(values)} values")
+    raise InputError(f"--initial-state takes 4 positions x1,θ1,x2,θ2 or 8 states, got {len(values)} values")
 
 
 def _runs(args) -> tuple[list, str]:
-    """The (controller, simulate-kwargs) runs a `simulate` command asks for, and the plots' title."""
-    import controllers
-    from pdip_mj import scenarios
+    """The (controller, simulate-kwargs) runs a `simulate` command asks for, each checked, and the plots' title."""
+    from pdip_mj import controllers, paper, runner, scenarios
 
     if args.scenario:
         sc = scenarios.get(args.scenario)
@@ -92,43 +100,38 @@ def _runs(args) -> tuple[list, str]:
         if args.noise_snr is not None:
             kwargs["noise_snr_db"] = args.noise_snr
     else:
-        kwargs = {"initial_state": None, "duration": 10.0, "noise_snr_db": args.noise_snr}
+        kwargs = {"initial_state": paper.X_BARBAR, "duration": DEFAULT_DURATION, "noise_snr_db": args.noise_snr}
         name, observer, title = args.controller or "ofmpc", args.observer, ""
     if args.initial_state is not None:
         kwargs["initial_state"] = _initial_state(args.initial_state)
     if args.duration is not None:
         kwargs["duration"] = args.duration
-    if kwargs["initial_state"] is None:
-        from pdip_mj import paper
-
-        kwargs["initial_state"] = paper.X_BARBAR
     kwargs["seed"] = args.seed
+    runner.environment(**kwargs)  # every argument checked now, before any output exists
     names = [name] + [c for c in (args.compare.split(",") if args.compare else []) if c != name]
-    runs = [(controllers.make(n, observer=observer), kwargs) for n in names]
+    options = {} if observer is None else {"observer": observer}  # a plug-in need not take one
+    runs = [(controllers.make(n, **options), kwargs) for n in names]
     return runs, title or f"{', '.join(names)} from x0 = {np.round(kwargs['initial_state'], 4).tolist()}"
 
 
 def _simulate(args) -> int:
-    from pdip_mj import plots
-    from pdip_mj.runner import simulate, writable_dir
+    from pdip_mj import files, plots
+    from pdip_mj.runner import simulate
 
-    out = writable_dir(args.out or f"out/{args.scenario or args.controller or 'ofmpc'}")
+    runs, title = _runs(args)
+    out = files.check_writable_dir(args.out or f"out/{args.command}/{args.scenario or runs[0][0].name}")
     if args.video:  # settings and path checked before anything runs
         from pdip_mj import render
 
-        render.check_video_args(args.video, args.fps, args.size, args.camera, args.quality)
-    runs, title = _runs(args)
+        render.check_video_args(args.video, args.fps, args.size, args.camera, args.quality, args.poster,
+                                runs[0][1]["duration"])
+    files.writable_dir(out)
     trajectories = []
     for k, (controller, kwargs) in enumerate(runs):
         tr = simulate(controller, progress=not args.quiet, info={"scenario": args.scenario}, **kwargs)
-        stem = "" if k == 0 else f"{controller.name}_"
-        paths = tr.save(out, stem)
+        paths = tr.save(out, "" if k == 0 else f"{tr.controller}_")
         trajectories.append(tr)
-        s = tr.summary()
-        print(f"{controller.name}{'+' + controller.observer.name if controller.observer.name != 'full' else ''}: "
-              f"settling {s['settling_time_s']} s, max|u| {s['max_abs_u_N']:.3f} N, max|x| {s['max_abs_x_m']:.3f} m, "
-              f"offset {s['max_abs_steady_state_offset']:.2e}, solve median {s['solve_time_us']['median']:.0f} us, "
-              f"fallbacks {s['fallback_count']}")
+        print(f"{tr.label}: {_summary_line(tr.summary())}")
         print(f"  wrote {paths['trajectory']} and {paths['summary']}")
     if args.plot:
         for path in (plots.plot_outputs(trajectories, out / "outputs.png", title),
@@ -157,10 +160,19 @@ def _video(trajectories, args) -> int:
     return 0
 
 
+def _summary_line(s: dict) -> str:
+    """One line of a run's summary, as `simulate` and `scenarios --run` print it."""
+    settle = "never" if s["settling_time_s"] is None else f"{s['settling_time_s']:.2f} s"
+    diverged = "" if s.get("diverged_at_s") is None else f", DIVERGED at {s['diverged_at_s']:g} s"
+    return (f"settling {settle}, max|u| {s['max_abs_u_N']:.3f} N, max|x| {s['max_abs_x_m']:.3f} m, "
+            f"offset {s['max_abs_steady_state_offset']:.2e}, solve median {s['solve_time_us']['median']:.0f} us, "
+            f"fallbacks {s['fallback_count']}{diverged}")
+
+
 def _compare(args) -> int:
     names = [n for n in args.controllers.split(",") if n]
     if len(names) < 2:
-        raise ValueError(f"--controllers needs at least two comma-separated names, got {args.controllers!r}")
+        raise InputError(f"--controllers needs at least two comma-separated names, got {args.controllers!r}")
     args.controller, args.compare = names[0], ",".join(names[1:])
     return _simulate(args)
 
@@ -173,16 +185,12 @@ def _scenarios(args) -> int:
         for name, sc in SCENARIOS.items():
             print(f"{name:<{width}}  {sc.description}")
         return 0
-    import controllers
+    from pdip_mj import controllers
     from pdip_mj.runner import simulate
 
-    print(f"{'scenario':<{width}}  settle(s)  max|u|  max|x|  offset    IAE(x1)  fallbacks  solve med/p99 (us)")
     for name, sc in SCENARIOS.items():
         s = simulate(controllers.make(sc.controller, observer=sc.observer), **sc.run_kwargs()).summary()
-        settle = "never" if s["settling_time_s"] is None else f"{s['settling_time_s']:.2f}"
-        print(f"{name:<{width}}  {settle:>9s}  {s['max_abs_u_N']:6.3f}  {s['max_abs_x_m']:6.3f}  "
-              f"{s['max_abs_steady_state_offset']:.1e}  {s['iae']['x1']:7.4f}  {s['fallback_count']:9d}  "
-              f"{s['solve_time_us']['median']:6.0f} / {s['solve_time_us']['p99']:.0f}")
+        print(f"{name:<{width}}  {_summary_line(s)}")
     return 0
 
 
@@ -194,12 +202,17 @@ def _export_model(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="pdip-mj", description=__doc__)
+    from pdip_mj.version import __version__
+
+    parser = argparse.ArgumentParser(prog="pdip-mj", description=__doc__.split("\n\n")[0],
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"pdip-mj {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     check = sub.add_parser("check-model", help="cross-check MuJoCo against the analytic model and the paper")
     check.set_defaults(run=_check_model)
     export = sub.add_parser("export-model", help="write the MJCF of the default Params (models/pdip.xml)")
-    export.add_argument("--out", default=None, help="path to write (default: the packaged models/pdip.xml)")
+    export.add_argument("--out", default=None,
+                        help="path to write (default: models/pdip.xml of the source checkout; required when installed)")
     export.set_defaults(run=_export_model)
     sim = sub.add_parser("simulate", help="run a controller on the MuJoCo plant; write trajectory.csv, summary.json")
     sim.add_argument("--controller", help="ofmpc (default) or lqr, or any registered plug-in")
@@ -219,15 +232,17 @@ def build_parser() -> argparse.ArgumentParser:
 def _add_run_options(sim: argparse.ArgumentParser) -> None:
     """Options shared by `simulate` and `compare`."""
     from pdip_mj import render
+    from pdip_mj.controllers.observer import OBSERVERS
 
-    sim.add_argument("--observer", choices=["full", "kalman"], help="state estimate (default: full state)")
+    sim.add_argument("--observer", choices=list(OBSERVERS), help="state estimate (default: full state)")
     sim.add_argument("--noise-snr", type=float, help="measurement noise SNR in dB (e.g. 35)")
     sim.add_argument("--initial-state", type=_floats, help="x1,θ1,x2,θ2 (m, rad) or all 8 states (default x̿)")
     sim.add_argument("--scenario", help="a named scenario (see `pdip-mj scenarios`)")
-    sim.add_argument("--duration", type=float, help="simulated time, s (default 10)")
+    sim.add_argument("--duration", type=float,
+                     help=f"simulated time, s, a multiple of T_s = 0.05 (default {DEFAULT_DURATION:g})")
     sim.add_argument("--plot", action="store_true", help="draw outputs.png and control.png (paper style)")
     sim.add_argument("--seed", type=int, default=0, help="seed of the measurement noise (default 0)")
-    sim.add_argument("--out", help="output folder (default out/<scenario or controller>)")
+    sim.add_argument("--out", help="output folder (default out/<command>/<scenario or controller>)")
     sim.add_argument("--quiet", action="store_true", help="no progress bars")
     video = sim.add_argument_group("video (off-screen EGL, else OSMesa)")
     video.add_argument("--video", metavar="PATH.mp4", help="render the run(s) to this MP4, side by side")
@@ -241,13 +256,36 @@ def _add_run_options(sim: argparse.ArgumentParser) -> None:
     video.add_argument("--poster", type=float, metavar="SECONDS", help="also save the frame at this time as PNG")
 
 
+class _Signalled(KeyboardInterrupt):
+    """SIGINT or SIGTERM, raised where the process is, so that every ``finally`` runs (no partial video)."""
+
+
+_signalled: list[int] = []
+
+
+def _on_signal(signum, frame):
+    _signalled.append(signum)
+    raise _Signalled(signum)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    previous = {sig: signal.signal(sig, _on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         return args.run(args)
-    except (ValueError, TypeError) as error:  # bad input: one clear line, no traceback
+    except InputError as error:  # bad input: one clear line, no traceback
         parser.exit(2, f"pdip-mj: error: {error}\n")
+    except BaseException:
+        # Ctrl-C in a terminal reaches ffmpeg too, so a write may fail before the interrupt is raised here:
+        # whatever the order, the cleanup has run and the signal, not its side effect, is what to report.
+        if not _signalled:
+            raise
+        name = signal.Signals(_signalled[0]).name
+        parser.exit(128 + _signalled[0], f"pdip-mj: stopped by {name}; no partial output was kept\n")
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 if __name__ == "__main__":

@@ -11,6 +11,8 @@ import dataclasses
 
 import numpy as np
 
+from pdip_mj.errors import InputError, real, vector
+
 KINDS = ("constant", "step", "gust")
 
 
@@ -30,14 +32,22 @@ class Disturbance:
     duration: float = 1.0
 
     def __post_init__(self):
-        magnitude = np.asarray(self.magnitude, dtype=float)
-        if magnitude.shape != (4,) or not np.isfinite(magnitude).all():
-            raise ValueError(f"disturbance magnitude needs 4 finite values [F1, τ1, F2, τ2], got {self.magnitude!r}")
+        magnitude = vector("disturbance magnitude", self.magnitude, 4, "[F1 (N), τ1 (N·m), F2 (N), τ2 (N·m)]")
         if self.kind not in KINDS:
-            raise ValueError(f"disturbance kind must be one of {KINDS}, got {self.kind!r}")
-        if not (np.isfinite(self.start) and self.start >= 0 and self.duration > 0):
-            raise ValueError(f"disturbance needs start >= 0 and duration > 0 s, got {self.start!r}, {self.duration!r}")
+            raise InputError(f"disturbance kind must be one of {KINDS}, got {self.kind!r}")
         object.__setattr__(self, "magnitude", tuple(magnitude.tolist()))
+        object.__setattr__(self, "start", real("disturbance start", self.start, low=0.0, unit="s"))
+        object.__setattr__(self, "duration", real("disturbance duration", self.duration, low=0.0, strict_low=True,
+                                                  unit="s"))
+
+    def as_dict(self) -> dict:
+        """The fields that define this profile (a constant one has no start or duration)."""
+        fields = {"magnitude": list(self.magnitude), "kind": self.kind}
+        if self.kind != "constant":
+            fields["start"] = self.start
+        if self.kind == "gust":
+            fields["duration"] = self.duration
+        return fields
 
     def scale(self, t: float) -> float:
         """s(t) in [0, 1]."""

@@ -8,16 +8,32 @@ Conventions (paper Fig. 1, ERRATA 1), stated once for the whole package:
 * ``x_j`` is cart j's displacement from the rail centre, positive towards +x;
 * ``θ_j`` is pendulum j's angle from the upright; positive θ tips the pendulum towards −x, so its centre
   of mass is at ``(x_j − l_j sin θ_j, l_j cos θ_j)`` above the pivot;
-* the inputs ``u = [u1, u2]`` are forces on the carts in N (the paper's "voltage", ERRATA 4), |u_j| ≤ u_max.
+* the inputs ``u = [u1, u2]`` are forces on the carts in N (the paper's "voltage", ERRATA 4), |u_j| ≤ u_max;
+* the outputs ``y = [x1, θ1, x2, θ2] = q`` (ERRATA 8): the carts are outputs `CART_OUTPUTS`, the pendulums
+  `POLE_OUTPUTS`.
+
+The names below are the MJCF's joint and actuator names and the columns of every table the package writes.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
+
+from pdip_mj.errors import InputError, real
 
 #: Control period T_s of the paper's experiments (Section IV), s.
 CONTROL_TIMESTEP = 0.05
+#: Length of a run (and of a task's episode) unless one is given, s.
+DEFAULT_DURATION = 10.0
+
+#: Generalised coordinates q in ``qpos`` order: the MJCF joint names, and the outputs y.
+OUTPUTS = ("x1", "theta1", "x2", "theta2")
+#: The 8 states x = [q, q̇].
+STATES = OUTPUTS + tuple(f"{name}_dot" for name in OUTPUTS)
+#: Indices in y (and in q) of the cart positions x1, x2 and of the pendulum angles θ1, θ2.
+CART_OUTPUTS, POLE_OUTPUTS = (0, 2), (1, 3)
+#: Actuator names: u_j is the force on cart j.
+ACTUATORS = ("u1", "u2")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -32,7 +48,7 @@ class Params:
     ``4/3 m_j l_j²`` (ERRATA 2), so the inertia about the pivot is ``7/3 m_j l_j²``.
 
     Raises:
-      ValueError: a field is not a finite number, or is not positive where physics demands it.
+      InputError: a field is not a finite number, or is not positive where physics demands it.
     """
 
     M1: float = 1.096  # cart 1 mass, kg
@@ -62,18 +78,17 @@ class Params:
     _POSITIVE = ("M1", "M2", "m1", "m2", "l1", "l2", "h", "d", "ks", "lo", "g", "J1", "J2", "u_max", "x_max")
 
     def __post_init__(self):
-        for name, m, l in (("J1", self.m1, self.l1), ("J2", self.m2, self.l2)):
-            if getattr(self, name) is None:
-                object.__setattr__(self, name, 4.0 / 3.0 * _number("m" + name[1], m) * _number("l" + name[1], l) ** 2)
         for field in dataclasses.fields(self):
-            value = _number(field.name, getattr(self, field.name))
-            if field.name in self._POSITIVE and not value > 0:
-                raise ValueError(f"Params.{field.name} must be > 0, got {value!r}")
-            if value < 0:
-                raise ValueError(f"Params.{field.name} must be >= 0, got {value!r}")
+            value = getattr(self, field.name)
+            if value is None and field.name in ("J1", "J2"):
+                continue
+            value = real(f"Params.{field.name}", value, low=0.0, strict_low=field.name in self._POSITIVE)
             object.__setattr__(self, field.name, value)
+        for j in "12":
+            if getattr(self, "J" + j) is None:
+                object.__setattr__(self, "J" + j, 4.0 / 3.0 * getattr(self, "m" + j) * getattr(self, "l" + j) ** 2)
 
-    def replace(self, **changes) -> "Params":
+    def replace(self, **changes) -> Params:
         """A copy with some fields changed (``J1``/``J2`` are recomputed unless given)."""
         values = dataclasses.asdict(self)
         for j in "12":
@@ -81,21 +96,20 @@ class Params:
                 values["J" + j] = None
         unknown = set(changes) - set(values)
         if unknown:
-            raise TypeError(f"unknown Params field(s) {sorted(unknown)}; fields are {sorted(values)}")
+            raise InputError(f"unknown Params field(s) {sorted(unknown)}; fields are {sorted(values)}")
         values.update(changes)
         return Params(**values)
 
-    def scaled_masses(self, factor: float) -> "Params":
+    def scaled_masses(self, factor: float) -> Params:
         """The same plant with every mass (carts and pendulums) multiplied by ``factor``."""
         return self.replace(M1=self.M1 * factor, M2=self.M2 * factor, m1=self.m1 * factor, m2=self.m2 * factor)
 
 
-def _number(name: str, value) -> float:
-    """``value`` as a finite float, or a ValueError naming the field."""
-    try:
-        result = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"Params.{name} must be a number, got {value!r}") from None
-    if not math.isfinite(result):
-        raise ValueError(f"Params.{name} must be finite, got {value!r}")
-    return result
+
+def as_params(params, name: str = "params") -> Params:
+    """``params`` if it is a `Params`, the default Table I `Params` if None, else an `InputError`."""
+    if params is None:
+        return Params()
+    if not isinstance(params, Params):
+        raise InputError(f"{name} must be a pdip_mj.Params, got {type(params).__name__}")
+    return params

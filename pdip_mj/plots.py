@@ -1,16 +1,15 @@
-"""Paper-style figures as PNG (matplotlib, no display): outputs with the ±x_max cart limits, controls with
-the ±u_max limits, several controllers overlaid."""
+"""Paper-style figures as PNG: outputs with the ±x_max cart limits, controls with the ±u_max limits, several
+controllers overlaid.  Figures are built with `matplotlib.figure.Figure`, not pyplot, so no display is needed
+and the user's matplotlib backend (a notebook's inline one) is left alone."""
 
 from __future__ import annotations
 
 import pathlib
 
-import matplotlib
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-
-from pdip_mj.runner import Trajectory  # noqa: E402
+from pdip_mj.params import CART_OUTPUTS
+from pdip_mj.trajectory import Trajectory
 
 _LABELS = ("$x_1$ (m)", r"$\theta_1$ (rad)", "$x_2$ (m)", r"$\theta_2$ (rad)")
 _STYLES = ("-", "--", ":", "-.")
@@ -18,12 +17,13 @@ _STYLES = ("-", "--", ":", "-.")
 
 def plot_outputs(trajectories: list[Trajectory], path, title: str = "") -> pathlib.Path:
     """Four panels y = [x1, θ1, x2, θ2] against t; dashed ±x_max on the cart panels."""
-    fig, axes = plt.subplots(4, 1, figsize=(7, 8), sharex=True)
+    fig = Figure(figsize=(7, 8))
+    axes = fig.subplots(4, 1, sharex=True)
     for k, tr in enumerate(trajectories):
         for i, ax in enumerate(axes):
             ax.plot(tr.t, tr.y[:, i], _STYLES[k % 4], label=tr.label)
     x_max = trajectories[0].params.x_max
-    for i in (0, 2):
+    for i in CART_OUTPUTS:
         for sign in (-1, 1):
             axes[i].axhline(sign * x_max, color="k", ls="--", lw=0.8)
     for ax, label in zip(axes, _LABELS):
@@ -37,7 +37,8 @@ def plot_outputs(trajectories: list[Trajectory], path, title: str = "") -> pathl
 
 def plot_controls(trajectories: list[Trajectory], path, title: str = "") -> pathlib.Path:
     """Two panels u1, u2 (N) as held over each control step; dashed ±u_max."""
-    fig, axes = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+    fig = Figure(figsize=(7, 5))
+    axes = fig.subplots(2, 1, sharex=True)
     for k, tr in enumerate(trajectories):
         for j, ax in enumerate(axes):
             ax.step(tr.t[:-1], tr.u[:, j], _STYLES[k % 4], where="post", label=tr.label)
@@ -58,5 +59,4 @@ def _save(fig, path) -> pathlib.Path:
     path = pathlib.Path(path)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path

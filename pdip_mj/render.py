@@ -23,10 +23,13 @@ from PIL import Image, ImageDraw, ImageFont
 
 from pdip_mj import gl
 from pdip_mj.disturbance import Disturbance
+from pdip_mj.errors import InputError, real
+from pdip_mj.files import check_writable_dir, writable_dir
 from pdip_mj.model import CAMERAS, COLOURS, PHYSICS_TIMESTEP, SUBSTEPS, build_model
-from pdip_mj.params import CONTROL_TIMESTEP
-from pdip_mj.runner import Trajectory, progress_bar, writable_dir
+from pdip_mj.params import CART_OUTPUTS, CONTROL_TIMESTEP
+from pdip_mj.progress import progress_bar
 from pdip_mj.task import Physics
+from pdip_mj.trajectory import Trajectory
 
 DEFAULT_FPS = 30.0
 DEFAULT_SIZE = (640, 480)  # width, height of one panel, pixels
@@ -49,23 +52,27 @@ QUALITY = {"fast": Quality(offsamples=0, preset="ultrafast", crf=23),
 
 
 def check_video_args(path, fps: float = DEFAULT_FPS, size=DEFAULT_SIZE, camera: str = DEFAULT_CAMERA,
-                     quality: str = "fast") -> pathlib.Path:
-    """Validate the video settings and that ``path`` can be written, before anything is simulated."""
+                     quality: str = "fast", poster: float | None = None, duration: float | None = None) -> pathlib.Path:
+    """Validate the video settings and that ``path`` can be written, before anything is simulated.
+
+    poster: a time in s within the run (``duration`` s long, when known), or None.
+    """
     path = pathlib.Path(path)
     if path.suffix.lower() != ".mp4":
-        raise ValueError(f"video path must end in .mp4, got {str(path)!r}")
-    if not (np.isfinite(fps) and 0 < fps <= 240):
-        raise ValueError(f"fps must be in (0, 240], got {fps!r}")
-    width, height = size
-    if not all(isinstance(n, (int, np.integer)) and 16 <= n <= 4096 and n % 2 == 0 for n in size):
-        raise ValueError(f"video size must be two even integers in [16, 4096] (H.264 4:2:0), got {size!r}")
+        raise InputError(f"video path must end in .mp4, got {str(path)!r}")
+    real("fps", fps, low=0.0, strict_low=True, high=240.0)
+    if not (len(size) == 2 and all(isinstance(n, (int, np.integer)) and 16 <= n <= 4096 and n % 2 == 0
+                                   for n in size)):
+        raise InputError(f"video size must be two even integers in [16, 4096] (H.264 4:2:0), got {size!r}")
     if camera not in CAMERAS:
-        raise ValueError(f"camera must be one of {sorted(CAMERAS)}, got {camera!r}")
+        raise InputError(f"camera must be one of {sorted(CAMERAS)}, got {camera!r}")
     if quality not in QUALITY:
-        raise ValueError(f"quality must be one of {sorted(QUALITY)}, got {quality!r}")
-    writable_dir(path.parent)
+        raise InputError(f"quality must be one of {sorted(QUALITY)}, got {quality!r}")
+    if poster is not None:
+        real("poster", poster, low=0.0, high=duration, unit="s (a time within the run)")
+    check_writable_dir(path.parent)
     if path.is_dir() or (path.exists() and not os.access(path, os.W_OK)):
-        raise ValueError(f"cannot write video {str(path)!r}")
+        raise InputError(f"cannot write video {str(path)!r}")
     return path
 
 
@@ -94,18 +101,19 @@ def write_video(trajectories, path, fps: float = DEFAULT_FPS, size=DEFAULT_SIZE,
     import imageio_ffmpeg
     import mediapy
 
-    path = check_video_args(path, fps, tuple(size), camera, quality)
     runs = [trajectories] if isinstance(trajectories, Trajectory) else list(trajectories)
     if not runs or not all(isinstance(tr, Trajectory) for tr in runs):
-        raise TypeError("write_video takes a pdip_mj.Trajectory or a list of them")
+        raise InputError("write_video takes a pdip_mj.Trajectory or a list of them")
+    path = check_video_args(path, fps, tuple(size), camera, quality, poster, min(tr.t[-1] for tr in runs))
+    writable_dir(path.parent)
     frames = min(len(frame_times(tr, fps)) for tr in runs)
     if frames == 0:
-        raise ValueError(f"a run of {min(tr.t[-1] for tr in runs):g} s is shorter than one frame at {fps:g} fps")
+        raise InputError(f"a run of {min(tr.t[-1] for tr in runs):g} s is shorter than one frame at {fps:g} fps")
     mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
     partial = path.with_name(f".{path.stem}.partial.mp4")
-    poster_frame = None if poster is None else int(np.clip(round(poster * fps), 0, frames - 1))
-    settings, painters = QUALITY[quality], []
-    try:
+    poster_frame = None if poster is None else min(int(round(poster * fps)), frames - 1)
+    settings, painters, poster_image = QUALITY[quality], [], None
+    try:  # interrupted anywhere (Ctrl-C, or SIGTERM under the CLI), no partial file is left and `path` is untouched
         painters.extend(_Panel(tr, fps, size, camera, settings) for tr in runs)
         with mediapy.VideoWriter(partial, shape=(size[1], size[0] * len(runs)), fps=fps, codec="h264",
                                  crf=settings.crf, ffmpeg_args=["-preset", settings.preset,
@@ -115,9 +123,11 @@ def write_video(trajectories, path, fps: float = DEFAULT_FPS, size=DEFAULT_SIZE,
                     image = np.concatenate([p.frame(i) for p in painters], axis=1)
                     writer.add_image(image)
                     if i == poster_frame:
-                        Image.fromarray(image).save(path.with_suffix(".png"))
+                        poster_image = Image.fromarray(image)
                     bar.update()
         os.replace(partial, path)
+        if poster_image is not None:
+            poster_image.save(path.with_suffix(".png"))
     finally:
         partial.unlink(missing_ok=True)
         for p in painters:
@@ -142,7 +152,7 @@ class _Panel:
         except Exception as error:  # no display, library or device: whatever the backend raises
             raise gl.unavailable(f"{type(error).__name__}: {error}") from error
         self.model, self.data, self.camera = model, mujoco.MjData(model), camera
-        self.overlay = _Overlay(size, trajectory)
+        self.overlay = Overlay(size, trajectory)
 
     def frame(self, i: int) -> np.ndarray:
         self.data.qpos[:] = self.q[i]
@@ -155,8 +165,14 @@ class _Panel:
             self.renderer.close()
 
 
-class _Overlay:
-    """Controller name and time (top left); u1, u2 against ±u_max and x1, x2 against ±x_max (bottom)."""
+class Overlay:
+    """Controller name and time (top left); u1, u2 against ±u_max and x1, x2 against ±x_max (bottom).
+
+    Gauge row 0 is u1, row 1 u2, row 2 the carts; `gauge` gives each one's box, `strip_top` the strip's top.
+    """
+
+    #: Gauge rows: (name, unit); the value's scale is u_max for N and x_max for m.
+    ROWS = (("u1", "N"), ("u2", "N"), ("x1, x2", "m"))
 
     def __init__(self, size, trajectory: Trajectory):
         self.width, self.height = size
@@ -166,7 +182,18 @@ class _Overlay:
         self.colours = {j: tuple(round(255 * c) for c in COLOURS[f"cart{j}"][:3]) for j in (1, 2)}
         self.k_max = len(trajectory.u) - 1
 
+    @property
+    def strip_top(self) -> float:
+        """Top of the gauge strip, pixels from the top of the frame."""
+        return self.height - 86 * self.s
+
+    def gauge(self, row: int) -> tuple[float, float, float, float]:
+        """Box (left, top, right, bottom) of gauge ``row``, in pixels; its centre line is zero."""
+        y = self.strip_top + (8 + 26 * row) * self.s
+        return 92 * self.s, y + 2 * self.s, self.width - 120 * self.s, y + 16 * self.s
+
     def draw(self, frame: np.ndarray, t: float, q: np.ndarray) -> np.ndarray:
+        """``frame`` with the overlay for time ``t`` and positions ``q`` drawn on it."""
         tr, s, w, h = self.trajectory, self.s, self.width, self.height
         p = tr.params
         u = tr.u[min(int(t / CONTROL_TIMESTEP + 1e-9), self.k_max)]
@@ -176,16 +203,15 @@ class _Overlay:
                             6 * s, fill=(255, 255, 255, 200))
         d.text((16 * s, 12 * s), tr.label, fill=(20, 20, 20), font=self.big)
         d.text((16 * s, 38 * s), f"t = {t:5.2f} s", fill=(50, 50, 50), font=self.small)
-        top = h - 86 * s
-        d.rectangle([0, top, w, h], fill=(255, 255, 255, 200))
-        x0, x1 = 92 * s, w - 120 * s  # gauge extent
-        mid, half = (x0 + x1) / 2, (x1 - x0) / 2
-        for row, (name, value, scale, unit) in enumerate(
-                (("u1", [u[0]], p.u_max, "N"), ("u2", [u[1]], p.u_max, "N"), ("x1, x2", [q[0], q[2]], p.x_max, "m"))):
-            y = top + (8 + 26 * row) * s
+        d.rectangle([0, self.strip_top, w, h], fill=(255, 255, 255, 200))
+        values = ([u[0]], [u[1]], list(q[list(CART_OUTPUTS)]))
+        for row, ((name, unit), value) in enumerate(zip(self.ROWS, values)):
+            scale = p.u_max if unit == "N" else p.x_max
+            x0, top, x1, bottom = self.gauge(row)
+            mid, half, y = (x0 + x1) / 2, (x1 - x0) / 2, top - 2 * s
             d.text((10 * s, y), f"{name} ±{scale:g} {unit}", fill=(30, 30, 30), font=self.small)
             saturated = any(abs(v) >= scale - 1e-9 for v in value)
-            d.rectangle([x0, y + 2 * s, x1, y + 16 * s], outline=(200, 30, 30) if saturated else (110, 110, 110),
+            d.rectangle([x0, top, x1, bottom], outline=(200, 30, 30) if saturated else (110, 110, 110),
                         width=max(1, round(s)))
             d.line([mid, y, mid, y + 18 * s], fill=(110, 110, 110), width=max(1, round(s)))
             if unit == "N":
@@ -214,7 +240,7 @@ def _replay(tr: Trajectory) -> tuple[np.ndarray, np.ndarray]:
             physics.step()
             q.append(physics.data.qpos.copy())
         if not np.allclose(physics.state(), tr.x[k + 1], rtol=0, atol=1e-9):
-            raise ValueError(f"the trajectory does not replay at t = {tr.t[k + 1]:.2f} s: it must come from "
+            raise InputError(f"the trajectory does not replay at t = {tr.t[k + 1]:.2f} s: it must come from "
                              "pdip_mj.simulate, unmodified, with its plant params and disturbance")
     return np.arange(len(q)) * PHYSICS_TIMESTEP, np.array(q)
 

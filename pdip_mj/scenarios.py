@@ -12,7 +12,8 @@ import numpy as np
 
 from pdip_mj import paper
 from pdip_mj.disturbance import Disturbance
-from pdip_mj.params import Params
+from pdip_mj.errors import InputError
+from pdip_mj.params import DEFAULT_DURATION, Params
 
 #: Dry friction used by the ``dry-friction`` scenarios: 0.05 N on each cart, 5e-4 N·m at each pivot.
 DRY_FRICTION = {"Fc1": 0.05, "Fc2": 0.05, "Tc1": 5e-4, "Tc2": 5e-4}
@@ -28,7 +29,7 @@ class Scenario:
     noise_snr_db: float | None = None
     disturbance: Disturbance | None = None
     plant: Params = dataclasses.field(default_factory=Params)
-    duration: float = 10.0
+    duration: float = DEFAULT_DURATION
 
     def run_kwargs(self) -> dict:
         """Keyword arguments of `pdip_mj.simulate` for this scenario (all but the controller)."""
@@ -55,11 +56,11 @@ def _beyond_paper() -> list[Scenario]:
     dry = Params(**DRY_FRICTION)
     cases = [("push", "constant 0.5 N push on cart 1 from x̄", push, Params(), paper.X_BAR, 15.0),
              ("gust", "1-cos wind gust of 1 s: 1 N on each cart, 0.02 N·m on each pendulum", gust, Params(),
-              paper.X_BAR, 10.0),
+              paper.X_BAR, DEFAULT_DURATION),
              ("mass+20", "plant 20 % heavier (all masses) than the design model, from x̿", None, heavy,
               paper.X_BARBAR, 15.0),
              ("dry-friction", "dry friction 0.05 N on the carts, 5e-4 N·m at the pivots, from x̿", None, dry,
-              paper.X_BARBAR, 10.0)]
+              paper.X_BARBAR, DEFAULT_DURATION)]
     out = []
     for name, text, dist, plant, x0, duration in cases:
         for controller in ("ofmpc", "lqr"):
@@ -74,5 +75,5 @@ SCENARIOS = {s.name: s for s in _paper_and_lqr() + _beyond_paper()}
 
 def get(name: str) -> Scenario:
     if name not in SCENARIOS:
-        raise ValueError(f"unknown scenario {name!r}; scenarios: {', '.join(SCENARIOS)}")
+        raise InputError(f"unknown scenario {name!r}; scenarios: {', '.join(SCENARIOS)}")
     return SCENARIOS[name]

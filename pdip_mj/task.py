@@ -27,13 +27,15 @@ from dm_control.utils import containers, rewards
 from dm_env import specs
 
 from pdip_mj.disturbance import Disturbance
+from pdip_mj.errors import InputError, integer, real, vector
 from pdip_mj.model import build_model
-from pdip_mj.params import CONTROL_TIMESTEP, Params
+from pdip_mj.params import CART_OUTPUTS, CONTROL_TIMESTEP, DEFAULT_DURATION, OUTPUTS, POLE_OUTPUTS, Params, as_params
 
 #: Joint names in ``qpos`` order: the generalised coordinates q of the paper.
-JOINTS = ("x1", "theta1", "x2", "theta2")
-CARTS, POLES, ACTUATORS = ("x1", "x2"), ("theta1", "theta2"), ("u1", "u2")
-DEFAULT_TIME_LIMIT = 10.0  # s
+JOINTS = OUTPUTS
+CARTS, POLES = tuple(JOINTS[i] for i in CART_OUTPUTS), tuple(JOINTS[i] for i in POLE_OUTPUTS)
+#: The measurement noise's SNR must lie in this range, dB (outside it σ over- or underflows).
+NOISE_SNR_RANGE_DB = (-100.0, 300.0)
 
 SUITE = containers.TaggedTasks()
 
@@ -58,7 +60,7 @@ class Physics(dm_mujoco.Physics):
             super().step(1)
 
     @classmethod
-    def from_params(cls, params: Params | None = None) -> "Physics":
+    def from_params(cls, params: Params | None = None) -> Physics:
         """A `Physics` of the MJCF compiled for ``params`` (default Table I)."""
         return cls.from_model(wrapper.MjModel(build_model(params)))
 
@@ -121,25 +123,37 @@ class Balance(base.Task):
     def __init__(self, params: Params | None = None, initial_state=None, random=None,
                  noise_snr_db: float | None = None, noise_std: float | None = None,
                  disturbance: Disturbance | None = None):
-        self._params = Params() if params is None else params
-        if not isinstance(self._params, Params):
-            raise TypeError(f"params must be a pdip_mj.Params, got {type(self._params).__name__}")
+        self._params = as_params(params)
         self._initial_state = None if initial_state is None else check_state(initial_state, self._params)
         if noise_snr_db is not None and noise_std is not None:
-            raise ValueError("give noise_snr_db or noise_std, not both")
-        if noise_snr_db is not None and not np.isfinite(noise_snr_db):
-            raise ValueError(f"noise_snr_db must be finite, got {noise_snr_db!r}")
-        if noise_std is not None and not (np.isfinite(noise_std) and noise_std >= 0):
-            raise ValueError(f"noise_std must be finite and >= 0, got {noise_std!r}")
+            raise InputError("give noise_snr_db or noise_std, not both")
+        if noise_snr_db is not None:
+            low, high = NOISE_SNR_RANGE_DB
+            noise_snr_db = real("noise_snr_db", noise_snr_db, low=low, high=high, unit="dB")
+        if noise_std is not None:
+            noise_std = real("noise_std", noise_std, low=0.0)
         if disturbance is not None and not isinstance(disturbance, Disturbance):
-            raise TypeError(f"disturbance must be a pdip_mj.Disturbance, got {type(disturbance).__name__}")
-        self._noise_snr_db, self._noise_std_given, self.disturbance = noise_snr_db, noise_std, disturbance
-        self.noise_std = 0.0 if noise_std is None else float(noise_std)
+            raise InputError(f"disturbance must be a pdip_mj.Disturbance, got {type(disturbance).__name__}")
+        if random is not None and not isinstance(random, np.random.RandomState):
+            random = integer("random (the seed)", random, low=0)
+        self._noise_snr_db, self.disturbance = noise_snr_db, disturbance
+        self.noise_std = 0.0 if noise_std is None else noise_std
+        self._noise = np.zeros(4)
         super().__init__(random=random)
 
     @property
     def params(self) -> Params:
         return self._params
+
+    @property
+    def visualize_reward(self) -> bool:
+        return False
+
+    @visualize_reward.setter
+    def visualize_reward(self, value) -> None:
+        if value:
+            raise InputError("the balance task does not support visualize_reward: the geoms' colours say which "
+                             "cart is which (1 blue, 2 orange), and reward colouring would overwrite them")
 
     def initialize_episode(self, physics: Physics) -> None:
         if self._initial_state is not None:
@@ -152,29 +166,35 @@ class Balance(base.Task):
         if self._noise_snr_db is not None:
             rms = float(np.sqrt(np.mean(x0[:4] ** 2)))
             if rms == 0.0:
-                raise ValueError("noise_snr_db is relative to the initial output's power, which is zero here; "
+                raise InputError("noise_snr_db is relative to the initial output's power, which is zero here; "
                                  "give noise_std instead")
             self.noise_std = rms / 10.0 ** (self._noise_snr_db / 20.0)
+        self._draw_noise()
         super().initialize_episode(physics)
 
+    def _draw_noise(self) -> None:
+        """The sensor noise of the coming observation, drawn once per step (so reading it twice is the same)."""
+        self._noise = self.noise_std * self.random.randn(4) if self.noise_std else np.zeros(4)
+
     def action_spec(self, physics: Physics) -> specs.BoundedArray:
-        u = self._params.u_max
-        return specs.BoundedArray((2,), np.float64, np.full(2, -u), np.full(2, u), name=",".join(ACTUATORS))
+        """The cart forces [u1, u2] in N, bounded by the actuators' ``ctrlrange`` (±u_max)."""
+        low, high = physics.model.actuator_ctrlrange.T
+        return specs.BoundedArray((physics.model.nu,), np.float64, low.copy(), high.copy(),
+                                  name=",".join(physics.model.id2name(i, "actuator") for i in range(physics.model.nu)))
 
     def before_step(self, action, physics: Physics) -> None:
         physics.set_control(check_action(action))
 
+    def after_step(self, physics: Physics) -> None:
+        self._draw_noise()
+
     def get_observation(self, physics: Physics) -> collections.OrderedDict:
+        """``position``, ``velocity`` and ``measured``; the spec is inferred from it (so ``flat_observation`` works)."""
         obs = collections.OrderedDict()
         obs["position"] = physics.generalized_position()
         obs["velocity"] = physics.generalized_velocity()
-        obs["measured"] = obs["position"] + self.noise_std * self.random.randn(4) if self.noise_std else \
-            obs["position"].copy()
+        obs["measured"] = obs["position"] + self._noise
         return obs
-
-    def observation_spec(self, physics: Physics) -> collections.OrderedDict:
-        return collections.OrderedDict((name, specs.Array((4,), np.float64, name=name))
-                                       for name in ("position", "velocity", "measured"))
 
     def get_reward(self, physics: Physics) -> float:
         """Smooth reward in [0, 1], 1 only upright, centred, at rest and unforced (cf. cartpole)."""
@@ -187,38 +207,37 @@ class Balance(base.Task):
 
 
 def check_state(x0, params: Params) -> np.ndarray:
-    """x0 as a float array of 8 finite values with both carts on the rails, else a ValueError."""
-    x = np.asarray(x0, dtype=float).ravel() if np.ndim(x0) else np.array([x0], dtype=float)
-    if x.shape != (8,):
-        raise ValueError(f"initial_state needs 8 values [x1, θ1, x2, θ2, ẋ1, θ̇1, ẋ2, θ̇2], got {x.size}")
-    if not np.all(np.isfinite(x)):
-        raise ValueError(f"initial_state must be finite, got {x.tolist()}")
-    carts = x[[0, 2]]
+    """x0 as a float array of 8 finite values with both carts on the rails, else an `InputError`."""
+    x = vector("initial_state", x0, 8, "[x1, θ1, x2, θ2, ẋ1, θ̇1, ẋ2, θ̇2] (m, rad, m/s, rad/s)")
+    carts = x[list(CART_OUTPUTS)]
     if np.any(np.abs(carts) > params.x_max):
-        raise ValueError(f"initial_state puts a cart outside the rails: x1, x2 = {carts.tolist()} m, "
+        raise InputError(f"initial_state puts a cart outside the rails: x1, x2 = {carts.tolist()} m, "
                          f"|x_j| ≤ x_max = {params.x_max} m")
     return x
 
 
 def check_action(action) -> np.ndarray:
-    """The action as 2 finite cart forces, else a ValueError (bounds are MuJoCo's ctrlrange)."""
-    u = np.asarray(action, dtype=float)
-    if u.shape != (2,):
-        raise ValueError(f"action must be the 2 cart forces [u1, u2] in N, got shape {u.shape}")
-    if not np.all(np.isfinite(u)):
-        raise ValueError(f"action must be finite, got {u.tolist()}")
-    return u
+    """The action as 2 finite cart forces, else an `InputError` (bounds are MuJoCo's ctrlrange)."""
+    return vector("action", action, 2, "[u1, u2], the cart forces in N")
+
+
+def check_time_limit(time_limit) -> float:
+    """A positive number of seconds, or ``inf`` (an episode that never ends, as in dm_control)."""
+    if isinstance(time_limit, float) and time_limit == float("inf"):
+        return time_limit
+    return real("time_limit", time_limit, low=0.0, strict_low=True, unit="s")
 
 
 @SUITE.add("benchmarking")
-def balance(time_limit: float = DEFAULT_TIME_LIMIT, params: Params | None = None, initial_state=None,
+def balance(time_limit: float = DEFAULT_DURATION, params: Params | None = None, initial_state=None,
             random=None, noise_snr_db: float | None = None, noise_std: float | None = None,
             disturbance: Disturbance | None = None, environment_kwargs: dict | None = None) -> control.Environment:
     """Balance both pendulums from ``initial_state`` (default: small random near-upright start)."""
     task = Balance(params=params, initial_state=initial_state, random=random, noise_snr_db=noise_snr_db,
                    noise_std=noise_std, disturbance=disturbance)
     physics = Physics.from_params(task.params)
-    kwargs = {"time_limit": time_limit, "control_timestep": CONTROL_TIMESTEP, **(environment_kwargs or {})}
+    kwargs = {"time_limit": check_time_limit(time_limit), "control_timestep": CONTROL_TIMESTEP,
+              **(environment_kwargs or {})}
     return control.Environment(physics, task, **kwargs)
 
 
@@ -226,20 +245,20 @@ def load(task_name: str = "balance", task_kwargs: dict | None = None,
          environment_kwargs: dict | None = None) -> control.Environment:
     """The `control.Environment` of task ``task_name`` (see `SUITE`), like ``dm_control.suite.load``.
 
-    ``task_kwargs`` go to the task factory (``params``, ``initial_state``, ``random``, ``noise_snr_db``,
-    ``noise_std``, ``disturbance``);
-    ``environment_kwargs`` to `control.Environment` (``time_limit`` in s, default 10).
+    ``task_kwargs`` go to the task factory: ``time_limit`` (s, default 10; where ``dm_control.suite.load``
+    takes it), ``params``, ``initial_state``, ``random``, ``noise_snr_db``, ``noise_std``, ``disturbance``.
+    ``environment_kwargs`` go to `control.Environment` (``flat_observation``, ...; ``time_limit`` is
+    accepted there too, but not in both).
     """
     if task_name not in SUITE:
-        raise ValueError(f"unknown task {task_name!r}; tasks: {', '.join(SUITE)}")
-    task_kwargs = dict(task_kwargs or {})
-    for reserved in ("environment_kwargs", "time_limit"):
-        if reserved in task_kwargs:
-            raise TypeError(f"pass {reserved!r} through environment_kwargs, not task_kwargs")
-    allowed = {"params", "initial_state", "random", "noise_snr_db", "noise_std", "disturbance"}
+        raise InputError(f"unknown task {task_name!r}; tasks: {', '.join(SUITE)}")
+    task_kwargs, environment_kwargs = dict(task_kwargs or {}), dict(environment_kwargs or {})
+    allowed = {"time_limit", "params", "initial_state", "random", "noise_snr_db", "noise_std", "disturbance"}
     unknown = set(task_kwargs) - allowed
     if unknown:
         raise TypeError(f"unknown task_kwargs {sorted(unknown)}; known: {sorted(allowed)}")
-    environment_kwargs = dict(environment_kwargs or {})
-    time_limit = environment_kwargs.pop("time_limit", DEFAULT_TIME_LIMIT)
-    return SUITE[task_name](time_limit=time_limit, environment_kwargs=environment_kwargs, **task_kwargs)
+    if "time_limit" in environment_kwargs:
+        if "time_limit" in task_kwargs:
+            raise InputError("time_limit given in both task_kwargs and environment_kwargs; give it once")
+        task_kwargs["time_limit"] = environment_kwargs.pop("time_limit")
+    return SUITE[task_name](environment_kwargs=environment_kwargs, **task_kwargs)

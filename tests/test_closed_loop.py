@@ -3,9 +3,8 @@
 import numpy as np
 import pytest
 
-import controllers
 import pdip_mj
-from pdip_mj import Disturbance, Params, paper, scenarios
+from pdip_mj import Disturbance, Params, controllers, paper, scenarios
 
 
 def _within_from(tr, band, before):

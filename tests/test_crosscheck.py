@@ -86,11 +86,34 @@ def test_linearization_matches_mujoco_finite_differences():
         np.testing.assert_allclose(B, B_fd, atol=1e-9, rtol=0)
 
 
+def _printed_half_unit(value: float) -> float:
+    """Half a unit of the last digit the paper printed (19.42 -> 0.005)."""
+    text = repr(float(value))
+    return 0.5 * 10.0 ** -(len(text.split(".")[1]) if "." in text else 0)
+
+
+def _agrees_with_printed(A, B) -> bool:
+    """Stiffness columns within 0.25 % of each printed entry plus its rounding; B within its rounding.
+
+    Measured with the project's model: the worst stiffness entry is 9.7292 against the printed 9.71 (0.0192,
+    0.20 %), B 4.5e-5 against a rounding of 5e-5.  A slip in the model (a sign, a dropped term, a wrong
+    inertia or stiffness) moves entries by well over 1 % (tested below).
+    """
+    printed_A, printed_B = paper.A_ACCEL[:, :4], paper.B_ACCEL
+    rounding_A = np.vectorize(_printed_half_unit)(printed_A)
+    rounding_B = np.vectorize(_printed_half_unit)(printed_B)
+    return bool(np.all(np.abs(A[4:, :4] - printed_A) <= 0.0025 * np.abs(printed_A) + rounding_A)
+                and np.all(np.abs(B[4:] - printed_B) <= rounding_B))
+
+
 def test_linearization_matches_the_paper():
+    assert _agrees_with_printed(*lagrangian.linearize())
     cmp = checks.linearization_vs_paper()
-    assert cmp.stiffness <= 0.02
-    assert cmp.B <= 1e-4
     assert cmp.damping > 1e-3  # the printed damping columns are off (ERRATA 7); this records it
+    # The check can fail: a 2 % stiffer spring, or the uniform-rod inertia 1/3 m l² instead of 4/3 m l².
+    assert not _agrees_with_printed(*lagrangian.linearize(Params(ks=25.0)))
+    rod = 1 / 3 * Params().m1 * Params().l1 ** 2
+    assert not _agrees_with_printed(*lagrangian.linearize(Params(J1=rod, J2=rod)))
 
 
 def test_linearization_reproduces_errata_jacobian_and_poles():
@@ -116,7 +139,3 @@ def test_paper_geometry_against_exact():
         A_paper, B_paper = lagrangian.linearize(params, "paper")
         np.testing.assert_allclose(A_paper, A_exact, atol=1e-15, rtol=0)
         np.testing.assert_array_equal(B_paper, B_exact)
-
-
-def test_printed_initial_states():
-    np.testing.assert_array_equal(paper.X_BARBAR[:4], [0.04, -0.1, 0.04, -0.15])

@@ -62,7 +62,8 @@ def test_table_one_values(model):
 def test_actuators_are_unit_force_motors_on_the_carts(model):
     for j in (1, 2):
         act = model.actuator(f"u{j}")
-        assert act.trntype == mujoco.mjtTrn.mjTRN_JOINT and act.trnid[0] == _id(model, mujoco.mjtObj.mjOBJ_JOINT, f"x{j}")
+        assert act.trntype == mujoco.mjtTrn.mjTRN_JOINT
+        assert act.trnid[0] == _id(model, mujoco.mjtObj.mjOBJ_JOINT, f"x{j}")
         np.testing.assert_array_equal(act.gear[:1], [1])
         np.testing.assert_array_equal(act.ctrlrange, [-5, 5])
         assert act.ctrllimited
@@ -115,13 +116,28 @@ def test_committed_xml_is_the_generated_one():
     assert model_path().read_text() == to_xml(), "models/pdip.xml is stale: run `pdip-mj export-model`"
 
 
-def test_xml_is_the_same_model_as_build_model(model):
-    """Same model, to the 6 significant digits MuJoCo's XML writer prints (relative error <= 5e-6)."""
+def test_xml_loads_the_same_model_as_build_model(model):
+    """Every number of the model loaded from models/pdip.xml equals build_model()'s, so q̈ does too (<= 1e-12)."""
     loaded = mujoco.MjModel.from_xml_path(str(model_path()))
-    for field in ("body_mass", "body_inertia", "body_ipos", "body_pos", "site_pos", "jnt_axis", "jnt_range",
-                  "dof_damping", "dof_frictionloss", "tendon_stiffness", "tendon_lengthspring",
-                  "actuator_gear", "actuator_ctrlrange", "geom_size", "geom_rgba", "cam_pos", "cam_quat"):
-        np.testing.assert_allclose(getattr(loaded, field), getattr(model, field), rtol=5e-6, atol=1e-9,
-                                   err_msg=field)
-    assert (loaded.opt.timestep, loaded.opt.integrator) == (model.opt.timestep, model.opt.integrator)
-    assert (loaded.nq, loaded.ntendon, loaded.nu, loaded.ngeom) == (model.nq, model.ntendon, model.nu, model.ngeom)
+    arrays = [name for name in dir(model) if not name.startswith("_")
+              and isinstance(getattr(model, name), np.ndarray) and getattr(model, name).dtype.kind in "fiu"]
+    assert len(arrays) > 100
+    differing = [name for name in arrays if not np.array_equal(getattr(loaded, name), getattr(model, name))]
+    assert differing == []
+    data = {m: mujoco.MjData(m) for m in (model, loaded)}
+    rng, worst = np.random.default_rng(0), 0.0
+    for _ in range(50):
+        q, qdot, u = rng.uniform(-0.5, 0.5, 4), rng.uniform(-2, 2, 4), rng.uniform(-5, 5, 2)
+        qacc = []
+        for m, d in data.items():
+            d.qpos[:], d.qvel[:], d.ctrl[:] = q, qdot, u
+            mujoco.mj_forward(m, d)
+            qacc.append(d.qacc.copy())
+        worst = max(worst, np.linalg.norm(qacc[1] - qacc[0]) / np.linalg.norm(qacc[0]))
+    assert worst <= 1e-12  # measured: 0 (bit-equal); the 6-digit file of before was 2.2e-7 off
+
+
+def test_pendulum_inertia_stays_valid_for_a_tiny_mass():
+    """The rod's own-axis inertia is capped at J, so MuJoCo's triangle inequality holds even for m = 1e-9 kg."""
+    tiny = build_model(Params(m1=1e-9))
+    assert tiny.body("pole1").inertia[2] <= tiny.body("pole1").inertia[0]

@@ -1,10 +1,11 @@
 """Params: Table I defaults, derived inertia, explicit validation."""
 
 import math
+import re
 
 import pytest
 
-from pdip_mj import Params
+from pdip_mj import InputError, Params
 
 
 def test_defaults_are_table_one():
@@ -48,13 +49,14 @@ def test_friction_may_be_zero_not_negative(field):
         Params(**{field: -0.1})
 
 
-def test_non_numbers_rejected():
-    with pytest.raises(ValueError, match="Params.ks must be a number, got 'stiff'"):
-        Params(ks="stiff")
+@pytest.mark.parametrize("value", ["stiff", None, True, [1.0]])
+def test_non_numbers_rejected(value):
+    with pytest.raises(InputError, match=f"Params.M1 must be a number, got {re.escape(repr(value))}"):
+        Params(M1=value)
 
 
 def test_replace_rejects_unknown_fields():
-    with pytest.raises(TypeError, match="unknown Params field"):
+    with pytest.raises(InputError, match="unknown Params field"):
         Params().replace(mass=1.0)
 
 

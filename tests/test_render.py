@@ -11,8 +11,8 @@ import imageio_ffmpeg
 import numpy as np
 import pytest
 
-import controllers
-from pdip_mj import gl, paper, render, simulate
+import pdip_mj
+from pdip_mj import controllers, gl, paper, render, simulate
 from pdip_mj.cli import main
 from pdip_mj.params import CONTROL_TIMESTEP
 
@@ -103,17 +103,17 @@ def test_a_trajectory_that_does_not_replay_is_refused(run):
 
 def test_overlay_shows_name_time_inputs_and_carts(run):
     size = (640, 480)
-    overlay = render._Overlay(size, run)
+    overlay = render.Overlay(size, run)
     k = 4  # a step where u1 is neither 0 nor saturated
     u1 = run.u[k, 0]
     assert 0.5 < abs(u1) < run.params.u_max - 0.5
     drawn = overlay.draw(np.zeros((480, 640, 3), np.uint8), k * CONTROL_TIMESTEP, run.x[k, :4])
     assert drawn[10:60, 10:140].mean() > 150, "no title box"
-    assert drawn[400:, :].mean() > 150, "no gauge strip"
+    assert drawn[int(overlay.strip_top) + 1:, :].mean() > 150, "no gauge strip"
     # the u1 bar runs from the gauge centre to u1 / u_max of the half-width, in cart 1's colour
-    row = drawn[400 + 9]
+    x0, top, x1, bottom = overlay.gauge(0)
+    row = drawn[int((top + bottom) / 2)]
     blue = np.nonzero(_colour_class(row[None], "blue")[0])[0]
-    x0, x1 = 92, 640 - 120
     expected = abs(u1) / run.params.u_max * (x1 - x0) / 2
     assert abs((blue.max() - blue.min()) - expected) <= 3
     assert (blue.mean() > (x0 + x1) / 2) == (u1 > 0)
@@ -137,7 +137,7 @@ def test_side_by_side_comparison(run, tmp_path):
 def test_bad_video_settings_are_refused(run, tmp_path, kwargs, match):
     args = {"path": "run.mp4", **kwargs}
     args["path"] = tmp_path / args["path"]
-    with pytest.raises(ValueError, match=match):
+    with pytest.raises(pdip_mj.InputError, match=match):
         render.write_video(run, **args)
 
 
@@ -211,7 +211,7 @@ def test_broken_egl_falls_back_to_osmesa(tmp_path):
     env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
     env["__EGL_VENDOR_LIBRARY_FILENAMES"] = str(tmp_path / "none.json")
     video = tmp_path / "v.mp4"
-    code = ("import os, pdip_mj, controllers; from pdip_mj import render; print(os.environ['MUJOCO_GL']); "
+    code = ("import os, pdip_mj; from pdip_mj import controllers, render; print(os.environ['MUJOCO_GL']); "
             f"render.write_video(pdip_mj.simulate(controllers.make('lqr'), duration=0.2), {str(video)!r}, "
             "size=(64, 48), progress=False)")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)

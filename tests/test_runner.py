@@ -6,9 +6,8 @@ import json
 import numpy as np
 import pytest
 
-import controllers
 import pdip_mj
-from pdip_mj import Disturbance, paper
+from pdip_mj import Disturbance, controllers, paper
 from pdip_mj.cli import main
 
 
@@ -80,7 +79,8 @@ def test_cli_simulate_scenario_with_plots(tmp_path, capsys):
     for name in ("trajectory.csv", "summary.json", "lqr_trajectory.csv", "lqr_summary.json", "outputs.png",
                  "control.png"):
         assert (tmp_path / name).stat().st_size > 0, name
-    assert "ofmpc: settling" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "OfMPC: settling" in out and "LQR: settling" in out
 
 
 def test_cli_simulate_options(tmp_path):

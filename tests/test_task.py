@@ -110,8 +110,11 @@ def test_reward_is_one_only_at_rest_upright():
 
 # Bad input: each gets a clear error.
 @pytest.mark.parametrize("x0, message", [
-    (np.zeros(7), "needs 8 values"),
-    (np.zeros(9), "needs 8 values"),
+    (np.zeros(7), "needs 8 numbers"),
+    (np.zeros(9), "needs 8 numbers"),
+    (["a"] * 8, "needs 8 numbers"),
+    ([np.zeros(8).tolist()], r"needs 8 numbers .* got shape \(1, 8\)"),
+    ([[0, 0], [0]], "needs 8 numbers"),
     ([0, np.nan, 0, 0, 0, 0, 0, 0], "must be finite"),
     ([0, 0, 0, 0, np.inf, 0, 0, 0], "must be finite"),
     ([1.2, 0, 0, 0, 0, 0, 0, 0], "outside the rails"),
@@ -136,7 +139,7 @@ def test_bad_action(env, action, message):
 def test_bad_params():
     with pytest.raises(ValueError, match="Params.m1 must be > 0"):
         pdip_mj.load(task_kwargs={"params": Params(m1=-0.1)})
-    with pytest.raises(TypeError, match="must be a pdip_mj.Params"):
+    with pytest.raises(pdip_mj.InputError, match="must be a pdip_mj.Params"):
         pdip_mj.load(task_kwargs={"params": {"m1": 0.1}})
 
 

@@ -1,0 +1,62 @@
+"""`InputError`, and the validators that raise it, so every bad input is named in one clear message.
+
+A validator takes the input's name (as the user wrote it: ``duration``, ``Params.M1``, ``--fps``) and its
+value, and returns the value converted (a float, an int, an array) or raises `InputError`.  The CLI turns
+an `InputError`, and only it, into one line and exit status 2; any other exception is a bug and keeps
+its traceback.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+
+import numpy as np
+
+
+class InputError(ValueError):
+    """An input the package cannot accept; the message names the input and says what it takes."""
+
+
+def real(name: str, value, *, low: float | None = None, high: float | None = None, strict_low: bool = False,
+         unit: str = "") -> float:
+    """``value`` as a finite float in [low, high] (``strict_low``: > low), else an `InputError`.
+
+    Strings, ``None`` and booleans are refused rather than coerced (``True`` is not a mass).
+    """
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise InputError(f"{name} must be a number{_unit(unit)}, got {value!r}")
+    result = float(value)
+    if not math.isfinite(result):
+        raise InputError(f"{name} must be finite, got {value!r}")
+    if low is not None and (result <= low if strict_low else result < low):
+        raise InputError(f"{name} must be {'>' if strict_low else '>='} {low:g}{_unit(unit)}, got {value!r}")
+    if high is not None and result > high:
+        raise InputError(f"{name} must be <= {high:g}{_unit(unit)}, got {value!r}")
+    return result
+
+
+def integer(name: str, value, *, low: int | None = None) -> int:
+    """``value`` as an int (an integral number, not a bool or string) >= low, else an `InputError`."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
+        raise InputError(f"{name} must be an integer, got {value!r}")
+    if low is not None and value < low:
+        raise InputError(f"{name} must be an integer >= {low}, got {value!r}")
+    return int(value)
+
+
+def vector(name: str, value, size: int, what: str) -> np.ndarray:
+    """``value`` as a flat float array of ``size`` finite numbers, else an `InputError` saying ``what`` it holds."""
+    try:
+        array = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} needs {size} numbers {what}, got {value!r}") from None
+    if array.shape != (size,):
+        raise InputError(f"{name} needs {size} numbers {what}, got shape {array.shape}: {value!r}")
+    if not np.isfinite(array).all():
+        raise InputError(f"{name} must be finite, got {array.tolist()}")
+    return array
+
+
+def _unit(unit: str) -> str:
+    return f" {unit}" if unit else ""

@@ -1,0 +1,32 @@
+"""Output folders: checked writable before any work starts, so a run never ends unable to save."""
+
+from __future__ import annotations
+
+import pathlib
+import tempfile
+
+from pdip_mj.errors import InputError
+
+
+def check_writable_dir(path) -> pathlib.Path:
+    """``path`` as a folder that exists and is writable, or could be created; nothing is created here."""
+    out = pathlib.Path(path)
+    existing = next((p for p in (out, *out.parents) if p.exists()), pathlib.Path("."))
+    if not existing.is_dir():
+        raise InputError(f"cannot write to output folder {str(out)!r}: {str(existing)!r} is a file")
+    try:
+        with tempfile.NamedTemporaryFile(dir=existing):
+            pass
+    except OSError as error:
+        raise InputError(f"cannot write to output folder {str(out)!r}: {error.strerror or error}") from None
+    return out
+
+
+def writable_dir(path) -> pathlib.Path:
+    """``path`` as a folder, created if needed and checked writable."""
+    out = check_writable_dir(path)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise InputError(f"cannot write to output folder {str(out)!r}: {error.strerror or error}") from None
+    return out

@@ -1,0 +1,128 @@
+"""`Trajectory`: one closed-loop run sampled at the control steps, its summary and its files."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import pathlib
+
+import numpy as np
+
+from pdip_mj.params import CART_OUTPUTS, OUTPUTS, POLE_OUTPUTS, STATES, Params
+
+#: Settling band: every output within 1 cm (carts) and 0.01 rad (pendulums) of zero.
+SETTLING_BAND = np.array([0.01, 0.01, 0.01, 0.01])
+#: Window at the end of a run over which the steady-state offset is averaged, s.
+STEADY_WINDOW = 1.0
+
+SUMMARY_DOC = {
+    "settling_time_s": f"earliest t after which |x_j| <= {SETTLING_BAND[CART_OUTPUTS[0]]:g} m and "
+                       f"|theta_j| <= {SETTLING_BAND[POLE_OUTPUTS[0]]:g} rad until the end; null: never",
+    "input_violations": "control steps with |u_j| > u_max",
+    "cart_limit_violations": "control steps with |x_j| > x_max",
+    "iae": "integral of |y_i| dt over the run (rectangle rule at T_s)",
+    "ise": "integral of y_i^2 dt over the run",
+    "steady_state_offset": f"mean of y_i over the last {STEADY_WINDOW:g} s",
+    "solve_time_us": "wall time of the whole controller step (estimate, QP data, solve, fallback), microseconds",
+    "diverged_at_s": "time at which MuJoCo found the physics diverged and the run was ended; null: it did not",
+}
+
+
+@dataclasses.dataclass
+class Trajectory:
+    """One closed-loop run, sampled at the control steps.
+
+    t: (K+1,) s.  x: (K+1, 8) true states [q, q̇].  measured: (K+1, 4) what the sensors read.
+    u: (K, 2) N, applied on [t_k, t_{k+1}).  solve_time (s), iterations, status, fallback: (K,) per step.
+    info: what ran (label, observer, noise, seed, initial state, disturbance; ``diverged_at_s`` if the
+    physics diverged, in which case the arrays end where it did).
+    """
+
+    controller: str
+    t: np.ndarray
+    x: np.ndarray
+    measured: np.ndarray
+    u: np.ndarray
+    solve_time: np.ndarray
+    iterations: np.ndarray
+    status: list
+    fallback: list
+    params: Params
+    info: dict = dataclasses.field(default_factory=dict)
+
+    @property
+    def label(self) -> str:
+        """How plots, videos and the CLI name the run (``OfMPC``, ``LQR + Kalman``)."""
+        return self.info.get("label", self.controller)
+
+    @property
+    def y(self) -> np.ndarray:
+        """True outputs [x1, θ1, x2, θ2], (K+1, 4)."""
+        return self.x[:, :4]
+
+    @property
+    def diverged(self) -> bool:
+        return self.info.get("diverged_at_s") is not None
+
+    def settling_time(self, band=SETTLING_BAND) -> float | None:
+        """Earliest t after which every output stays within ±band until the end (None: never, or diverged)."""
+        outside = np.any(np.abs(self.y) > band, axis=1)
+        if outside[-1] or self.diverged:
+            return None
+        last = np.flatnonzero(outside)
+        return round(float(self.t[last[-1] + 1]), 9) if last.size else 0.0
+
+    def summary(self) -> dict:
+        """The numbers a reader of the paper asks for; definitions in the keys' docs (`SUMMARY_DOC`)."""
+        p, dt = self.params, np.diff(self.t)
+        y = self.y[:-1]
+        steady = self.y[self.t >= self.t[-1] - STEADY_WINDOW]
+        carts = np.abs(self.x[:, list(CART_OUTPUTS)])
+        fallbacks = [f for f in self.fallback if f]
+        solve = self.solve_time if self.solve_time.size else np.full(1, np.nan)
+        return {
+            "controller": self.controller,
+            **self.info,
+            "duration_s": round(float(self.t[-1]), 9),
+            "settling_time_s": self.settling_time(),
+            "max_abs_u_N": float(np.abs(self.u).max(initial=0.0)),
+            "max_abs_x_m": float(carts.max()),
+            "max_abs_theta_rad": float(np.abs(self.x[:, list(POLE_OUTPUTS)]).max()),
+            "input_violations": int(np.sum(np.abs(self.u) > p.u_max + 1e-9)),
+            "cart_limit_violations": int(np.sum(np.any(carts > p.x_max, axis=1))),
+            "iae": dict(zip(OUTPUTS, (np.abs(y) * dt[:, None]).sum(axis=0).tolist())),
+            "ise": dict(zip(OUTPUTS, (y**2 * dt[:, None]).sum(axis=0).tolist())),
+            "steady_state_offset": dict(zip(OUTPUTS, steady.mean(axis=0).tolist())),
+            "max_abs_steady_state_offset": float(np.abs(steady.mean(axis=0)).max()),
+            "solve_time_us": {"median": float(np.median(solve) * 1e6),
+                              "p99": float(np.percentile(solve, 99) * 1e6),
+                              "max": float(solve.max() * 1e6)},
+            "fallback_count": len(fallbacks),
+            "fallbacks": {name: fallbacks.count(name) for name in sorted(set(fallbacks))},
+            "finite": bool(np.isfinite(self.x).all() and np.isfinite(self.u).all()),
+            "definitions": SUMMARY_DOC,
+        }
+
+    def to_csv(self, path) -> pathlib.Path:
+        """One row per control step: t, the 8 states, the 4 measured outputs, u1, u2, solve time and status."""
+        path = pathlib.Path(path)
+        with path.open("w", newline="") as f:
+            writer = csv.writer(f)
+            writer.writerow(["t", *STATES, *(f"{o}_measured" for o in OUTPUTS), "u1", "u2", "solve_time_s",
+                             "iterations", "status", "fallback"])
+            for k, t in enumerate(self.t):
+                step = ([*self.u[k], self.solve_time[k], self.iterations[k], self.status[k], self.fallback[k] or ""]
+                        if k < len(self.u) else [""] * 6)
+                writer.writerow([f"{t:.4f}", *(f"{v:.10g}" for v in self.x[k]),
+                                 *(f"{v:.10g}" for v in self.measured[k]), *step])
+        return path
+
+    def save(self, out_dir, stem: str = "") -> dict:
+        """Write ``{stem}trajectory.csv`` and ``{stem}summary.json`` under ``out_dir``; return their paths."""
+        out = pathlib.Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        csv_path = self.to_csv(out / f"{stem}trajectory.csv")
+        json_path = out / f"{stem}summary.json"
+        json_path.write_text(json.dumps(self.summary(), indent=2) + "\n")
+        return {"trajectory": csv_path, "summary": json_path}

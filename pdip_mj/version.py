@@ -1,0 +1,3 @@
+"""The package version, read by ``pyproject.toml`` and shown by ``pdip-mj --version``."""
+
+__version__ = "0.2.0"
