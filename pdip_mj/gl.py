@@ -1,12 +1,20 @@
 """Off-screen OpenGL for rendering, chosen before ``mujoco`` or ``dm_control`` is imported.
 
-``MUJOCO_GL`` unset: ``egl`` if an EGL display initialises (on a CPU-only machine that is Mesa's llvmpipe),
-else ``osmesa`` if libOSMesa loads.  If ``mujoco`` was imported first (and so picked GLFW, which needs a
-display), its ``GLContext`` is re-bound to the chosen backend, as ``MUJOCO_GL`` set in time would have done.
+The choice never overrides the user's and never disturbs another GL user in the process:
 
-If the chosen or requested backend (``egl``/``osmesa``) cannot start, this process runs with
-``MUJOCO_GL=disable``: dm_control imports its renderer eagerly and would otherwise fail simulation too.
-Rendering then raises `RenderingUnavailable`, which says why and what to install.
+* ``MUJOCO_GL`` set: that backend is used.  For ``egl``/``osmesa`` it is probed, only to report why
+  it cannot start; if it cannot and dm_control is not imported yet, the process runs with
+  ``MUJOCO_GL=disable``, since dm_control imports its renderer eagerly and would fail simulation too.
+* ``MUJOCO_GL`` unset in a desktop session (``DISPLAY`` or ``WAYLAND_DISPLAY`` set): left unset, so
+  MuJoCo and dm_control use GLFW on the desktop and ``dm_control.viewer`` works.
+* ``MUJOCO_GL`` unset without a display: ``egl`` if an EGL device display initialises (on a CPU-only
+  machine that is Mesa's llvmpipe; ``MUJOCO_EGL_DEVICE_ID`` picks the device, as in MuJoCo and
+  dm_control), else ``osmesa`` if libOSMesa loads, else ``disable``.  If ``mujoco`` was imported first
+  (and so picked GLFW, which needs a display), its ``GLContext`` is re-bound to the chosen backend.
+
+The EGL probe initialises a display and never terminates it: EGL displays are shared per device, and
+``eglTerminate`` would break the one dm_control opened on import (``EGL_NOT_INITIALIZED``).
+Rendering without a backend raises `RenderingUnavailable`, which says why and what to install.
 """
 
 from __future__ import annotations
@@ -34,11 +42,13 @@ requested: str | None = None
 
 
 def configure() -> None:
-    """Set ``MUJOCO_GL`` to a backend that starts, or to ``disable`` and record `problem`."""
+    """Set ``MUJOCO_GL`` to a backend that starts, or to ``disable`` and record `problem` (module docstring)."""
     global problem, requested
     requested = os.environ.get("MUJOCO_GL")
     if requested is not None and requested.lower() not in PACKAGES:
         return  # glfw, glx, disable, ...: the user's choice, not second-guessed
+    if requested is None and (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        return  # a desktop session: GLFW, MuJoCo's and dm_control's own default
     problems = []
     for backend in (requested.lower(),) if requested else tuple(PACKAGES):
         reason = _PROBES[backend]()
@@ -49,7 +59,8 @@ def configure() -> None:
             return
         problems.append(f"{backend}: {reason}")
     problem = "; ".join(problems)
-    os.environ["MUJOCO_GL"] = "disable"
+    if "dm_control.mujoco" not in sys.modules:  # already imported: its choice stands, rendering will say why
+        os.environ["MUJOCO_GL"] = "disable"
 
 
 def unavailable(detail: str | None = None) -> RenderingUnavailable:
@@ -77,7 +88,10 @@ def _rebind_mujoco(backend: str) -> None:
 
 
 def _egl_problem() -> str | None:
-    """None if some EGL device display initialises (as dm_control and mujoco.egl create theirs), else why not."""
+    """None if the EGL device display MuJoCo would use initialises (``MUJOCO_EGL_DEVICE_ID``, else any), else why.
+
+    The display is left initialised: it is the one dm_control and ``mujoco.egl`` get for that device.
+    """
     try:
         egl = ctypes.CDLL("libEGL.so.1")
     except OSError as error:
@@ -94,13 +108,17 @@ def _egl_problem() -> str | None:
     if not query(16, devices, ctypes.byref(count)) or count.value == 0:
         return "no EGL device found (is an EGL vendor library such as Mesa's installed?)"
     egl.eglInitialize.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
-    egl.eglTerminate.argtypes = [ctypes.c_void_p]
-    for device in devices[:count.value]:
+    candidates = list(devices[:count.value])
+    chosen = os.environ.get("MUJOCO_EGL_DEVICE_ID")
+    if chosen is not None:
+        if not (chosen.isdigit() and int(chosen) < count.value):
+            return f"MUJOCO_EGL_DEVICE_ID={chosen} but the EGL devices are 0..{count.value - 1}"
+        candidates = [candidates[int(chosen)]]
+    for device in candidates:
         display = get(_EGL_PLATFORM_DEVICE_EXT, device, None)
         if display and egl.eglInitialize(display, None, None):
-            egl.eglTerminate(display)
             return None
-    return f"none of the {count.value} EGL devices initialises"
+    return f"none of the {len(candidates)} EGL devices tried initialises"
 
 
 def _osmesa_problem() -> str | None:

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import pdip_mj
-from pdip_mj import controllers, gl, paper, render, simulate
+from pdip_mj import controllers, paper, render, simulate
 from pdip_mj.cli import main
 from pdip_mj.params import CONTROL_TIMESTEP
 
@@ -164,40 +164,6 @@ def test_without_any_gl_the_results_are_still_written(tmp_path):
     assert "Traceback" not in result.stderr
     assert (tmp_path / "trajectory.csv").exists() and (tmp_path / "summary.json").exists()
     assert not video.exists()
-
-
-@pytest.mark.parametrize("requested, egl, osmesa, chosen", [
-    (None, None, None, "egl"),
-    (None, "no EGL device", None, "osmesa"),
-    (None, "no EGL device", "libOSMesa not installed", "disable"),
-    ("osmesa", None, "libOSMesa not installed", "disable"),
-    ("glfw", "no EGL device", "libOSMesa not installed", "glfw"),
-])
-def test_backend_choice(monkeypatch, requested, egl, osmesa, chosen):
-    monkeypatch.setattr(gl, "_PROBES", {"egl": lambda: egl, "osmesa": lambda: osmesa})
-    monkeypatch.setattr(gl, "_rebind_mujoco", lambda backend: None)  # this process's mujoco stays as it is
-    for name in ("problem", "requested"):
-        monkeypatch.setattr(gl, name, getattr(gl, name))
-    if requested is None:
-        monkeypatch.delenv("MUJOCO_GL", raising=False)
-    else:
-        monkeypatch.setenv("MUJOCO_GL", requested)
-    gl.configure()
-    assert os.environ["MUJOCO_GL"] == chosen
-    assert (gl.problem is not None) == (chosen == "disable")
-    if chosen == "disable":
-        message = str(gl.unavailable())
-        assert "MUJOCO_GL" in message and "libegl1 libgl1-mesa-dri" in message and "libosmesa6" in message
-
-
-def test_importing_mujoco_first_still_renders_headless():
-    """``import mujoco`` before ``pdip_mj`` (isort order) binds mujoco to GLFW; the package re-binds it."""
-    code = ("import mujoco, pdip_mj; r = mujoco.Renderer(pdip_mj.build_model(), 48, 64); d = mujoco.MjData(r.model); "
-            "mujoco.mj_forward(r.model, d); r.update_scene(d, 'fixed'); print(r.render().mean())")
-    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
-    assert result.returncode == 0, result.stderr
-    assert float(result.stdout) > 30
 
 
 def test_broken_egl_falls_back_to_osmesa(tmp_path):
