@@ -2,7 +2,9 @@
 
 import numpy as np
 import pytest
+from absl.testing import absltest
 from dm_control.rl import control
+from dm_env import test_utils
 
 import pdip_mj
 from pdip_mj import Params, paper
@@ -151,3 +153,59 @@ def test_unknown_task_lists_the_tasks():
 def test_unknown_task_kwargs_rejected():
     with pytest.raises(TypeError, match="unknown task_kwargs"):
         pdip_mj.load(task_kwargs={"seed": 1})
+
+
+class TestBalanceIsADmEnv(test_utils.EnvironmentTestMixin, absltest.TestCase):
+    """dm_env's own conformance checks (specs, reset, step, discounts), as cartpole passes them."""
+
+    def make_object_under_test(self):
+        return pdip_mj.load(task_kwargs={"random": 0, "time_limit": 1.0})
+
+
+class TestFlatBalanceIsADmEnv(test_utils.EnvironmentTestMixin, absltest.TestCase):
+    """With ``flat_observation`` the spec must describe the flattened observation (it did not before)."""
+
+    def make_object_under_test(self):
+        return pdip_mj.load(task_kwargs={"random": 0, "time_limit": 1.0},
+                            environment_kwargs={"flat_observation": True})
+
+
+def test_flat_observation_spec_matches_the_observation():
+    env = pdip_mj.load(environment_kwargs={"flat_observation": True})
+    (name, spec), = env.observation_spec().items()
+    observation = env.reset().observation[name]
+    assert spec.shape == observation.shape == (12,)
+
+
+def test_time_limit_where_dm_control_users_put_it():
+    """``suite.load`` takes time_limit in task_kwargs; environment_kwargs keeps working; both at once is refused."""
+    for kwargs in ({"task_kwargs": {"time_limit": 0.5}}, {"environment_kwargs": {"time_limit": 0.5}}):
+        env = pdip_mj.load(**kwargs)
+        steps = _rollout(env, np.zeros((10, 2)))
+        assert steps[-1].last() and env.physics.data.time == pytest.approx(0.5)
+    with pytest.raises(pdip_mj.InputError, match="both"):
+        pdip_mj.load(task_kwargs={"time_limit": 1}, environment_kwargs={"time_limit": 2})
+    for bad in (np.nan, 0.0, -1.0, "10"):
+        with pytest.raises(pdip_mj.InputError, match="time_limit"):
+            pdip_mj.load(task_kwargs={"time_limit": bad})
+    assert pdip_mj.load(task_kwargs={"time_limit": float("inf")}).reset().first()
+
+
+def test_visualize_reward_is_refused_clearly():
+    env = pdip_mj.load()
+    with pytest.raises(pdip_mj.InputError, match="visualize_reward"):
+        env.task.visualize_reward = True
+    env.task.visualize_reward = False  # what dm_control's viewer sets by default
+    assert env.task.visualize_reward is False
+
+
+def test_observation_spec_inference_does_not_shift_the_noise():
+    """dm_control infers the spec by calling get_observation: reading it must not draw new noise."""
+    a = pdip_mj.load(task_kwargs={"initial_state": paper.X_BARBAR, "noise_snr_db": 35, "random": 1})
+    b = pdip_mj.load(task_kwargs={"initial_state": paper.X_BARBAR, "noise_snr_db": 35, "random": 1})
+    first = a.reset().observation["measured"]
+    b.reset()
+    b.observation_spec()
+    np.testing.assert_array_equal(a.step(np.zeros(2)).observation["measured"],
+                                  b.step(np.zeros(2)).observation["measured"])
+    assert not np.array_equal(first, a.step(np.zeros(2)).observation["measured"] - 0)
