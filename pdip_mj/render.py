@@ -9,6 +9,11 @@ gives T s of video.  The run is replayed physics step by physics step from its x
 disturbance (MuJoCo is deterministic, and the replay is checked against the recorded states), and
 q(t_i) is interpolated linearly between the two physics steps, 2.5 ms apart, around t_i.  The overlay
 shows u(k), held on t_k ≤ t_i < t_{k+1}.
+
+Why replay rather than record the physics-rate positions during the run: the replay of a 10 s run costs
+about 54 ms, ~1 % of making its video, and only videos pay it; recording would cost every run (a sweep's
+too) about 20 µs per control step, +16 % on the physics, for 4000 × 4 numbers most runs never use.  And
+the replay checks the recorded states, so a video cannot show a trajectory other than the one saved.
 """
 
 from __future__ import annotations

@@ -14,8 +14,8 @@ def _within_from(tr, band, before):
 
 
 def _limits(tr):
+    """The plant stayed finite and both carts on the rails (the inputs are clipped by construction)."""
     assert tr.summary()["finite"]
-    assert np.abs(tr.u).max() <= 5.0 + 1e-12
     assert np.abs(tr.x[:, [0, 2]]).max() <= 1.0
 
 
@@ -69,16 +69,45 @@ HOPELESS = [
     [0.95, 0.3, 0.95, 0.3, 3.0, 0, 3.0, 0],  # carts racing into the rail ends
     [-1.0, 0.5, 1.0, -0.5, -2.0, 4.0, 2.0, -4.0],
 ]
+HARD_CASES = [dict(initial_state=x0) for x0 in HOPELESS] + [
+    dict(initial_state=paper.X_BARBAR, disturbance=Disturbance((5.0, 0.5, -5.0, 0.0), "step", 0.5)),
+    dict(initial_state=paper.X_BARBAR, noise_snr_db=5.0),
+    dict(initial_state=paper.X_BAR, params=Params(Fc1=1.0, Tc2=0.05)),
+]
+
+
+def _unsound_steps(controller, duration=3.0, **case) -> list:
+    """Steps where the law itself misbehaved: a non-finite action (caught by the guard as the ``zero``
+    fallback), or a solved MPC step whose own input u(k) = u(k−1) + Δu breaks the QP's limit ±u_max by more
+    than OSQP's primal tolerance eps_abs = 1e-5 (measured: 3e-8 where OSQP's answer is not refined).
+    """
+    env = pdip_mj.runner.environment(duration=duration, **case)
+    ts, bad = env.reset(), []
+    while not ts.last():
+        u = controller(ts)
+        diag = controller.diagnostics
+        solved_mpc = diag.status == "solved" and diag.fallback is None
+        if diag.fallback == "zero" or (solved_mpc and np.abs(diag.raw_action).max() > 5.0 + 1e-5):
+            bad.append((env.physics.data.time, diag))
+        ts = env.step(u)
+    return bad
 
 
 @pytest.mark.parametrize("name", ["ofmpc", "lqr"])
 @pytest.mark.parametrize("observer", ["full", "kalman"])
-def test_robustness_no_raise_no_nan_no_excess(name, observer):
-    """No start, disturbance or noise makes a controller raise, output NaN or exceed ±5 N."""
-    cases = [dict(initial_state=x0) for x0 in HOPELESS]
-    cases += [dict(initial_state=paper.X_BARBAR, disturbance=Disturbance((5.0, 0.5, -5.0, 0.0), "step", 0.5)),
-              dict(initial_state=paper.X_BARBAR, noise_snr_db=5.0),
-              dict(initial_state=paper.X_BAR, params=Params(Fc1=1.0, Tc2=0.05))]
-    for case in cases:
-        tr = pdip_mj.simulate(controllers.make(name, observer=observer), duration=3.0, **case)
-        assert np.isfinite(tr.u).all() and np.abs(tr.u).max() <= 5.0 + 1e-12, case
+def test_robustness_the_law_stays_sound(name, observer):
+    """No start, disturbance or noise makes a controller raise, produce a non-finite action, or (MPC) solve to
+    an input outside its own limits, even where the pendulums are lost (most of these cases)."""
+    for case in HARD_CASES:
+        assert _unsound_steps(controllers.make(name, observer=observer), **case) == [], case
+
+
+def test_robustness_check_catches_a_broken_law(monkeypatch):
+    """The check above fails for a law that returns NaN or breaks its input limit."""
+    from pdip_mj.controllers.ofmpc import OfMPC
+
+    real_control = OfMPC._control
+    monkeypatch.setattr(OfMPC, "_control", lambda self, x, y: (np.full(2, np.nan), real_control(self, x, y)[1]))
+    assert _unsound_steps(controllers.make("ofmpc"), duration=0.5, initial_state=paper.X_BAR)
+    monkeypatch.setattr(OfMPC, "_control", lambda self, x, y: (lambda u, d: (u * 10, d))(*real_control(self, x, y)))
+    assert _unsound_steps(controllers.make("ofmpc"), duration=0.5, initial_state=paper.X_BARBAR)

@@ -5,8 +5,7 @@ import numpy as np
 import pytest
 
 from pdip_mj import Params, build_model, model_path
-from pdip_mj.model import PHYSICS_TIMESTEP, to_xml
-from pdip_mj.params import CONTROL_TIMESTEP
+from pdip_mj.model import to_xml
 
 
 @pytest.fixture(scope="module")
@@ -94,12 +93,6 @@ def test_rail_end_stops_act_only_outside_the_range(model):
         data.qpos[:] = [x, 0, 0, 0]
         mujoco.mj_forward(model, data)
         assert data.nefc == active, x
-
-
-def test_control_step_is_integer_multiple_of_physics_step(model):
-    assert model.opt.timestep == PHYSICS_TIMESTEP
-    n = CONTROL_TIMESTEP / model.opt.timestep
-    assert abs(n - round(n)) < 1e-12 and round(n) >= 1
 
 
 def test_every_element_is_named(model):

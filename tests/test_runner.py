@@ -70,7 +70,11 @@ def test_trajectory_files(tmp_path):
     for key in ("settling_time_s", "max_abs_u_N", "max_abs_x_m", "input_violations", "cart_limit_violations",
                 "iae", "ise", "steady_state_offset", "solve_time_us", "fallback_count", "definitions"):
         assert key in summary
-    assert summary["solve_time_us"]["median"] > 0
+    # the files hold the run: the CSV's inputs and states to their 10 printed digits, the summary's maxima
+    np.testing.assert_allclose([[float(r["u1"]), float(r["u2"])] for r in rows[:-1]], tr.u, rtol=1e-9)
+    np.testing.assert_allclose([float(r["theta1"]) for r in rows], tr.x[:, 1], rtol=1e-9, atol=1e-15)
+    assert summary["max_abs_u_N"] == np.abs(tr.u).max() and summary["max_abs_x_m"] == np.abs(tr.x[:, [0, 2]]).max()
+    assert summary["iae"]["x1"] == pytest.approx(np.sum(np.abs(tr.x[:-1, 0])) * 0.05, rel=1e-12)
 
 
 def test_cli_simulate_scenario_with_plots(tmp_path, capsys):

@@ -1,5 +1,6 @@
 """The dm_control task, in the spirit of dm_control's suite_test.py, and its bad-input errors."""
 
+import mujoco
 import numpy as np
 import pytest
 from absl.testing import absltest
@@ -59,10 +60,25 @@ def test_same_seed_same_trajectory():
     assert not np.array_equal(a[0].observation["position"], c[0].observation["position"])
 
 
-def test_timing(env):
-    n = env.control_timestep() / env.physics.timestep()
-    assert abs(n - round(n)) < 1e-9
-    assert env.control_timestep() == pytest.approx(CONTROL_TIMESTEP)
+def test_one_control_step_is_twenty_rk4_physics_steps():
+    """env.step(u) holds u over exactly T_s / 2.5 ms = 20 MuJoCo steps: the same state, bit for bit."""
+    x0 = paper.X_BARBAR + np.array([0, 0, 0, 0, 0.1, -0.2, 0.3, 0.05])
+    env = pdip_mj.load(task_kwargs={"initial_state": x0})
+    env.reset()
+    model = pdip_mj.build_model()
+    data = mujoco.MjData(model)
+    data.qpos[:], data.qvel[:] = x0[:4], x0[4:]
+    u = np.array([2.0, -1.0])
+    for _ in range(3):
+        env.step(u)
+        data.ctrl[:] = u
+        mujoco.mj_step(model, data, 20)
+        np.testing.assert_array_equal(env.physics.state(), np.r_[data.qpos, data.qvel])
+    assert env.physics.data.time == pytest.approx(3 * CONTROL_TIMESTEP, abs=1e-12)
+    assert model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
+
+
+def test_episode_length(env):
     steps = _rollout(env, np.zeros((int(round(10 / CONTROL_TIMESTEP)), 2)))
     assert steps[-1].last() and env.physics.data.time == pytest.approx(10.0)
     short = pdip_mj.load(environment_kwargs={"time_limit": 1.0})
