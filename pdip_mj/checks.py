@@ -85,17 +85,36 @@ def mujoco_linearization(params: Params | None = None, eps: float = 1e-6) -> tup
     return A, B
 
 
+#: ERRATA 7's criterion: each printed stiffness entry agrees within this fraction of itself, plus its rounding.
+PRINTED_STIFFNESS_RTOL = 0.0025
+
+
 @dataclasses.dataclass
 class PaperComparison:
-    """Largest |analytic − printed| on the stiffness columns, damping columns and B of the paper's A, B."""
+    """Largest |analytic − printed| on the stiffness columns, damping columns and B of the paper's A, B, and
+    whether the model agrees with the print (`agrees`): each stiffness entry within `PRINTED_STIFFNESS_RTOL`
+    of the printed value plus half a unit of its last printed digit, and B within its rounding.
+
+    Why 0.25 %: the worst entry is 9.7292 against the printed 9.71 (0.20 %), and a slip in the model (a
+    sign, a dropped term, the rod inertia 1/3 m l², a spring 2 % off) moves entries by 1 % or more (tested).
+    """
 
     stiffness: float
     damping: float
     B: float
+    agrees: bool
+
+
+def _half_unit(value: float) -> float:
+    """Half a unit of the last digit printed (19.42 -> 0.005)."""
+    text = repr(float(value))
+    return 0.5 * 10.0 ** -(len(text.split(".")[1]) if "." in text else 0)
 
 
 def linearization_vs_paper(params: Params | None = None) -> PaperComparison:
     A, B = lagrangian.linearize(params)
-    diff = np.abs(A[4:] - paper.A_ACCEL)
-    return PaperComparison(stiffness=diff[:, :4].max(), damping=diff[:, 4:].max(),
-                           B=np.abs(B[4:] - paper.B_ACCEL).max())
+    diff, diff_B = np.abs(A[4:] - paper.A_ACCEL), np.abs(B[4:] - paper.B_ACCEL)
+    printed = paper.A_ACCEL[:, :4]
+    agrees = bool(np.all(diff[:, :4] <= PRINTED_STIFFNESS_RTOL * np.abs(printed) + np.vectorize(_half_unit)(printed))
+                  and np.all(diff_B <= np.vectorize(_half_unit)(paper.B_ACCEL)))
+    return PaperComparison(stiffness=diff[:, :4].max(), damping=diff[:, 4:].max(), B=diff_B.max(), agrees=agrees)

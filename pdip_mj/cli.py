@@ -38,8 +38,9 @@ def _check_model(args) -> int:
           f"max |dB| = {np.abs(B - B_fd).max():.1e}")
     print(f"  paper geometry against exact:      max |dA| = {np.abs(A - Ap).max():.1e}")
     cmp = checks.linearization_vs_paper()
-    print(f"  against the paper's printed A, B:  stiffness columns {cmp.stiffness:.4f} (ERRATA 7 bound 0.02), "
-          f"damping columns {cmp.damping:.4f}, B {cmp.B:.1e} (bound 1e-4)")
+    print(f"  against the paper's printed A, B:  stiffness columns {cmp.stiffness:.4f}, B {cmp.B:.1e}: "
+          f"{'agree' if cmp.agrees else 'DISAGREE'} within {checks.PRINTED_STIFFNESS_RTOL:.2%} plus the printed "
+          f"rounding (ERRATA 7); damping columns {cmp.damping:.4f} off")
     with np.printoptions(precision=4, suppress=True, linewidth=120):
         print("  rows qddot = [x1'' th1'' x2'' th2''] of A, columns [x1 th1 x2 th2 x1' th1' x2' th2']:")
         print("  " + str(A[4:]).replace("\n", "\n  "))

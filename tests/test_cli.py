@@ -15,7 +15,7 @@ def test_check_model_prints_the_reviewer_numbers(capsys):
     errors = [float(v) for v in re.findall(r"max relative qacc error.*?:\s+([0-9.e+-]+)", out)]
     assert len(errors) == 2 and max(errors) <= 1e-9
     assert "paper spring geometry" in out.lower() and "open-loop poles" in out
-    assert re.search(r"stiffness columns 0\.0\d+ \(ERRATA 7 bound 0\.02\)", out)
+    assert re.search(r"stiffness columns 0\.0192, B 4\.5e-05: agree within 0\.25% plus the printed rounding", out)
 
 
 def test_python_dash_m_entry_point():

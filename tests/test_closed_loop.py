@@ -111,3 +111,28 @@ def test_robustness_check_catches_a_broken_law(monkeypatch):
     assert _unsound_steps(controllers.make("ofmpc"), duration=0.5, initial_state=paper.X_BAR)
     monkeypatch.setattr(OfMPC, "_control", lambda self, x, y: (lambda u, d: (u * 10, d))(*real_control(self, x, y)))
     assert _unsound_steps(controllers.make("ofmpc"), duration=0.5, initial_state=paper.X_BARBAR)
+
+
+def test_figs_8_9_settle_to_2_cm_but_the_1_cm_band_is_noise_limited():
+    """ERRATA 14: from x̿ at 35 dB the Kalman OfMPC is inside 2 cm / 0.02 rad by 2.1 s on every seed 0-9
+    (measured 1.85-2.10 s), but the 1 cm / 0.01 rad band is reached late or only just (2.15-9.95 s)."""
+    kwargs = scenarios.get("fig8-9").run_kwargs()
+    at_2cm, at_1cm = [], []
+    for seed in range(10):
+        tr = pdip_mj.simulate(controllers.make("ofmpc", observer="kalman"), seed=seed, **kwargs)
+        at_2cm.append(tr.settling_time(np.full(4, 0.02)))
+        at_1cm.append(tr.settling_time())
+    assert all(t is not None and t <= 2.5 for t in at_2cm), at_2cm
+    assert max(t if t is not None else np.inf for t in at_1cm) > 5.0, at_1cm
+
+
+@pytest.mark.parametrize("name, holds_equal, falls_opposite", [("lqr", 0.2, 0.02), ("ofmpc", 0.2, 0.03)])
+def test_opposite_cart_offsets_are_the_weak_direction(name, holds_equal, falls_opposite):
+    """ERRATA 15: both paper starts have x1 ≈ x2.  Equal offsets of 20 cm settle; opposite ones of 2-3 cm fall."""
+    assert abs(paper.X_BAR[0] - paper.X_BAR[2]) <= 0.005 and paper.X_BARBAR[0] == paper.X_BARBAR[2]
+    a = holds_equal
+    equal = pdip_mj.simulate(controllers.make(name), [a, 0, a, 0, 0, 0, 0, 0], duration=10)
+    assert equal.settling_time() is not None and equal.settling_time() < 5
+    a = falls_opposite
+    opposite = pdip_mj.simulate(controllers.make(name), [a, 0, -a, 0, 0, 0, 0, 0], duration=10)
+    assert np.abs(opposite.x[:, [1, 3]]).max() > np.pi / 2  # a pendulum fell

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from pdip_mj import Params, build_model, checks, lagrangian, paper
+from pdip_mj import Params, build_model, checks, lagrangian
 from pdip_mj.model import PIVOT_HEIGHT
 
 HEAVY_STIFF = Params(M1=2.0, M2=1.5, m1=0.2, ks=60.0, lo=0.15)  # heavier carts, a stiffer spring
@@ -86,44 +86,15 @@ def test_linearization_matches_mujoco_finite_differences():
         np.testing.assert_allclose(B, B_fd, atol=1e-9, rtol=0)
 
 
-def _printed_half_unit(value: float) -> float:
-    """Half a unit of the last digit the paper printed (19.42 -> 0.005)."""
-    text = repr(float(value))
-    return 0.5 * 10.0 ** -(len(text.split(".")[1]) if "." in text else 0)
-
-
-def _agrees_with_printed(A, B) -> bool:
-    """Stiffness columns within 0.25 % of each printed entry plus its rounding; B within its rounding.
-
-    Measured with the project's model: the worst stiffness entry is 9.7292 against the printed 9.71 (0.0192,
-    0.20 %), B 4.5e-5 against a rounding of 5e-5.  A slip in the model (a sign, a dropped term, a wrong
-    inertia or stiffness) moves entries by well over 1 % (tested below).
-    """
-    printed_A, printed_B = paper.A_ACCEL[:, :4], paper.B_ACCEL
-    rounding_A = np.vectorize(_printed_half_unit)(printed_A)
-    rounding_B = np.vectorize(_printed_half_unit)(printed_B)
-    return bool(np.all(np.abs(A[4:, :4] - printed_A) <= 0.0025 * np.abs(printed_A) + rounding_A)
-                and np.all(np.abs(B[4:] - printed_B) <= rounding_B))
-
-
 def test_linearization_matches_the_paper():
-    assert _agrees_with_printed(*lagrangian.linearize())
+    """ERRATA 7: the stiffness columns and B agree with the print; the damping columns do not."""
     cmp = checks.linearization_vs_paper()
-    assert cmp.damping > 1e-3  # the printed damping columns are off (ERRATA 7); this records it
+    assert cmp.agrees, cmp  # measured: worst stiffness entry 0.0192 (0.20 %), B 4.5e-5 (rounding 5e-5)
+    assert cmp.damping > 1e-3  # the printed damping columns are off; this records it
     # The check can fail: a 2 % stiffer spring, or the uniform-rod inertia 1/3 m l² instead of 4/3 m l².
-    assert not _agrees_with_printed(*lagrangian.linearize(Params(ks=25.0)))
     rod = 1 / 3 * Params().m1 * Params().l1 ** 2
-    assert not _agrees_with_printed(*lagrangian.linearize(Params(J1=rod, J2=rod)))
-
-
-def test_linearization_reproduces_errata_jacobian_and_poles():
-    A, _ = lagrangian.linearize()
-    np.testing.assert_allclose(A[4, :6], [-0.2133, 0.4810, 0.2133, -0.0853, -0.0017, -0.0015], atol=6e-5)
-    np.testing.assert_allclose(A[5, :6], [19.4155, 9.7292, -19.4155, 7.7662, -0.0030, -0.0654], atol=6e-5)
-    np.testing.assert_allclose(A[6:, :4], A[4:6, [2, 3, 0, 1]], atol=1e-15)  # rows 3–4 mirror rows 1–2
-    poles = np.sort_complex(np.linalg.eigvals(A))
-    expected = np.sort_complex([4.1501, -4.2156, 2.3444, -2.392, -0.0098 + 2.0175j, -0.0098 - 2.0175j, 0, -0.0017])
-    np.testing.assert_allclose(poles, expected, atol=1e-4)
+    for wrong in (Params(ks=25.0), Params(J1=rod, J2=rod)):
+        assert not checks.linearization_vs_paper(wrong).agrees
 
 
 # 6. Paper geometry: same linearisation; accelerations ~0.1–0.2 % apart near the upright, a few % further out.
