@@ -1,10 +1,11 @@
-# Two commands do all the set-up: `make demo` (the main job) and `make test` (the whole suite).
+# Two commands do all the set-up: `make demo` (the main job) and `make test` (the suite; `make test-slow` adds
+# the slow tests, which CI runs too).
 PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: demo test bench clean
+.PHONY: demo test test-slow lint bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -25,6 +26,13 @@ bench: $(STAMP)
 
 test: $(STAMP)
 	$(PY) -m pytest
+
+# The tests marked slow (building and installing the wheel), deselected from `make test`.
+test-slow: $(STAMP)
+	$(PY) -m pytest -m slow
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
 
 clean:
 	rm -rf $(VENV) build dist *.egg-info

@@ -45,7 +45,7 @@ class Kalman:
 
     def __init__(self, plant: design.Plant, Qn=None, Rn=None):
         self.plant = plant
-        self.L, self.L_predictor, _ = design.kalman_gains(plant, Qn, Rn)
+        self.L, _, _ = design.kalman_gains(plant, Qn, Rn)
         self._x = None
 
     def reset(self) -> None:

@@ -92,9 +92,9 @@ class OfMPC(Controller):
         self.At, self.Bt, self.Ct = design.velocity_form(self.plant)
         Qx = self.Ct.T @ self.Q @ self.Ct
         if terminal == "riccati":
-            self.P_N, self.riccati_iterations = design.riccati_terminal_weight(self.At, self.Bt, Qx, self.R)
+            self.P_N, _ = design.riccati_terminal_weight(self.At, self.Bt, Qx, self.R)
         else:
-            self.P_N, self.riccati_iterations = Qx, 0
+            self.P_N = Qx
         self.pred = design.prediction(self.At, self.Bt, self.Ct, self.Q, self.R, self.P_N, self.N, self.Nu)
         self.K_mpc = design.unconstrained_gain(self.pred, 2)
         self.lqr_K, _ = design.output_lqr(self.plant, self.Q, self.R)

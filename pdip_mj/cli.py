@@ -15,7 +15,7 @@ import sys
 import numpy as np
 
 from pdip_mj.errors import InputError
-from pdip_mj.params import DEFAULT_DURATION
+from pdip_mj.params import DEFAULT_DURATION, STATES
 
 
 def _check_model(args) -> int:
@@ -58,8 +58,8 @@ def _print_kalman() -> None:
 
     L_f, L_p, _ = design.kalman_gains(design.Plant.from_params())
     print("Kalman gain L (ERRATA 12), columns: filter form (used) | predictor form | printed (25), first column:")
-    for i, name in enumerate(("x1", "th1", "x2", "th2", "x1'", "th1'", "x2'", "th2'")):
-        print(f"  {name:>4s}: {L_f[i, 0]:8.4f} | {L_p[i, 0]:8.4f} | {paper.L_KALMAN[i, 0]:8.4f}")
+    for i, name in enumerate(STATES):
+        print(f"  {name:>10s}: {L_f[i, 0]:8.4f} | {L_p[i, 0]:8.4f} | {paper.L_KALMAN[i, 0]:8.4f}")
     print(f"  L[5,1] (theta1' from theta1): filter {L_f[5, 1]:.4f}, predictor {L_p[5, 1]:.4f}, "
           f"printed {paper.L_KALMAN[5, 1]:.4f}")
 
