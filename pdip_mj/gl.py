@@ -65,7 +65,12 @@ def configure() -> None:
 
 def unavailable(detail: str | None = None) -> RenderingUnavailable:
     """The error to raise when a context cannot be created: the cause, ``MUJOCO_GL`` and the packages."""
-    set_by = f"MUJOCO_GL={requested}" if requested else "MUJOCO_GL unset (tried egl, then osmesa)"
+    if requested:
+        set_by = f"MUJOCO_GL={requested}"
+    elif os.environ.get("MUJOCO_GL") is None:
+        set_by = "MUJOCO_GL unset in a desktop session, so GLFW on the display; set MUJOCO_GL=egl for off-screen"
+    else:
+        set_by = "MUJOCO_GL unset (tried egl, then osmesa)"
     return RenderingUnavailable(
         f"cannot start off-screen OpenGL ({set_by}): {detail or problem}. "
         f"Install EGL (Debian/Ubuntu: apt-get install {PACKAGES['egl']}) or OSMesa (apt-get install "
