@@ -95,11 +95,12 @@ class Controller:
     #: The controller's own name in plots and videos; `label` adds the observer's.
     title = "controller"
 
-    def __init__(self, params=None, Ts: float | None = None, observer: str | None = None):
+    def __init__(self, params=None, Ts: float | None = None, observer: str | None = None,
+                 observer_options: dict | None = None):
         self.params = as_params(params)
         self.Ts = CONTROL_TIMESTEP if Ts is None else real("Ts", Ts, low=0.0, strict_low=True, unit="s")
         self.plant = design.Plant.from_params(self.params, self.Ts)
-        self.observer = observers.make_observer(observer, self.plant)
+        self.observer = observers.make_observer(observer, self.plant, observer_options)
         self.u_max = self.params.u_max
         Controller.reset(self)
 

@@ -82,66 +82,98 @@ def velocity_form(plant: Plant) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return At, Bt, Ct
 
 
-def riccati_terminal_weight(A, B, Qx, R, tol: float = 1e-10, max_iter: int = 500) -> tuple[np.ndarray, int]:
-    r"""Terminal state weight P from the Riccati recursion, iterated until its gain converges.
+def riccati_terminal_weight(A, B, Qx, R, tol: float = 1e-10, max_doublings: int = 40
+                            ) -> tuple[np.ndarray, np.ndarray]:
+    r"""Terminal weight P and gain K of the Riccati recursion, run until the gain converges.
 
-    .. math::  P_{i+1} = Q_x + A^\top P_i A - A^\top P_i B (R + B^\top P_i B)^{-1} B^\top P_i A,
-               \quad P_0 = Q_x, \quad K_i = (R + B^\top P_i B)^{-1} B^\top P_i A
+    .. math::  P_{i+1} = Q_x + A^\top P_i A - A^\top P_i B (R + B^\top P_i B)^{-1} B^\top P_i A, \quad P_0 = Q_x,
+               \qquad K = (R + B^\top P B)^{-1} B^\top P A
 
     On the velocity form a stabilising DARE solution does not exist (2 inputs, 4 output integrators leave
-    modes on the unit circle that no input reaches), but the gain K_i converges; P keeps growing along the
-    unreachable directions, which the inputs cannot affect (ERRATA 10).  Returns (P, iterations).
+    modes on the unit circle that no input reaches), but K_i converges; P keeps growing along the
+    unreachable directions, which no move can affect, so the MPC's solution does not depend on it
+    (ERRATA 10).  The recursion is evaluated by doubling (the structure-preserving doubling algorithm):
+    with G = B R⁻¹ Bᵀ, A₀ = A, G₀ = G, H₀ = Q_x,
+
+    .. math::  A_{j+1} = A_j (I + G_j H_j)^{-1} A_j, \quad G_{j+1} = G_j + A_j (I + G_j H_j)^{-1} G_j A_j^\top,
+               \quad H_{j+1} = H_j + A_j^\top H_j (I + G_j H_j)^{-1} A_j
+
+    H_j is P after 2^j − 1 steps, so ~8 doublings replace the ~175 steps that T_s = 0.05 s needs (and
+    ~11 the ~1500 of T_s = 0.005 s).  Stops when K changes by less than ``tol`` (relative).  Returns (P, K).
     """
-    P = Qx.copy()
-    K = np.zeros((B.shape[1], A.shape[0]))
-    for i in range(1, max_iter + 1):
-        K_next = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
-        P = Qx + A.T @ P @ (A - B @ K_next)
-        P = 0.5 * (P + P.T)
+    n = A.shape[0]
+    A_j, G_j, H_j = A, B @ np.linalg.solve(R, B.T), Qx
+    K = np.zeros((B.shape[1], n))
+    for _ in range(max_doublings):
+        W = np.eye(n) + G_j @ H_j
+        WA, WG = np.linalg.solve(W, A_j), np.linalg.solve(W, G_j)
+        A_j, G_j, H_j = A_j @ WA, G_j + A_j @ WG @ A_j.T, H_j + A_j.T @ H_j @ WA
+        H_j = 0.5 * (H_j + H_j.T)
+        K_next = np.linalg.solve(R + B.T @ H_j @ B, B.T @ H_j @ A)
         if np.abs(K_next - K).max() <= tol * max(1.0, np.abs(K_next).max()):
-            return P, i
+            return H_j, K_next
         K = K_next
-    raise RuntimeError(f"Riccati recursion gain did not converge in {max_iter} iterations")
+    raise RuntimeError(f"Riccati recursion gain did not converge in 2^{max_doublings} steps")
 
 
 @dataclasses.dataclass(frozen=True)
 class Prediction:
-    r"""Condensed predictions over the horizon: :math:`\tilde X = \Phi \tilde x(k) + \Gamma z`,
-    :math:`z = [\Delta u(k); \dots; \Delta u(k+N_u-1)]`, :math:`\tilde X = [\tilde x(k+1); \dots; \tilde x(k+N)]`,
-    and the quadratic cost :math:`\tfrac12 z^\top H z + \tilde x(k)^\top F z` (eq. 23) with
-    :math:`H = \Gamma^\top \bar Q \Gamma + \bar R`, :math:`F = \Phi^\top \bar Q \Gamma`,
-    :math:`\bar Q = \mathrm{blkdiag}(\tilde C^\top Q \tilde C, \dots, \tilde C^\top Q \tilde C, P_N)`.
-    ``Y_*`` are the predicted outputs y(k+1..k+N): rows ``Y_Phi x̃ + Y_Gamma z``.
+    r"""Predictions over the horizon with moves :math:`\Delta u(k+i) = -K \tilde x(k+i) + c_i`, the free
+    :math:`c = [c_0; \dots; c_{N_u-1}]` and :math:`c_i = 0` for i ≥ N_u:
+
+    * K = 0: the paper's law, Δu = 0 after the N_u free moves (eq. 22);
+    * K = the Riccati gain: pre-stabilised predictions, the moves after N_u follow the LQR ("LQR tail").
+
+    :math:`\tilde X = [\tilde x(k+1); \dots; \tilde x(k+N)] = X_x \tilde x(k) + X_c c`, the moves
+    :math:`[\Delta u(k); \dots; \Delta u(k+N-1)] = U_x \tilde x(k) + U_c c`, the outputs y(k+1..k+N) =
+    ``Y_x x̃ + Y_c c``, and the cost (eq. 23)
+
+    .. math::  \sum_{i=1}^{N-1} \tilde x_i^\top \tilde C^\top Q \tilde C \tilde x_i + \tilde x_N^\top P_N \tilde x_N
+               + \sum_{i=0}^{N-1} \Delta u_i^\top R \Delta u_i = \tfrac12 c^\top H c + \tilde x^\top F c + \text{const}.
     """
 
-    Phi: np.ndarray
-    Gamma: np.ndarray
-    Y_Phi: np.ndarray
-    Y_Gamma: np.ndarray
+    X_x: np.ndarray
+    X_c: np.ndarray
+    U_x: np.ndarray
+    U_c: np.ndarray
+    Y_x: np.ndarray
+    Y_c: np.ndarray
     H: np.ndarray
     F: np.ndarray
+    K: np.ndarray
+
+    def unconstrained_gain(self) -> np.ndarray:
+        """K_mpc with Δu(k) = −K_mpc x̃(k) when no constraint is active."""
+        m = self.K.shape[0]
+        return -(self.U_x[:m] - self.U_c[:m] @ np.linalg.solve(self.H, self.F.T))
 
 
-def prediction(At, Bt, Ct, Q, R, P_N, N: int, Nu: int) -> Prediction:
+def prediction(At, Bt, Ct, Q, R, P_N, N: int, Nu: int, K=None) -> Prediction:
+    """`Prediction` for the velocity form (Ã, B̃, C̃), weights Q, R, P_N, horizons N ≥ N_u, tail gain K (or 0)."""
     nx, m = Bt.shape
-    powers = [np.eye(nx)]
-    for _ in range(N):
-        powers.append(At @ powers[-1])
-    Phi = np.vstack(powers[1:])
-    Gamma = np.zeros((N * nx, Nu * m))
-    for i in range(1, N + 1):
-        for j in range(min(i, Nu)):
-            Gamma[(i - 1) * nx:i * nx, j * m:(j + 1) * m] = powers[i - 1 - j] @ Bt
+    K = np.zeros((m, nx)) if K is None else np.asarray(K, float)
+    closed = At - Bt @ K
+    X_x, X_c = np.zeros((N * nx, nx)), np.zeros((N * nx, Nu * m))
+    U_x, U_c = np.zeros((N * m, nx)), np.zeros((N * m, Nu * m))
+    x_x, x_c = np.eye(nx), np.zeros((nx, Nu * m))  # x̃(k+i) = x_x x̃(k) + x_c c, from i = 0
+    for i in range(N):
+        free = np.zeros((m, Nu * m))
+        if i < Nu:
+            free[:, i * m:(i + 1) * m] = np.eye(m)
+        U_x[i * m:(i + 1) * m], U_c[i * m:(i + 1) * m] = -K @ x_x, -K @ x_c + free
+        x_x, x_c = closed @ x_x, closed @ x_c + Bt @ free
+        X_x[i * nx:(i + 1) * nx], X_c[i * nx:(i + 1) * nx] = x_x, x_c
     Qbar = scipy.linalg.block_diag(*([Ct.T @ Q @ Ct] * (N - 1) + [P_N]))
-    Rbar = scipy.linalg.block_diag(*([R] * Nu))
+    Rbar = scipy.linalg.block_diag(*([R] * N))
     Cbar = scipy.linalg.block_diag(*([Ct] * N))
-    H = Gamma.T @ Qbar @ Gamma + Rbar
-    return Prediction(Phi, Gamma, Cbar @ Phi, Cbar @ Gamma, 0.5 * (H + H.T), Phi.T @ Qbar @ Gamma)
+    H = X_c.T @ Qbar @ X_c + U_c.T @ Rbar @ U_c
+    F = (X_c.T @ Qbar @ X_x + U_c.T @ Rbar @ U_x).T
+    return Prediction(X_x, X_c, U_x, U_c, Cbar @ X_x, Cbar @ X_c, 0.5 * (H + H.T), F, K)
 
 
 def unconstrained_gain(pred: Prediction, m: int) -> np.ndarray:
-    """K_mpc with Δu(k) = −K_mpc x̃(k): the first block of −H⁻¹Fᵀ."""
-    return np.linalg.solve(pred.H, pred.F.T)[:m]
+    """K_mpc with Δu(k) = −K_mpc x̃(k): the first move of the unconstrained optimum."""
+    return pred.unconstrained_gain()
 
 
 def velocity_closed_loop(plant: Plant, K_mpc: np.ndarray) -> np.ndarray:

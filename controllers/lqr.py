@@ -20,14 +20,16 @@ class LQR(Controller):
       params: design model `Params` (default: nominal Table I); the plant may differ.
       Ts: sampling period, s (default T_s = 0.05).
       Q: 4×4 output weight (default the paper's); R: 2×2 input weight (default 0.05 I).
-      observer: ``"full"`` (default, true state) or ``"kalman"`` (noisy ``measured`` positions).
+      observer: ``"full"`` (default, true state), ``"kalman"`` or ``"disturbance"`` (noisy ``measured``
+        positions); observer_options: its covariances (`pdip_mj.controllers.observer`).
     """
 
     name = "lqr"
     title = "LQR"
 
-    def __init__(self, *, params=None, Ts: float | None = None, Q=None, R=None, observer: str | None = None):
-        super().__init__(params, Ts, observer)
+    def __init__(self, *, params=None, Ts: float | None = None, Q=None, R=None, observer: str | None = None,
+                 observer_options: dict | None = None):
+        super().__init__(params, Ts, observer, observer_options)
         self.Q, self.R = design.weights(Q, R)
         self.K, self.P = design.output_lqr(self.plant, self.Q, self.R)
 

@@ -1,31 +1,41 @@
-r"""The paper's velocity-form offset-free MPC (Section III-B, slips fixed per ERRATA 9–11), solved with OSQP.
+r"""The paper's velocity-form offset-free MPC (Section III-B, slips fixed per ERRATA 9–11), solved exactly.
 
-At each step, with :math:`\tilde x(k) = [\hat x(k) - \hat x(k-1);\ y(k-1)]` and :math:`z = [\Delta u(k); \dots;
-\Delta u(k+N_u-1)]`, the QP in ``v = [z; ε]`` is
+At each step, with :math:`\tilde x(k) = [\hat x(k) - \hat x(k-1);\ y(k-1)]` and the moves
+:math:`\Delta u(k+i) = -K \tilde x(k+i) + c_i` (`controllers.design.prediction`; c_i = 0 for i ≥ N_u), the QP
+in ``v = [c; ε]`` is
 
 .. math::
 
-   \min_{z,\ ε \ge 0}\ \tfrac12 z^\top H z + \tilde x^\top F z + ρ ε + \tfrac12 w ε^2
+   \min_{c,\ ε \ge 0}\ \tfrac12 c^\top H c + \tilde x^\top F c + ρ ε + \tfrac12 w ε^2
 
-   \text{s.t.}\quad -u_{max} \le u(k-1) + \textstyle\sum_{i \le j} \Delta u(k+i) \le u_{max}, \quad j < N_u
+   \text{s.t.}\quad -u_{max} \le u(k-1) + \textstyle\sum_{i \le j} \Delta u(k+i) \le u_{max}, \quad j < J
 
    \phantom{\text{s.t.}\quad} -x_{max} - ε \le x_j(k+i) \le x_{max} + ε, \quad i = 1..N,\ j = 1, 2
 
-and u(k) = u(k−1) + Δu*(k) (eq. 24).  Cost and predictions are those of `controllers.design.prediction`;
-the terminal weight is the Riccati-recursion weight (``terminal="riccati"``, ERRATA 10) or the printed
-S = Q (``terminal="output"``), whose loop is unstable at N = 10.
+and u(k) = u(k−1) + Δu(k) (eq. 24).  The terminal weight is the Riccati-recursion weight
+(``terminal="riccati"``, ERRATA 10) or the printed S = Q (``terminal="output"``, unstable at N = 10).
+
+**Two laws** (``tail``).  ``"zero"``, the paper's: K = 0, so Δu = 0 after the N_u free moves, and the inputs
+are constant after them (J = N_u).  Its predictions run the open-loop-unstable plant for N steps, so its
+Hessian's condition number grows with N: 9.6e2 at N = 10, 5e8 at N = 40.  ``"lqr"``: pre-stabilised
+predictions, K the Riccati gain, so the moves after N_u follow the LQR, and the input limits hold over
+the whole horizon (J = N); its Hessian stays well conditioned at any N.  ``tail=None`` (default) takes the
+paper's law unless its condition number exceeds `MAX_CONDITION`, and then the LQR tail, with a warning.
+An explicit ``tail="zero"`` beyond `REFUSED_CONDITION` is refused.
 
 **Soft cart limits, exact penalty.**  One slack ε ≥ 0 relaxes all 2N cart-position rows, so the QP is
 always feasible.  Its linear price ρ is an exact (ℓ∞) penalty: whenever the hard QP is feasible and
 ρ > Σ of its cart-row multipliers, the soft QP's solution is the hard QP's with ε = 0.  The default
 ρ = 1e4 is about 5× the largest multiplier sum seen on this plant (2.1e3, both carts at 0.9 m heading
-out at 0.6 m/s; tested).  A larger ρ slows OSQP down (1e5 left that case unsolved after 4000 iterations).
+out at 0.6 m/s; tested).
 
-**Per step** only q, l, u change; they are one affine map of s = [x̃; u(k−1); 1], precomputed, evaluated
-into a preallocated buffer (OSQP's ±1e30 stand for ±∞).  OSQP is warm-started; its status is checked.
+**Solvers** (`controllers.qp`): ``"exact"`` (default) answers from the last certified active set, else
+DAQP; ``"osqp"`` is OSQP with its active set certified.  The QP data is one affine map of
+s = [x̃; u(k−1); 1].
 
-**When a solve fails** (any status but ``solved``), the controller never applies the non-solution and
-never folds it into u(k−1).  It falls back, and records which in `Diagnostics.fallback`:
+**When a solve fails** (any status but ``solved``, or a state beyond the QP's range), the controller never
+applies the non-solution and never folds it into u(k−1).  It falls back, and records which in
+`Diagnostics.fallback`:
 
 1. ``"shifted_plan"``: the next move of the last solved plan, while that plan has moves left;
 2. ``"lqr"``: the saturated LQR of `controllers.lqr` on the same model and weights.
@@ -33,31 +43,23 @@ never folds it into u(k−1).  It falls back, and records which in `Diagnostics.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
-import osqp
 import scipy.linalg
-import scipy.sparse as sparse
 
 from pdip_mj.controllers import design
 from pdip_mj.controllers.base import Controller, Diagnostics
+from pdip_mj.controllers.qp import INFINITY, SOLVERS, ParametricQP
 from pdip_mj.errors import InputError, integer, real
 from pdip_mj.params import CART_OUTPUTS
 
-OSQP_INFINITY = 1e30
-_SOLVED = osqp.SolverStatus.OSQP_SOLVED
-
-#: OSQP settings for this QP.  ADMM only has to find the active set: `OfMPC._refine` then solves the
-#: KKT system on it and certifies the result (so OSQP's own polish, which failed on ~25 % of the paper's
-#: steps with its defaults, is off).  Measured: Δu within 1e-12 of DAQP on the paper's runs (tests).
-DEFAULT_SOLVER_SETTINGS = {
-    "eps_abs": 1e-5,
-    "eps_rel": 1e-5,
-    "polishing": False,
-    "check_termination": 5,
-    "max_iter": 4000,
-    "warm_starting": True,
-    "verbose": False,
-}
+#: ``tail=None`` uses the paper's law while its Hessian's condition number is at most this.
+MAX_CONDITION = 1e7
+#: An explicit ``tail="zero"`` beyond this is refused: the QP's answers would carry no correct digit.
+REFUSED_CONDITION = 1e12
+#: A state (or u(k−1)) beyond this magnitude is not passed to a solver: the step falls back.
+MAX_PARAMETER = 1e12
 
 
 class OfMPC(Controller):
@@ -68,138 +70,103 @@ class OfMPC(Controller):
       Ts: sampling period, s (default 0.05).  N, Nu: prediction and control horizons (10, 3).
       Q: 4×4 output weight (default diag(1.5, 0.1, 1.5, 0.1)); R: 2×2 move weight (default 0.05 I).
       terminal: ``"riccati"`` (default) or ``"output"`` (the printed S = Q).
+      tail: ``"zero"`` (the paper's law), ``"lqr"`` (pre-stabilised), or None (default: see the module).
       soft_penalty: ρ, the exact penalty on the cart-limit slack; slack_weight: w, its small quadratic.
-      solver_settings: OSQP settings overriding `DEFAULT_SOLVER_SETTINGS`.
-      observer: ``"full"`` (default) or ``"kalman"``.
+      solver: ``"exact"`` (default) or ``"osqp"``; solver_settings: that solver's settings.
+      observer: ``"full"`` (default), ``"kalman"`` or ``"disturbance"``; observer_options: its covariances.
     """
 
     name = "ofmpc"
     title = "OfMPC"
 
     def __init__(self, *, params=None, Ts: float | None = None, N: int = 10, Nu: int = 3, Q=None, R=None,
-                 terminal: str = "riccati", soft_penalty: float = 1e4, slack_weight: float = 1.0,
-                 solver_settings: dict | None = None, observer: str | None = None):
-        super().__init__(params, Ts, observer)
+                 terminal: str = "riccati", tail: str | None = None, soft_penalty: float = 1e4,
+                 slack_weight: float = 1.0, solver: str = "exact", solver_settings: dict | None = None,
+                 observer: str | None = None, observer_options: dict | None = None):
+        super().__init__(params, Ts, observer, observer_options)
         N, Nu = integer("N", N, low=1), integer("Nu", Nu, low=1)
         if Nu > N:
             raise InputError(f"need horizons 1 <= Nu <= N, got N={N!r}, Nu={Nu!r}")
         if terminal not in ("riccati", "output"):
             raise InputError(f"terminal must be 'riccati' or 'output', got {terminal!r}")
-        soft_penalty = real("soft_penalty", soft_penalty, low=0.0, strict_low=True)
-        slack_weight = real("slack_weight", slack_weight, low=0.0, strict_low=True)
+        if tail not in (None, "zero", "lqr"):
+            raise InputError(f"tail must be 'zero', 'lqr' or None, got {tail!r}")
+        if solver not in SOLVERS:
+            raise InputError(f"solver must be one of {sorted(SOLVERS)}, got {solver!r}")
+        self.soft_penalty = real("soft_penalty", soft_penalty, low=0.0, strict_low=True)
+        self.slack_weight = real("slack_weight", slack_weight, low=0.0, strict_low=True)
         self.N, self.Nu, self.terminal = N, Nu, terminal
         self.Q, self.R = design.weights(Q, R)
         self.At, self.Bt, self.Ct = design.velocity_form(self.plant)
         Qx = self.Ct.T @ self.Q @ self.Ct
-        if terminal == "riccati":
-            self.P_N, _ = design.riccati_terminal_weight(self.At, self.Bt, Qx, self.R)
-        else:
-            self.P_N = Qx
-        self.pred = design.prediction(self.At, self.Bt, self.Ct, self.Q, self.R, self.P_N, self.N, self.Nu)
-        self.K_mpc = design.unconstrained_gain(self.pred, 2)
+        P_riccati, K_riccati = design.riccati_terminal_weight(self.At, self.Bt, Qx, self.R)
+        self.P_N = P_riccati if terminal == "riccati" else Qx
+        self.tail = self._choose_tail(tail, K_riccati)
+        self.pred = design.prediction(self.At, self.Bt, self.Ct, self.Q, self.R, self.P_N, N, Nu,
+                                      K_riccati if self.tail == "lqr" else None)
+        self.condition_number = float(np.linalg.cond(self.pred.H))
+        self.K_mpc = self.pred.unconstrained_gain()
         self.lqr_K, _ = design.output_lqr(self.plant, self.Q, self.R)
-        self.soft_penalty, self.slack_weight = soft_penalty, slack_weight
-        self.solver_settings = {**DEFAULT_SOLVER_SETTINGS, **(solver_settings or {})}
-        self._build_qp()
+        self.qp = self._build_qp()
+        self.backend = SOLVERS[solver](self.qp, solver_settings)
+        self.solver = solver
         self.reset()
 
     # --- offline -------------------------------------------------------------------------------------
-    def _build_qp(self) -> None:
-        """P and A of the QP once; G, the affine map s = [x̃; u(k−1); 1] ↦ [q; l; u]."""
-        m, Nu, N, nx = 2, self.Nu, self.N, self.At.shape[0]
-        nz = m * Nu
-        cart_rows = [i * 4 + c for i in range(N) for c in CART_OUTPUTS]
-        Gx, Px = self.pred.Y_Gamma[cart_rows], self.pred.Y_Phi[cart_rows]
-        nc = len(cart_rows)
-        Lam = np.kron(np.tril(np.ones((Nu, Nu))), np.eye(m))  # u(k+j) − u(k−1) = Λ z
-        T = np.kron(np.ones((Nu, 1)), np.eye(m))  # tiles u(k−1) over the moves
-        one = np.ones((nz, 1))
-        self.qp_P = sparse.csc_matrix(np.triu(scipy.linalg.block_diag(self.pred.H, self.slack_weight)))
-        self.qp_A = sparse.csc_matrix(np.block([
-            [Lam, np.zeros((nz, 1))],
-            [Gx, -np.ones((nc, 1))],
-            [Gx, np.ones((nc, 1))],
-            [np.zeros((1, nz)), np.ones((1, 1))],
-        ]))
-        ns = nx + m + 1
-        zero = np.zeros
-        q_map = np.block([[self.pred.F.T, zero((nz, m)), zero((nz, 1))],
-                          [zero((1, nx + m)), np.full((1, 1), self.soft_penalty)]])
-        umax, xmax, inf = self.u_max, self.params.x_max, OSQP_INFINITY
-        l_map = np.block([
-            [zero((nz, nx)), -T, -umax * one],
-            [zero((nc, nx + m)), np.full((nc, 1), -inf)],
-            [-Px, zero((nc, m)), np.full((nc, 1), -xmax)],
-            [zero((1, ns))],
-        ])
-        u_map = np.block([
-            [zero((nz, nx)), -T, umax * one],
-            [-Px, zero((nc, m)), np.full((nc, 1), xmax)],
-            [zero((nc, nx + m)), np.full((nc, 1), inf)],
-            [zero((1, nx + m)), np.full((1, 1), inf)],
-        ])
-        self._G = np.vstack([q_map, l_map, u_map])
-        self._s = np.zeros(ns)
-        self._s[-1] = 1.0
-        self._buf = np.empty(self._G.shape[0])
-        self._kkt_cache = {}  # active set -> KKT inverse; depends only on P and A
-        nv, nrow = nz + 1, self.qp_A.shape[0]
-        self._q, self._l, self._u = self._buf[:nv], self._buf[nv:nv + nrow], self._buf[nv + nrow:]
-        np.dot(self._G, self._s, out=self._buf)
-        self._P_dense = scipy.linalg.block_diag(self.pred.H, self.slack_weight)
-        self._A_dense = self.qp_A.toarray()
-        self.solver = osqp.OSQP()
-        try:
-            self.solver.setup(self.qp_P, self._q.copy(), self.qp_A, self._l.copy(), self._u.copy(),
-                              **self.solver_settings)
-        except ValueError as error:  # OSQP names the unrecognised settings
-            raise InputError(f"bad solver_settings: {error}") from None
+    def _choose_tail(self, tail: str | None, K_riccati: np.ndarray) -> str:
+        """The law to use: the paper's unless its QP is too ill-conditioned (module docstring)."""
+        if tail == "lqr":
+            return tail
+        paper = design.prediction(self.At, self.Bt, self.Ct, self.Q, self.R, self.P_N, self.N, self.Nu)
+        condition = np.linalg.cond(paper.H)
+        if tail == "zero":
+            if condition > REFUSED_CONDITION:
+                raise InputError(f"tail='zero' (the paper's law) at N={self.N}, Nu={self.Nu}: the QP Hessian's "
+                                 f"condition number is {condition:.1e} (> {REFUSED_CONDITION:.0e}); use tail='lqr'")
+            return tail
+        if condition <= MAX_CONDITION:
+            return "zero"
+        warnings.warn(f"OfMPC N={self.N}, Nu={self.Nu}: the paper's law (Δu = 0 after Nu moves) has a QP Hessian "
+                      f"with condition number {condition:.1e}; using pre-stabilised predictions (tail='lqr') "
+                      "instead. Pass tail='lqr' to choose it, or tail='zero' to insist.", stacklevel=3)
+        return "lqr"
 
-    def qp_data(self, x_tilde, u_prev):
-        """(P, q, A, l, u) of the QP for x̃ and u(k−1): for tests and reference solvers."""
-        s = np.concatenate([x_tilde, u_prev, [1.0]])
-        q, l, u = np.split(self._G @ s, [len(self._q), len(self._q) + len(self._l)])
-        return self.qp_P, q, self.qp_A, l, u
+    def _build_qp(self) -> ParametricQP:
+        """H, A and the maps G_q, G_l, G_u of s = [x̃; u(k−1); 1] for the QP in v = [c; ε]."""
+        m, N, nx = 2, self.N, self.At.shape[0]
+        nc, ns = m * self.Nu, nx + m + 1
+        J = self.Nu if self.tail == "zero" else N  # input rows: where u(k+j) can change
+        sums = np.kron(np.tril(np.ones((J, N))), np.eye(m))  # u(k+j) − u(k−1) = Σ_{i≤j} Δu(k+i)
+        In_x, In_c = sums @ self.pred.U_x, sums @ self.pred.U_c
+        tiles = np.kron(np.ones((J, 1)), np.eye(m))
+        cart = [i * 4 + c for i in range(N) for c in CART_OUTPUTS]
+        Y_x, Y_c = self.pred.Y_x[cart], self.pred.Y_c[cart]
+        n_in, n_cart = m * J, len(cart)
+        zeros, umax, xmax = np.zeros, self.u_max, self.params.x_max
+        H = scipy.linalg.block_diag(self.pred.H, self.slack_weight)
+        A = np.block([[In_c, zeros((n_in, 1))],
+                      [Y_c, -np.ones((n_cart, 1))],
+                      [Y_c, np.ones((n_cart, 1))],
+                      [zeros((1, nc)), np.ones((1, 1))]])
+        Gq = np.block([[self.pred.F.T, zeros((nc, m + 1))], [zeros((1, ns - 1)), np.full((1, 1), self.soft_penalty)]])
+        column = np.full  # a constant column: the last entry of s is 1
+        Gl = np.block([[-In_x, -tiles, column((n_in, 1), -umax)],
+                       [zeros((n_cart, ns - 1)), column((n_cart, 1), -INFINITY)],
+                       [-Y_x, zeros((n_cart, m)), column((n_cart, 1), -xmax)],
+                       [zeros((1, ns))]])
+        Gu = np.block([[-In_x, -tiles, column((n_in, 1), umax)],
+                       [-Y_x, zeros((n_cart, m)), column((n_cart, 1), xmax)],
+                       [zeros((n_cart, ns - 1)), column((n_cart, 1), INFINITY)],
+                       [zeros((1, ns - 1)), column((1, 1), INFINITY)]])
+        self._rows = {"input": slice(0, n_in), "cart_upper": slice(n_in, n_in + n_cart),
+                      "cart_lower": slice(n_in + n_cart, n_in + 2 * n_cart), "slack": slice(n_in + 2 * n_cart, None)}
+        return ParametricQP(H, A, Gq, Gl, Gu)
 
-    def _refine(self, y: np.ndarray, tol: float = 1e-9) -> np.ndarray | None:
-        r"""The exact QP solution on OSQP's active set, if it satisfies the KKT conditions; else None.
-
-        The rows whose dual ``y`` is nonzero (OSQP: y > 0 upper, y < 0 lower bound active) are held at their
-        bounds b_a and :math:`\begin{bmatrix} P & A_a^\top \\ A_a & 0 \end{bmatrix}
-        \begin{bmatrix} v \\ λ \end{bmatrix} = \begin{bmatrix} -q \\ b_a \end{bmatrix}` is solved (its inverse
-        is cached per active set).  v is accepted only if l ≤ A v ≤ u and λ has the bounds' signs (to ``tol``,
-        relative): the KKT conditions then certify it optimal.
-        """
-        scale = max(1.0, np.abs(y).max())
-        upper, lower = y > tol * scale, y < -tol * scale
-        key = upper.tobytes() + lower.tobytes()
-        cached = self._kkt_cache.get(key)
-        if cached is None:
-            cached = self._kkt_cache[key] = self._kkt_inverse(upper, lower)
-        if cached is False:
-            return None
-        inverse, rows, sign = cached
-        nv = self._P_dense.shape[0]
-        bound = np.where(sign > 0, self._u[rows], self._l[rows])
-        sol = inverse[:, :nv] @ -self._q + inverse[:, nv:] @ bound
-        v, lam = sol[:nv], sol[nv:]
-        Av = self._A_dense @ v
-        slack = tol * (1.0 + np.abs(Av).max())
-        if (Av - self._l).min() < -slack or (self._u - Av).min() < -slack:
-            return None
-        if lam.size and (sign * lam).min() < -tol * (1.0 + np.abs(lam).max()):
-            return None
-        return v
-
-    def _kkt_inverse(self, upper: np.ndarray, lower: np.ndarray):
-        """(inverse of the KKT matrix, active rows, +1/−1 for upper/lower) for an active set, or False."""
-        rows = np.flatnonzero(upper | lower)
-        Aa = self._A_dense[rows]
-        nv, na = self._P_dense.shape[0], len(rows)
-        kkt = np.block([[self._P_dense, Aa.T], [Aa, np.zeros((na, na))]])
-        if na > nv or np.linalg.cond(kkt) > 1e12:
-            return False
-        return np.linalg.inv(kkt), rows, np.where(upper[rows], 1.0, -1.0)
+    def qp_data(self, x_tilde, u_prev) -> dict:
+        """The QP for x̃ and u(k−1), for reference solvers: H, q, A, l, u (dense) and the ``rows`` of each block
+        (``input``, ``cart_upper``, ``cart_lower``, ``slack``); the last variable is the slack ε."""
+        q, l, u = self.qp.data(np.concatenate([x_tilde, u_prev, [1.0]]))
+        return {"H": self.qp.H, "q": q, "A": self.qp.A, "l": l, "u": u, "rows": dict(self._rows)}
 
     # --- online --------------------------------------------------------------------------------------
     def reset(self) -> None:
@@ -208,6 +175,7 @@ class OfMPC(Controller):
         self._y_prev = None
         self._plan = None
         self._shift = 0
+        self.backend.reset()
 
     def velocity_state(self, x_hat, y) -> np.ndarray:
         """x̃(k) = [x̂(k) − x̂(k−1); y(k−1)]; at the first step the plant is taken at rest: x(−1) = x(0)."""
@@ -218,28 +186,23 @@ class OfMPC(Controller):
     def _control(self, x_hat, y):
         x_tilde = self.velocity_state(x_hat, y)
         self._x_prev, self._y_prev = x_hat, y
-        self._s[:-3] = x_tilde
-        self._s[-3:-1] = self.u_prev
-        np.dot(self._G, self._s, out=self._buf)
-        self.solver.update(q=self._q, l=self._l, u=self._u)
-        result = self.solver.solve(raise_error=False)
-        info = result.info
-        diag = Diagnostics(0.0, int(info.iter), str(info.status))
-        x = result.x
-        if info.status_val == _SOLVED and x is not None and np.isfinite(x).all():
-            exact = self._refine(result.y)
-            self._plan, self._shift = (x[:-1] if exact is None else exact[:-1]).copy(), 0
-            z = self._plan
+        s = np.concatenate([x_tilde, self.u_prev, [1.0]])
+        if np.abs(s).max() <= MAX_PARAMETER:
+            solution = self.backend.solve(s)
+            diag = Diagnostics(0.0, solution.iterations, solution.status)
+        else:
+            solution, diag = None, Diagnostics(0.0, 0, f"state beyond the QP's range (|x̃| > {MAX_PARAMETER:.0e})")
+        if solution is not None and solution.v is not None:
+            self._plan, self._shift = solution.v[:-1].copy(), 0
+            c = self._plan
         elif self._plan is not None and self._shift + 1 < self.Nu:
             self._shift += 1
-            z = np.concatenate([self._plan[2 * self._shift:], np.zeros(2 * self._shift)])
+            c = np.concatenate([self._plan[2 * self._shift:], np.zeros(2 * self._shift)])
             diag.fallback = "shifted_plan"
         else:
             self._plan = None
             diag.fallback = "lqr"
             return -self.lqr_K @ x_hat, diag
-        u = self.u_prev + z[:2]
-        y_pred = self.pred.Y_Phi @ x_tilde + self.pred.Y_Gamma @ z
-        diag.predicted_outputs = y_pred.reshape(self.N, 4)
+        u = self.u_prev + self.pred.U_x[:2] @ x_tilde + self.pred.U_c[:2] @ c
+        diag.predicted_outputs = (self.pred.Y_x @ x_tilde + self.pred.Y_c @ c).reshape(self.N, 4)
         return u, diag
-

@@ -89,11 +89,10 @@ def test_first_move_equals_unconstrained_gain_when_nothing_is_active():
         np.testing.assert_allclose(u - u_prev, -c.K_mpc @ x_tilde, atol=1e-8)
 
 
-@pytest.mark.xfail(strict=True, reason="issue 9: OSQP reaches its iteration limit at the rail case and the "
-                   "controller falls back (a strict xfail: it fails the suite once this is fixed, to be made a test)")
 def test_soft_constraints_are_an_exact_penalty(hard_qp):
     """Carts near +1 m heading out (cart limit active, hard QP feasible): the controller applies the hard QP's
-    move, as the exact penalty promises (ρ > Σ cart multipliers), without a fallback."""
+    move, as the exact penalty promises (ρ > Σ cart multipliers), without a fallback.  (OSQP, before the
+    exact backend, reached its 4000-iteration limit here and fell back.)"""
     c = OfMPC()
     x = np.array([0.9, 0.0, 0.9, 0.0, 0.6, 0.0, 0.6, 0.0])
     x_prev = x - c.Ts * np.r_[x[4:], np.zeros(4)]
@@ -107,42 +106,43 @@ def test_soft_constraints_are_an_exact_penalty(hard_qp):
     np.testing.assert_allclose(u - u_prev, z[:2], atol=1e-8)
 
 
-def test_soft_qp_stays_feasible_where_hard_is_not(hard_qp):
-    c = OfMPC()
-    x = np.array([0.99, 0.0, 0.99, 0.0, 3.0, 0.0, 3.0, 0.0])  # no force stops this before the rail end
-    x_tilde = np.concatenate([x * 0 + np.r_[x[4:] * c.Ts, np.zeros(4)], x[:4]])
-    assert hard_qp(c, x_tilde, np.zeros(2))[0] is None
-    P, q, A, l, u = c.qp_data(x_tilde, np.zeros(2))
-    c.solver.update(q=q, l=l, u=u)
-    result = c.solver.solve(raise_error=False)
-    assert result.info.status == "solved" and result.x[-1] > 0
+@pytest.mark.parametrize("solver", ["exact", "osqp"])
+def test_soft_qp_stays_feasible_where_hard_is_not(hard_qp, solver):
+    """Carts at 0.99 m racing out at 3 m/s: no force keeps them on the rails, so the hard QP is infeasible;
+    the soft QP is solved anyway, and its plan lets the carts past x_max (the slack is used)."""
+    c = OfMPC(solver=solver)
+    x = np.array([0.99, 0.0, 0.99, 0.0, 3.0, 0.0, 3.0, 0.0])
+    x_prev = x - c.Ts * np.r_[x[4:], np.zeros(4)]
+    c(_Step(x_prev, first=True))
+    assert hard_qp(c, np.concatenate([x - x_prev, x_prev[:4]]), c.u_prev)[0] is None
+    c(_Step(x))
+    assert c.diagnostics.status == "solved" and c.diagnostics.fallback is None
+    assert np.abs(c.diagnostics.predicted_outputs[:, [0, 2]]).max() > 1.0
 
 
 class _FailingAfter:
-    """Wraps an OSQP solver: its first ``good`` solves are real, the rest report that the limit was reached."""
+    """Wraps a QP solver: its first ``good`` solves are real, the rest report that the limit was reached."""
 
-    def __init__(self, solver, good):
-        self.solver, self.good = solver, good
+    def __init__(self, backend, good):
+        self.backend, self.good = backend, good
 
-    def update(self, **data):
-        self.solver.update(**data)
+    def reset(self):
+        self.backend.reset()
 
-    def solve(self, **kwargs):
-        result = self.solver.solve(**kwargs)
+    def solve(self, s):
+        from pdip_mj.controllers.qp import Solution
+
         self.good -= 1
-        if self.good < 0:
-            result.info.status, result.info.status_val = "maximum iterations reached", -2
-        return result
+        return self.backend.solve(s) if self.good >= 0 else Solution(None, "maximum iterations reached", 4000)
 
 
 def test_fallbacks_never_apply_a_non_solution():
     """After a solver failure: the shifted plan while it lasts, then saturated LQR, never the non-solution."""
     reference, c = OfMPC(), OfMPC()
-    c.solver = _FailingAfter(c.solver, good=1)
+    c.backend = _FailingAfter(c.backend, good=1)
     x = paper.X_BARBAR.copy()
     first = c(_Step(x, first=True))
     np.testing.assert_array_equal(first, reference(_Step(x, first=True)))
-    plan = [reference.diagnostics.raw_action]
     kinds = []
     for _ in range(4):
         u_prev = c.u_prev.copy()
@@ -154,7 +154,6 @@ def test_fallbacks_never_apply_a_non_solution():
             np.testing.assert_allclose(u, np.clip(-c.lqr_K @ x, -5, 5), atol=1e-12)
         else:
             assert np.abs(u - u_prev).max() > 0  # the plan's next move, not a held input
-        plan.append(u)
     assert kinds == ["shifted_plan", "shifted_plan", "lqr", "lqr"]
 
 

@@ -1,0 +1,195 @@
+r"""The MPC's QP as a parametric QP, and its exact solvers.
+
+Every step solves
+
+.. math::  \min_v\ \tfrac12 v^\top H v + (G_q s)^\top v \quad \text{s.t.}\quad G_l s \le A v \le G_u s
+
+for the parameter s (for the OfMPC, s = [x̃(k); u(k−1); 1]), with H ≻ 0.  ±`INFINITY` bounds are absent.
+
+**Active sets.**  For an active set W (rows held at their upper or lower bound), the KKT system
+:math:`\begin{bmatrix} H & A_W^\top \\ A_W & 0 \end{bmatrix} \begin{bmatrix} v \\ λ \end{bmatrix} =
+\begin{bmatrix} -G_q s \\ G_{b,W}\, s \end{bmatrix}` makes v and λ linear in s: [v; λ] = T_W s.  W is
+optimal for s exactly when that v is feasible (l ≤ A v ≤ u) and λ has the bounds' signs; since H ≻ 0
+the solution is then the unique optimum, **certified** by the KKT conditions.  `ParametricQP.certify`
+evaluates this in one matrix product per step; the maps T_W are cached per active set.
+
+**Solvers.**  ``"exact"`` (the default): try the last certified active set, else let DAQP (a dual
+active-set solver for small dense QPs) find one; the answer is always W's certified map, so it does not
+depend on which path found W, nor on the cache.  ``"osqp"``: OSQP (ADMM) finds an approximate solution,
+and its active set is certified the same way; if that fails, OSQP's own answer within its tolerances is
+used.  Either way, a step that is not solved is reported, never applied.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+#: Bound magnitude that stands for ±∞ (OSQP's and DAQP's convention).
+INFINITY = 1e30
+#: Relative tolerance of the KKT certificate (primal feasibility and dual signs).
+KKT_TOL = 1e-9
+
+
+@dataclasses.dataclass
+class Solution:
+    """v: the solution (or None).  status: ``"solved"`` or the solver's reason.  iterations: solver iterations
+    (0 when a cached active set answered).  certified: v satisfies the KKT conditions to `KKT_TOL`."""
+
+    v: np.ndarray | None
+    status: str
+    iterations: int = 0
+    certified: bool = False
+
+
+class ParametricQP:
+    """The QP data (H, A, G_q, G_l, G_u) and the certified active-set maps; see the module docstring."""
+
+    def __init__(self, H, A, Gq, Gl, Gu):
+        self.H, self.A = np.asarray(H, float), np.asarray(A, float)
+        self.Gq, self.Gl, self.Gu = (np.asarray(G, float) for G in (Gq, Gl, Gu))
+        self.nv, self.nrows = self.A.shape[1], self.A.shape[0]
+        self._maps: dict[bytes, tuple | None] = {}
+
+    def data(self, s):
+        """(q, l, u) for parameter s."""
+        return self.Gq @ s, self.Gl @ s, self.Gu @ s
+
+    def certify(self, signs: np.ndarray, s: np.ndarray) -> np.ndarray | None:
+        """The optimum v for s if the active set ``signs`` (+1 upper, −1 lower, 0 inactive per row) is optimal."""
+        key = signs.tobytes()
+        if key not in self._maps:
+            self._maps[key] = self._map(signs)
+        entry = self._maps[key]
+        if entry is None:
+            return None
+        M, nv, na = entry
+        out = M @ s
+        scale = 1.0 + np.abs(out[:nv]).max()
+        if na and out[nv:nv + na].min() < -KKT_TOL * (1.0 + np.abs(out[nv:nv + na]).max()):
+            return None  # a multiplier of the wrong sign
+        if out[nv + na:].min() < -KKT_TOL * scale * (1.0 + np.abs(self.A).max()):
+            return None  # a bound violated
+        return out[:nv]
+
+    def _map(self, signs: np.ndarray):
+        """One matrix M with M s = [v; sign·λ; A v − l (finite rows); u − A v (finite rows)], or None if singular."""
+        rows = np.flatnonzero(signs)
+        sign = signs[rows].astype(float)
+        nv, na = self.nv, len(rows)
+        if na > nv:
+            return None
+        A_W = self.A[rows]
+        bound = np.where(sign[:, None] > 0, self.Gu[rows], self.Gl[rows])
+        kkt = np.block([[self.H, A_W.T], [A_W, np.zeros((na, na))]])
+        if np.linalg.cond(kkt) > 1e12:
+            return None
+        T = np.linalg.solve(kkt, np.vstack([-self.Gq, bound]))
+        Tv, Tl = T[:nv], sign[:, None] * T[nv:]
+        AT = self.A @ Tv
+        lower_finite = np.abs(self.Gl[:, -1]) < INFINITY / 2  # the constant column holds the ±∞
+        upper_finite = np.abs(self.Gu[:, -1]) < INFINITY / 2
+        M = np.vstack([Tv, Tl, (AT - self.Gl)[lower_finite], (self.Gu - AT)[upper_finite]])
+        return M, nv, na
+
+    def signs_from_duals(self, lam: np.ndarray) -> np.ndarray:
+        """Active set from multipliers (positive: upper bound active, negative: lower), relative to their size."""
+        tol = KKT_TOL * max(1.0, np.abs(lam).max())
+        return np.where(lam > tol, 1, np.where(lam < -tol, -1, 0)).astype(np.int8)
+
+
+class ExactSolver:
+    """The last certified active set, else DAQP; the answer is the certified map of the active set found."""
+
+    name = "exact"
+
+    def __init__(self, qp: ParametricQP, settings: dict | None = None):
+        import daqp
+
+        self.qp, self._daqp = qp, daqp
+        self.settings = dict(settings or {})
+        known = set(daqp.Model().settings)
+        if set(self.settings) - known:
+            from pdip_mj.errors import InputError
+
+            raise InputError(f"bad solver_settings {sorted(set(self.settings) - known)} for DAQP; "
+                             f"its settings: {', '.join(sorted(known))}")
+        self.reset()
+
+    def reset(self) -> None:
+        self._last = None
+        self._model = None  # DAQP's workspace, rebuilt so that no warm start survives a reset
+
+    def solve(self, s: np.ndarray) -> Solution:
+        if self._last is not None:
+            v = self.qp.certify(self._last, s)
+            if v is not None:
+                return Solution(v, "solved", 0, True)
+        q, l, u = self.qp.data(s)
+        if self._model is None:
+            self._model = self._daqp.Model()
+            self._model.setup(self.qp.H, q, self.qp.A, u, l)
+            if self.settings:
+                self._model.settings = self.settings
+        else:
+            self._model.update(f=q, bupper=u, blower=l)
+        x, _, flag, info = self._model.solve()
+        if flag < 1:
+            self._model = None
+            return Solution(None, f"DAQP exit flag {flag}", int(info.get("iterations", 0)))
+        signs = self.qp.signs_from_duals(np.asarray(info["lam"]))
+        v = self.qp.certify(signs, s)
+        if v is None:  # DAQP's optimum, not certifiable on this active set (degenerate): still exact to DAQP's tols
+            return Solution(np.asarray(x, float), "solved", int(info["iterations"]), False)
+        self._last = signs
+        return Solution(v, "solved", int(info["iterations"]), True)
+
+
+class OSQPSolver:
+    """OSQP, warm-started, with its active set certified when it can be; see the module docstring."""
+
+    name = "osqp"
+
+    #: ADMM only has to find the active set; the certificate makes the answer exact (polish off: it failed on
+    #: ~25 % of the paper's steps with its defaults).
+    DEFAULTS = {"eps_abs": 1e-5, "eps_rel": 1e-5, "polishing": False, "check_termination": 5, "max_iter": 4000,
+                "warm_starting": True, "verbose": False}
+
+    def __init__(self, qp: ParametricQP, settings: dict | None = None):
+        import osqp
+        import scipy.sparse as sparse
+
+        self.qp, self._osqp, self._sparse = qp, osqp, sparse
+        self.settings = {**self.DEFAULTS, **(settings or {})}
+        self.reset()
+
+    def reset(self) -> None:
+        """A fresh OSQP workspace, so no warm start or step-size adaptation survives."""
+        q, l, u = self.qp.data(np.r_[np.zeros(self.qp.Gq.shape[1] - 1), 1.0])
+        self.solver = self._osqp.OSQP()
+        from pdip_mj.errors import InputError
+
+        try:
+            self.solver.setup(self._sparse.csc_matrix(np.triu(self.qp.H)), q, self._sparse.csc_matrix(self.qp.A),
+                              l, u, **self.settings)
+        except ValueError as error:  # OSQP names the unrecognised setting
+            raise InputError(f"bad solver_settings: {error}") from None
+
+    def solve(self, s: np.ndarray) -> Solution:
+        q, l, u = self.qp.data(s)
+        if not (np.abs(q).max() < INFINITY and np.all(l <= u)):  # OSQP would print an error and keep old data
+            return Solution(None, "QP data OSQP rejects (|q| >= 1e30 or l > u)")
+        self.solver.update(q=q, l=l, u=u)
+        result = self.solver.solve(raise_error=False)
+        info = result.info
+        if info.status_val != self._osqp.SolverStatus.OSQP_SOLVED or result.x is None or \
+                not np.isfinite(result.x).all():
+            return Solution(None, str(info.status), int(info.iter))
+        v = self.qp.certify(self.qp.signs_from_duals(result.y), s)
+        if v is None:
+            return Solution(np.asarray(result.x, float), "solved", int(info.iter), False)
+        return Solution(v, "solved", int(info.iter), True)
+
+
+SOLVERS = {"exact": ExactSolver, "osqp": OSQPSolver}
