@@ -33,6 +33,8 @@ class Diagnostics:
     fallback: ``None``, or which fallback produced the action (``"shifted_plan"``, ``"lqr"``).
     predicted_outputs: for MPC, y(k+1..k+N) of the applied plan, shape (N, 4); else None.
     raw_action: the law's u(k) before the guard clips it to ±u_max (the QP's own input, for MPC).
+    state_estimate: x̂(k), the 8 states the law used.  disturbance_estimate: d̂(k), the estimated constant
+    forces on the carts [d1, d2] in N (observer ``"disturbance"``), else None.
     """
 
     solve_time: float
@@ -41,6 +43,8 @@ class Diagnostics:
     fallback: str | None = None
     predicted_outputs: np.ndarray | None = None
     raw_action: np.ndarray | None = None
+    state_estimate: np.ndarray | None = None
+    disturbance_estimate: np.ndarray | None = None
 
 
 @runtime_checkable
@@ -127,7 +131,8 @@ class Controller:
             u, diag = self._control(x_hat, y)
         else:
             u, diag = np.zeros(2), Diagnostics(0.0, 0, "non-finite observation", "zero")
-        diag.raw_action = u
+        diag.raw_action, diag.state_estimate = u, x_hat
+        diag.disturbance_estimate = self.observer.disturbance
         if not (u.shape == (2,) and np.isfinite(u).all()):  # last guard: never apply a NaN
             u, diag.fallback = np.zeros(2), "zero"
         u = np.minimum(np.maximum(u, -self.u_max), self.u_max)

@@ -135,8 +135,11 @@ def _simulate(args) -> int:
         print(f"{tr.label}: {_summary_line(tr.summary())}")
         print(f"  wrote {paths['trajectory']} and {paths['summary']}")
     if args.plot:
-        for path in (plots.plot_outputs(trajectories, out / "outputs.png", title),
-                     plots.plot_controls(trajectories, out / "control.png", title)):
+        figures = [plots.plot_outputs(trajectories, out / "outputs.png", title),
+                   plots.plot_controls(trajectories, out / "control.png", title)]
+        if any(np.isfinite(tr.x_hat).all() and tr.info.get("observer") not in (None, "full") for tr in trajectories):
+            figures.append(plots.plot_estimation_error(trajectories, out / "estimation.png", title))
+        for path in figures:
             print(f"  wrote {path}")
     if args.video:
         return _video(trajectories, args)

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import pathlib
 
+import numpy as np
 from matplotlib.figure import Figure
 
 from pdip_mj.params import CART_OUTPUTS
@@ -52,6 +53,33 @@ def plot_controls(trajectories: list[Trajectory], path, title: str = "") -> path
     axes[0].legend(loc="upper right")
     axes[-1].set_xlabel("t (s)")
     fig.suptitle(title or "control")
+    return _save(fig, path)
+
+
+def plot_estimation_error(trajectories: list[Trajectory], path, title: str = "") -> pathlib.Path:
+    """x̂ − x of the four positions (top) and four velocities (bottom) at the control steps; with a
+    disturbance observer, its estimate d̂ of the cart forces as well."""
+    from pdip_mj.params import STATES
+
+    with_d = any(np.isfinite(tr.d_hat).any() for tr in trajectories)
+    fig = Figure(figsize=(7, 9 if with_d else 6))
+    axes = fig.subplots(3 if with_d else 2, 1, sharex=True)
+    for k, tr in enumerate(trajectories):
+        error = tr.estimation_error
+        for i, name in enumerate(STATES):
+            axes[i // 4].plot(tr.t[:-1], error[:, i], _STYLES[k % 4], lw=0.8, label=f"{tr.label}: {name}")
+        if with_d:
+            for j in range(2):
+                axes[2].plot(tr.t[:-1], tr.d_hat[:, j], _STYLES[k % 4], label=f"{tr.label}: $\\hat d_{j + 1}$")
+    axes[0].set_ylabel("position error (m, rad)")
+    axes[1].set_ylabel("velocity error (m/s, rad/s)")
+    if with_d:
+        axes[2].set_ylabel("estimated cart force (N)")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper right", fontsize=6, ncol=2)
+    axes[-1].set_xlabel("t (s)")
+    fig.suptitle(title or "estimation error")
     return _save(fig, path)
 
 

@@ -55,7 +55,7 @@ def simulate(controller, initial_state=None, duration: float = DEFAULT_DURATION,
     env = environment(initial_state, duration, params, noise_snr_db, noise_std, disturbance, seed)
     policy = as_policy(controller)
     steps = int(round(duration / env.control_timestep()))
-    t, x, measured, u, solve, iters, status, fallback = [], [], [], [], [], [], [], []
+    t, x, measured, u, solve, iters, status, fallback, x_hat, d_hat = [], [], [], [], [], [], [], [], [], []
     diverged = None
     bar = progress_bar(steps, progress, f"simulating {policy.name}", "step")
     ts = env.reset()
@@ -77,6 +77,10 @@ def simulate(controller, initial_state=None, duration: float = DEFAULT_DURATION,
         iters.append(diag.iterations if diag else 0)
         status.append(diag.status if diag else "")
         fallback.append(diag.fallback if diag else None)
+        estimate = getattr(diag, "state_estimate", None)
+        x_hat.append(np.full(8, np.nan) if estimate is None else estimate)
+        disturbance_estimate = getattr(diag, "disturbance_estimate", None)
+        d_hat.append(np.full(2, np.nan) if disturbance_estimate is None else disturbance_estimate)
         bar.update(1)
     bar.close()
     if diverged is not None:  # the state at which the physics diverged is not kept
@@ -90,4 +94,5 @@ def simulate(controller, initial_state=None, duration: float = DEFAULT_DURATION,
     if diverged is not None:
         meta["divergence"] = diverged[1]
     return Trajectory(policy.name, np.array(t), np.array(x), np.array(measured), np.array(u).reshape(-1, 2),
-                      np.array(solve), np.array(iters), status, fallback, plant, meta)
+                      np.array(solve), np.array(iters), status, fallback, plant, meta,
+                      np.array(x_hat).reshape(-1, 8), np.array(d_hat).reshape(-1, 2))

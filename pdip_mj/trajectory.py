@@ -35,6 +35,8 @@ class Trajectory:
 
     t: (K+1,) s.  x: (K+1, 8) true states [q, q̇].  measured: (K+1, 4) what the sensors read.
     u: (K, 2) N, applied on [t_k, t_{k+1}).  solve_time (s), iterations, status, fallback: (K,) per step.
+    x_hat: (K, 8) the state estimate x̂(k) the controller used at each step (NaN if it reports none);
+    d_hat: (K, 2) its estimate of constant cart forces, N (NaN without a disturbance observer).
     info: what ran (label, observer, noise, seed, initial state, disturbance; ``diverged_at_s`` if the
     physics diverged, in which case the arrays end where it did).
     """
@@ -50,6 +52,13 @@ class Trajectory:
     fallback: list
     params: Params
     info: dict = dataclasses.field(default_factory=dict)
+    x_hat: np.ndarray | None = None
+    d_hat: np.ndarray | None = None
+
+    @property
+    def estimation_error(self) -> np.ndarray:
+        """x̂(k) − x(k) at the control steps, (K, 8) (NaN where no estimate was reported)."""
+        return self.x_hat - self.x[:len(self.x_hat)]
 
     @property
     def label(self) -> str:
@@ -105,15 +114,17 @@ class Trajectory:
         }
 
     def to_csv(self, path) -> pathlib.Path:
-        """One row per control step: t, the 8 states, the 4 measured outputs, u1, u2, solve time and status."""
+        """One row per control step: t, the 8 states, the 4 measured outputs, u1, u2, solve time, status, and the
+    controller's estimates x̂ (``x1_hat`` …) and d̂ (``d1_hat``, ``d2_hat``; ``nan`` where there are none)."""
         path = pathlib.Path(path)
         with path.open("w", newline="") as f:
             writer = csv.writer(f)
             writer.writerow(["t", *STATES, *(f"{o}_measured" for o in OUTPUTS), "u1", "u2", "solve_time_s",
-                             "iterations", "status", "fallback"])
+                             "iterations", "status", "fallback", *(f"{s}_hat" for s in STATES), "d1_hat", "d2_hat"])
             for k, t in enumerate(self.t):
-                step = ([*self.u[k], self.solve_time[k], self.iterations[k], self.status[k], self.fallback[k] or ""]
-                        if k < len(self.u) else [""] * 6)
+                step = ([*self.u[k], self.solve_time[k], self.iterations[k], self.status[k], self.fallback[k] or "",
+                         *(f"{v:.10g}" for v in self.x_hat[k]), *(f"{v:.10g}" for v in self.d_hat[k])]
+                        if k < len(self.u) else [""] * 16)
                 writer.writerow([f"{t:.4f}", *(f"{v:.10g}" for v in self.x[k]),
                                  *(f"{v:.10g}" for v in self.measured[k]), *step])
         return path
