@@ -42,7 +42,7 @@ def make(name: str, **options):
       InputError: unknown name (the message lists the registered ones), or an option the controller does
         not take (the message lists those it does), or a bad option value.
     """
-    registry = _registry()
+    registry = _BUILTIN if name in _BUILTIN else _registry()  # the entry-point scan costs ~2 ms: only when needed
     if name not in registry:
         raise InputError(f"unknown controller {name!r}; available: {', '.join(sorted(registry))}")
     factory = _load(registry[name])

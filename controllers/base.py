@@ -127,7 +127,7 @@ class Controller:
         start = time.perf_counter()
         x_hat = self.observer.make_step(time_step.observation, self.u_prev)
         y = self.observer.outputs(time_step.observation)
-        if np.isfinite(x_hat).all() and np.isfinite(y).all():
+        if np.isfinite(x_hat.sum() + y.sum()):  # one reduction: NaN or ±inf anywhere makes the sum non-finite
             u, diag = self._control(x_hat, y)
         else:
             u, diag = np.zeros(2), Diagnostics(0.0, 0, "non-finite observation", "zero")

@@ -163,12 +163,17 @@ def prediction(At, Bt, Ct, Q, R, P_N, N: int, Nu: int, K=None) -> Prediction:
         U_x[i * m:(i + 1) * m], U_c[i * m:(i + 1) * m] = -K @ x_x, -K @ x_c + free
         x_x, x_c = closed @ x_x, closed @ x_c + Bt @ free
         X_x[i * nx:(i + 1) * nx], X_c[i * nx:(i + 1) * nx] = x_x, x_c
-    Qbar = scipy.linalg.block_diag(*([Ct.T @ Q @ Ct] * (N - 1) + [P_N]))
-    Rbar = scipy.linalg.block_diag(*([R] * N))
-    Cbar = scipy.linalg.block_diag(*([Ct] * N))
-    H = X_c.T @ Qbar @ X_c + U_c.T @ Rbar @ U_c
-    F = (X_c.T @ Qbar @ X_x + U_c.T @ Rbar @ U_x).T
-    return Prediction(X_x, X_c, U_x, U_c, Cbar @ X_x, Cbar @ X_c, 0.5 * (H + H.T), F, K)
+    # Block-diagonal weights applied block by block: Q̄ = blkdiag(C̃ᵀQC̃, …, P_N), R̄ = blkdiag(R, …).
+    Qx = Ct.T @ Q @ Ct
+    Xx, Xc = X_x.reshape(N, nx, nx), X_c.reshape(N, nx, Nu * m)
+    Ux, Uc = U_x.reshape(N, m, nx), U_c.reshape(N, m, Nu * m)
+    weights = np.concatenate([np.broadcast_to(Qx, (N - 1, nx, nx)), P_N[None]])
+    WXc = weights @ Xc
+    RUc = R @ Uc
+    H = np.einsum("iac,iad->cd", Xc, WXc) + np.einsum("iac,iad->cd", Uc, RUc)
+    F = (np.einsum("iac,iad->cd", WXc, Xx) + np.einsum("iac,iad->cd", RUc, Ux)).T
+    Y_x, Y_c = (Ct @ Xx).reshape(N * 4, nx), (Ct @ Xc).reshape(N * 4, Nu * m)
+    return Prediction(X_x, X_c, U_x, U_c, Y_x, Y_c, 0.5 * (H + H.T), F, K)
 
 
 def unconstrained_gain(pred: Prediction, m: int) -> np.ndarray:

@@ -13,9 +13,8 @@ r"""State estimators, one verb for all: ``x_hat = estimator.make_step(observatio
 * `DisturbanceKalman` is the same filter on the model augmented with a constant force d_j on each cart,
   entering like the input: x(k+1) = A_d x + B_d (u + d), d(k+1) = d(k) + w_d.  Its estimate is unbiased
   under constant pushes and model mismatch, which is what makes the observer-based OfMPC offset-free.
-  Pendulum torques are not estimated: with four position outputs the augmented model stays observable
-  with the two cart forces, and a constant torque on a pendulum is rejected through them just as well
-  (both push the same equilibrium), so more disturbance states would only add noise.
+  Pendulum torques are not estimated: the model with constant torques as well is observable (rank 12),
+  but its loop fell on 18–20 of 20 noise seeds in the hard cases below, against 0–1 with cart forces only.
 
 The first estimate is x̂(0|−1) = [y(0); 0] (measured positions, zero velocities, no disturbance).
 Each observer's ``outputs(observation)`` is the y(k) that enters the OfMPC's velocity state x̃.
@@ -83,16 +82,27 @@ class Kalman:
 class DisturbanceKalman(Kalman):
     """`Kalman` on the model augmented with constant cart forces; see the module docstring.
 
-    Options: ``Qn`` (8×8, default I₈), ``Rn`` (4×4, default I₄) and ``Qd``, the variance of the random-walk
-    step of each cart force (default `DEFAULT_QD`: the speed at which the estimate follows a push).
+    Options: ``Qn`` (8×8, default I₈), ``Rn`` (4×4, default `DEFAULT_RN` I₄) and ``Qd``, the variance of the
+    random-walk step of each cart force (default `DEFAULT_QD`: how fast the estimate follows a push).
     ``disturbance`` is the current estimate d̂ = [d1, d2] (N).  The OfMPC's velocity state uses the
-    filtered outputs C x̂ rather than the raw measurements (``outputs``).
+    filtered outputs C x̂ rather than the raw measurements (``outputs``); with the defaults the two differ
+    little (the filter trusts the sensors), and neither changed the falls below.
+
+    Tuning, on the MuJoCo plant at 35 dB over noise seeds 0–19 (x̿, 1 N constant on either cart, and a plant
+    with 1.2× masses with 0.5–0.6 N from t = 1 s on either cart): falls per case were 0 for (Q_d, R_n) =
+    (3e4, 0.01); 1 for (3e4, 1), the paper's R_n; 1–15 for Q_d = 1e4 or 6e4; 2–20 for slower filters
+    (R_n = 10–1000).  Over seeds 0–39 the default still falls on 1–3 of 40 in those x̿ cases (0 from x̄), and
+    no setting tried did better.  The limit is the OfMPC's own margin on the heavier
+    plant: its full-state loop there has spectral radius 0.981 on the linear model (0.929 on the nominal
+    one), a lightly damped mode that noise and saturation can drive.
     """
 
     name = "disturbance"
     label = "disturbance Kalman"
-    #: Default disturbance covariance Q_d, relative to Q_n = I and R_n = I; see the README for its tuning.
+    #: Default disturbance covariance Q_d (per step, N²-like units relative to Q_n = I₈).
     DEFAULT_QD = 3e4
+    #: Default measurement covariance, × I₄: a filter that trusts the sensors (see the tuning above).
+    DEFAULT_RN = 0.01
 
     def __init__(self, plant: design.Plant, Qn=None, Rn=None, Qd=None):
         n, m = plant.B.shape
@@ -106,7 +116,8 @@ class DisturbanceKalman(Kalman):
             Qa[:n, :n] = _covariance("Qn", Qn, n)
         self.A, self.B, self.C = A, B, C
         self.C_out = plant.C
-        self.L, _, _ = design.kalman_gains(augmented, Qa, _covariance("Rn", Rn, 4))
+        Rn = self.DEFAULT_RN * np.eye(4) if Rn is None else _covariance("Rn", Rn, 4)
+        self.L, _, _ = design.kalman_gains(augmented, Qa, Rn)
         self._x = None
 
     @property

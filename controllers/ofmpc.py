@@ -101,35 +101,46 @@ class OfMPC(Controller):
         Qx = self.Ct.T @ self.Q @ self.Ct
         P_riccati, K_riccati = design.riccati_terminal_weight(self.At, self.Bt, Qx, self.R)
         self.P_N = P_riccati if terminal == "riccati" else Qx
-        self.tail = self._choose_tail(tail, K_riccati)
-        self.pred = design.prediction(self.At, self.Bt, self.Ct, self.Q, self.R, self.P_N, N, Nu,
-                                      K_riccati if self.tail == "lqr" else None)
-        self.condition_number = float(np.linalg.cond(self.pred.H))
+        self.tail, self.pred, self.condition_number = self._choose_tail(tail, K_riccati)
         self.K_mpc = self.pred.unconstrained_gain()
-        self.lqr_K, _ = design.output_lqr(self.plant, self.Q, self.R)
+        # Δu(k) = u(k) − u(k−1) and y(k+1..k+N) of a plan c: [Δu(k); Y] = Ox x̃ + Oc c, with each solution
+        self._Ox = np.vstack([self.pred.U_x[:2], self.pred.Y_x])
+        self._Oc = np.vstack([self.pred.U_c[:2], self.pred.Y_c])
         self.qp = self._build_qp()
+        self._s = np.zeros(self.At.shape[0] + 3)
+        self._s[-1] = 1.0
         self.backend = SOLVERS[solver](self.qp, solver_settings)
         self.solver = solver
         self.reset()
 
     # --- offline -------------------------------------------------------------------------------------
-    def _choose_tail(self, tail: str | None, K_riccati: np.ndarray) -> str:
-        """The law to use: the paper's unless its QP is too ill-conditioned (module docstring)."""
+    @property
+    def lqr_K(self) -> np.ndarray:
+        """Gain of the saturated-LQR fallback (`controllers.lqr`), computed on first use."""
+        if getattr(self, "_lqr_K", None) is None:
+            self._lqr_K, _ = design.output_lqr(self.plant, self.Q, self.R)
+        return self._lqr_K
+
+    def _choose_tail(self, tail: str | None, K_riccati: np.ndarray) -> tuple[str, design.Prediction, float]:
+        """(law, its prediction, its Hessian's condition number): the paper's unless too ill-conditioned."""
+        def predict(K=None):
+            pred = design.prediction(self.At, self.Bt, self.Ct, self.Q, self.R, self.P_N, self.N, self.Nu, K)
+            return pred, float(np.linalg.cond(pred.H))
+
         if tail == "lqr":
-            return tail
-        paper = design.prediction(self.At, self.Bt, self.Ct, self.Q, self.R, self.P_N, self.N, self.Nu)
-        condition = np.linalg.cond(paper.H)
+            return (tail, *predict(K_riccati))
+        paper, condition = predict()
         if tail == "zero":
             if condition > REFUSED_CONDITION:
                 raise InputError(f"tail='zero' (the paper's law) at N={self.N}, Nu={self.Nu}: the QP Hessian's "
                                  f"condition number is {condition:.1e} (> {REFUSED_CONDITION:.0e}); use tail='lqr'")
-            return tail
+            return tail, paper, condition
         if condition <= MAX_CONDITION:
-            return "zero"
+            return "zero", paper, condition
         warnings.warn(f"OfMPC N={self.N}, Nu={self.Nu}: the paper's law (Δu = 0 after Nu moves) has a QP Hessian "
                       f"with condition number {condition:.1e}; using pre-stabilised predictions (tail='lqr') "
-                      "instead. Pass tail='lqr' to choose it, or tail='zero' to insist.", stacklevel=3)
-        return "lqr"
+                      "instead. Pass tail='lqr' to choose it, or tail='zero' to insist.", stacklevel=4)
+        return ("lqr", *predict(K_riccati))
 
     def _build_qp(self) -> ParametricQP:
         """H, A and the maps G_q, G_l, G_u of s = [x̃; u(k−1); 1] for the QP in v = [c; ε]."""
@@ -160,7 +171,9 @@ class OfMPC(Controller):
                        [zeros((1, ns - 1)), column((1, 1), INFINITY)]])
         self._rows = {"input": slice(0, n_in), "cart_upper": slice(n_in, n_in + n_cart),
                       "cart_lower": slice(n_in + n_cart, n_in + 2 * n_cart), "slack": slice(n_in + 2 * n_cart, None)}
-        return ParametricQP(H, A, Gq, Gl, Gu)
+        O_s = np.hstack([self._Ox, zeros((len(self._Ox), m + 1))])  # the outputs, as maps of s and v = [c; ε]
+        O_v = np.hstack([self._Oc, zeros((len(self._Oc), 1))])
+        return ParametricQP(H, A, Gq, Gl, Gu, outputs=(O_s, O_v))
 
     def qp_data(self, x_tilde, u_prev) -> dict:
         """The QP for x̃ and u(k−1), for reference solvers: H, q, A, l, u (dense) and the ``rows`` of each block
@@ -177,32 +190,33 @@ class OfMPC(Controller):
         self._shift = 0
         self.backend.reset()
 
-    def velocity_state(self, x_hat, y) -> np.ndarray:
-        """x̃(k) = [x̂(k) − x̂(k−1); y(k−1)]; at the first step the plant is taken at rest: x(−1) = x(0)."""
+    def _control(self, x_hat, y):
+        # s = [x̃(k); u(k−1); 1] with x̃(k) = [x̂(k) − x̂(k−1); y(k−1)], written in place; at the first step the
+        # plant is taken at rest: x(−1) = x(0)
+        s = self._s
         if self._x_prev is None:
             self._x_prev, self._y_prev = x_hat, y
-        return np.concatenate([x_hat - self._x_prev, self._y_prev])
-
-    def _control(self, x_hat, y):
-        x_tilde = self.velocity_state(x_hat, y)
+        np.subtract(x_hat, self._x_prev, out=s[:8])
+        s[8:12], s[12:14] = self._y_prev, self.u_prev
         self._x_prev, self._y_prev = x_hat, y
-        s = np.concatenate([x_tilde, self.u_prev, [1.0]])
-        if np.abs(s).max() <= MAX_PARAMETER:
-            solution = self.backend.solve(s)
+        x_tilde = s[:12]
+        scale = max(s.max(), -s.min())
+        if scale <= MAX_PARAMETER:
+            solution = self.backend.solve(s, scale)
             diag = Diagnostics(0.0, solution.iterations, solution.status)
         else:
             solution, diag = None, Diagnostics(0.0, 0, f"state beyond the QP's range (|x̃| > {MAX_PARAMETER:.0e})")
         if solution is not None and solution.v is not None:
-            self._plan, self._shift = solution.v[:-1].copy(), 0
-            c = self._plan
+            self._plan, self._shift = solution.v[:-1], 0
+            out = solution.outputs
         elif self._plan is not None and self._shift + 1 < self.Nu:
             self._shift += 1
             c = np.concatenate([self._plan[2 * self._shift:], np.zeros(2 * self._shift)])
             diag.fallback = "shifted_plan"
+            out = self._Ox @ x_tilde + self._Oc @ c
         else:
             self._plan = None
             diag.fallback = "lqr"
             return -self.lqr_K @ x_hat, diag
-        u = self.u_prev + self.pred.U_x[:2] @ x_tilde + self.pred.U_c[:2] @ c
-        diag.predicted_outputs = (self.pred.Y_x @ x_tilde + self.pred.Y_c @ c).reshape(self.N, 4)
-        return u, diag
+        diag.predicted_outputs = out[2:].reshape(self.N, 4)
+        return self.u_prev + out[:2], diag

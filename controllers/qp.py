@@ -35,63 +35,81 @@ KKT_TOL = 1e-9
 @dataclasses.dataclass
 class Solution:
     """v: the solution (or None).  status: ``"solved"`` or the solver's reason.  iterations: solver iterations
-    (0 when a cached active set answered).  certified: v satisfies the KKT conditions to `KKT_TOL`."""
+    (0 when a cached active set answered).  certified: v satisfies the KKT conditions to `KKT_TOL`.
+    outputs: the `ParametricQP` outputs at v."""
 
     v: np.ndarray | None
     status: str
     iterations: int = 0
     certified: bool = False
+    outputs: np.ndarray | None = None
 
 
 class ParametricQP:
-    """The QP data (H, A, G_q, G_l, G_u) and the certified active-set maps; see the module docstring."""
+    """The QP data (H, A, G_q, G_l, G_u) and the certified active-set maps; see the module docstring.
 
-    def __init__(self, H, A, Gq, Gl, Gu):
+    outputs: optional (O_s, O_v), quantities o = O_s s + O_v v that the caller wants with each solution (for
+    the OfMPC: the applied move and the predicted outputs); on a cached active set they come from the same
+    matrix product as v (`certify` returns them as ``Solution.outputs``).
+    """
+
+    def __init__(self, H, A, Gq, Gl, Gu, outputs=None):
         self.H, self.A = np.asarray(H, float), np.asarray(A, float)
         self.Gq, self.Gl, self.Gu = (np.asarray(G, float) for G in (Gq, Gl, Gu))
         self.nv, self.nrows = self.A.shape[1], self.A.shape[0]
-        self._maps: dict[bytes, tuple | None] = {}
+        self.outputs = None if outputs is None else tuple(np.asarray(O, float) for O in outputs)
+        self._maps: dict[bytes, tuple | bool] = {}
 
     def data(self, s):
         """(q, l, u) for parameter s."""
         return self.Gq @ s, self.Gl @ s, self.Gu @ s
 
-    def certify(self, signs: np.ndarray, s: np.ndarray) -> np.ndarray | None:
-        """The optimum v for s if the active set ``signs`` (+1 upper, −1 lower, 0 inactive per row) is optimal."""
+    def certify(self, signs: np.ndarray, s: np.ndarray, s_scale: float | None = None):
+        """(v, outputs) for s if the active set ``signs`` (+1 upper, −1 lower, 0 inactive per row) is optimal,
+        else None.
+
+        Each entry e of the certificate (multipliers with their bound's sign, then the bound slacks) must be
+        ≥ 0 up to round-off: e ≥ −`KKT_TOL` ‖M_e‖₁ max|s|.  ``s_scale`` is max|s| if the caller has it.
+        """
         key = signs.tobytes()
-        if key not in self._maps:
-            self._maps[key] = self._map(signs)
-        entry = self._maps[key]
+        entry = self._maps.get(key)
         if entry is None:
+            entry = self._maps[key] = self._map(signs)
+        if entry is False:
             return None
-        M, nv, na = entry
+        M, nv, no, tolerance = entry
         out = M @ s
-        scale = 1.0 + np.abs(out[:nv]).max()
-        if na and out[nv:nv + na].min() < -KKT_TOL * (1.0 + np.abs(out[nv:nv + na]).max()):
-            return None  # a multiplier of the wrong sign
-        if out[nv + na:].min() < -KKT_TOL * scale * (1.0 + np.abs(self.A).max()):
-            return None  # a bound violated
-        return out[:nv]
+        scale = np.abs(s).max() if s_scale is None else s_scale
+        if (out[nv + no:] < -scale * tolerance).any():
+            return None  # a multiplier of the wrong sign, or a bound violated
+        return out[:nv], out[nv:nv + no]
+
+    def outputs_of(self, v: np.ndarray, s: np.ndarray) -> np.ndarray:
+        """o = O_s s + O_v v for a solution v not from a map (or an empty array without outputs)."""
+        return np.zeros(0) if self.outputs is None else self.outputs[0] @ s + self.outputs[1] @ v
 
     def _map(self, signs: np.ndarray):
-        """One matrix M with M s = [v; sign·λ; A v − l (finite rows); u − A v (finite rows)], or None if singular."""
+        """(M, nv, n_outputs, tolerances) with M s = [v; outputs; sign·λ; A v − l (finite rows); u − A v (finite
+        rows)], or False if the KKT matrix is singular."""
         rows = np.flatnonzero(signs)
         sign = signs[rows].astype(float)
         nv, na = self.nv, len(rows)
         if na > nv:
-            return None
+            return False
         A_W = self.A[rows]
         bound = np.where(sign[:, None] > 0, self.Gu[rows], self.Gl[rows])
         kkt = np.block([[self.H, A_W.T], [A_W, np.zeros((na, na))]])
         if np.linalg.cond(kkt) > 1e12:
-            return None
+            return False
         T = np.linalg.solve(kkt, np.vstack([-self.Gq, bound]))
         Tv, Tl = T[:nv], sign[:, None] * T[nv:]
         AT = self.A @ Tv
         lower_finite = np.abs(self.Gl[:, -1]) < INFINITY / 2  # the constant column holds the ±∞
         upper_finite = np.abs(self.Gu[:, -1]) < INFINITY / 2
-        M = np.vstack([Tv, Tl, (AT - self.Gl)[lower_finite], (self.Gu - AT)[upper_finite]])
-        return M, nv, na
+        To = np.zeros((0, Tv.shape[1])) if self.outputs is None else self.outputs[0] + self.outputs[1] @ Tv
+        certificate = np.vstack([Tl, (AT - self.Gl)[lower_finite], (self.Gu - AT)[upper_finite]])
+        M = np.vstack([Tv, To, certificate])
+        return M, nv, len(To), KKT_TOL * (1.0 + np.abs(certificate).sum(axis=1))
 
     def signs_from_duals(self, lam: np.ndarray) -> np.ndarray:
         """Active set from multipliers (positive: upper bound active, negative: lower), relative to their size."""
@@ -121,11 +139,11 @@ class ExactSolver:
         self._last = None
         self._model = None  # DAQP's workspace, rebuilt so that no warm start survives a reset
 
-    def solve(self, s: np.ndarray) -> Solution:
+    def solve(self, s: np.ndarray, s_scale: float | None = None) -> Solution:
         if self._last is not None:
-            v = self.qp.certify(self._last, s)
-            if v is not None:
-                return Solution(v, "solved", 0, True)
+            found = self.qp.certify(self._last, s, s_scale)
+            if found is not None:
+                return Solution(found[0], "solved", 0, True, found[1])
         q, l, u = self.qp.data(s)
         if self._model is None:
             self._model = self._daqp.Model()
@@ -139,11 +157,12 @@ class ExactSolver:
             self._model = None
             return Solution(None, f"DAQP exit flag {flag}", int(info.get("iterations", 0)))
         signs = self.qp.signs_from_duals(np.asarray(info["lam"]))
-        v = self.qp.certify(signs, s)
-        if v is None:  # DAQP's optimum, not certifiable on this active set (degenerate): still exact to DAQP's tols
-            return Solution(np.asarray(x, float), "solved", int(info["iterations"]), False)
+        found = self.qp.certify(signs, s)
+        if found is None:  # DAQP's optimum, not certifiable on this active set (degenerate): exact to DAQP's tols
+            v = np.asarray(x, float)
+            return Solution(v, "solved", int(info["iterations"]), False, self.qp.outputs_of(v, s))
         self._last = signs
-        return Solution(v, "solved", int(info["iterations"]), True)
+        return Solution(found[0], "solved", int(info["iterations"]), True, found[1])
 
 
 class OSQPSolver:
@@ -176,7 +195,7 @@ class OSQPSolver:
         except ValueError as error:  # OSQP names the unrecognised setting
             raise InputError(f"bad solver_settings: {error}") from None
 
-    def solve(self, s: np.ndarray) -> Solution:
+    def solve(self, s: np.ndarray, s_scale: float | None = None) -> Solution:
         q, l, u = self.qp.data(s)
         if not (np.abs(q).max() < INFINITY and np.all(l <= u)):  # OSQP would print an error and keep old data
             return Solution(None, "QP data OSQP rejects (|q| >= 1e30 or l > u)")
@@ -186,10 +205,11 @@ class OSQPSolver:
         if info.status_val != self._osqp.SolverStatus.OSQP_SOLVED or result.x is None or \
                 not np.isfinite(result.x).all():
             return Solution(None, str(info.status), int(info.iter))
-        v = self.qp.certify(self.qp.signs_from_duals(result.y), s)
-        if v is None:
-            return Solution(np.asarray(result.x, float), "solved", int(info.iter), False)
-        return Solution(v, "solved", int(info.iter), True)
+        found = self.qp.certify(self.qp.signs_from_duals(result.y), s)
+        if found is None:
+            v = np.asarray(result.x, float)
+            return Solution(v, "solved", int(info.iter), False, self.qp.outputs_of(v, s))
+        return Solution(found[0], "solved", int(info.iter), True, found[1])
 
 
 SOLVERS = {"exact": ExactSolver, "osqp": OSQPSolver}

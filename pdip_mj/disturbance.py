@@ -1,8 +1,9 @@
 """External disturbances: generalised forces on q = [x1, θ1, x2, θ2] (N on the carts, N·m on the pendulums).
 
-They are applied through MuJoCo's ``qfrc_applied`` at every physics step, so a gust is resolved at the
-physics rate, not only at control steps.  Positive values push a cart towards +x and tip a pendulum
-towards +θ (towards −x), as the conventions in `pdip_mj.params`.
+They are applied through MuJoCo's ``qfrc_applied`` inside the control step, so a gust is resolved finely,
+not only at control steps: held over 10 ms stretches at its midpoint value (`pdip_mj.task.Physics.advance`).
+Positive values push a cart towards +x and tip a pendulum towards +θ (towards −x), as the conventions in
+`pdip_mj.params`.
 """
 
 from __future__ import annotations
@@ -62,3 +63,15 @@ class Disturbance:
 
     def __call__(self, t: float) -> np.ndarray:
         return self.scale(t) * np.asarray(self.magnitude)
+
+    def forces(self, times) -> np.ndarray:
+        """f(t) at each of ``times``, shape (len(times), 4): `scale` evaluated at once."""
+        t = np.asarray(times, dtype=float)
+        if self.kind == "constant":
+            s = np.ones_like(t)
+        elif self.kind == "step":
+            s = (t >= self.start).astype(float)
+        else:
+            phase = (t - self.start) / self.duration
+            s = np.where((t >= self.start) & (phase <= 1.0), 0.5 * (1.0 - np.cos(2.0 * np.pi * phase)), 0.0)
+        return s[:, None] * np.asarray(self.magnitude)

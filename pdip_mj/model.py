@@ -13,6 +13,8 @@ measures its true 3-D length (ERRATA 6).  Geoms carry no mass (inertia is explic
 
 from __future__ import annotations
 
+import copy
+import functools
 import importlib.resources
 import pathlib
 import xml.etree.ElementTree as ET
@@ -91,7 +93,15 @@ def build_spec(params: Params | None = None) -> mujoco.MjSpec:
 
 
 def build_model(params: Params | None = None) -> mujoco.MjModel:
-    """The compiled `mujoco.MjModel` for ``params`` (default: Table I, the same model as ``models/pdip.xml``)."""
+    """The compiled `mujoco.MjModel` for ``params`` (default: Table I, the same model as ``models/pdip.xml``).
+
+    Each call returns a model of its own (a copy of one compiled per `Params`, since sweeps build many).
+    """
+    return copy.copy(_compiled(as_params(params)))
+
+
+@functools.lru_cache(maxsize=64)
+def _compiled(params: Params) -> mujoco.MjModel:
     return _compile(build_spec(params))
 
 

@@ -1,20 +1,30 @@
 """The closed-loop runner: ``pdip_mj.simulate(controller, ...) -> Trajectory``.
 
-The controller is called once per control step T_s with the dm_control ``TimeStep``; its action is held
+The controller is called once per control step T_s with a dm_control ``TimeStep``; its action is held
 (zero-order) over the 20 physics steps of the MuJoCo plant that follow.
+
+The loop is the dm_control environment's, minus what a closed-loop run never reads: the task's
+``before_step``, the 20 physics steps (`pdip_mj.task.Physics.advance`, one MuJoCo call per stretch of
+constant force), its ``after_step`` (the next noise draw) and ``get_observation``, in the environment's
+order.  The reward is not computed (the time steps carry ``reward=None``), nor the derived MuJoCo fields
+between steps.  The trajectory equals stepping the environment, bit for bit (tested).
 """
 
 from __future__ import annotations
 
+import threading
+
+import dm_env
+import mujoco
 import numpy as np
-from dm_control.rl.control import PhysicsError
+from dm_control.rl import control
 
 from pdip_mj.controllers.base import as_policy
 from pdip_mj.disturbance import Disturbance
 from pdip_mj.errors import InputError, integer, real
-from pdip_mj.params import CONTROL_TIMESTEP, DEFAULT_DURATION, Params
+from pdip_mj.params import CONTROL_TIMESTEP, DEFAULT_DURATION, Params, as_params
 from pdip_mj.progress import progress_bar
-from pdip_mj.task import load
+from pdip_mj.task import Balance, Physics, check_action
 from pdip_mj.trajectory import Trajectory
 
 
@@ -30,11 +40,29 @@ def check_duration(duration) -> float:
 
 def environment(initial_state=None, duration: float = DEFAULT_DURATION, params: Params | None = None,
                 noise_snr_db: float | None = None, noise_std: float | None = None,
-                disturbance: Disturbance | None = None, seed: int = 0):
-    """The dm_control environment of one run, every argument checked (`simulate` takes the same ones)."""
-    return load(task_kwargs={"params": params, "initial_state": initial_state, "random": integer("seed", seed, low=0),
-                             "noise_snr_db": noise_snr_db, "noise_std": noise_std, "disturbance": disturbance,
-                             "time_limit": check_duration(duration)})
+                disturbance: Disturbance | None = None, seed: int = 0, physics: Physics | None = None):
+    """The dm_control environment of one run, every argument checked (`simulate` takes the same ones).
+
+    physics: reuse this `Physics` (of the same ``params``; the environment's reset restores its state).
+    """
+    task = Balance(params=params, initial_state=initial_state, random=integer("seed", seed, low=0),
+                   noise_snr_db=noise_snr_db, noise_std=noise_std, disturbance=disturbance)
+    return control.Environment(Physics.from_params(task.params) if physics is None else physics, task,
+                               time_limit=check_duration(duration), control_timestep=CONTROL_TIMESTEP)
+
+
+_reused = threading.local()
+
+
+def _physics(params: Params | None) -> Physics:
+    """One `Physics` per `Params` and thread, reused by `simulate` (building one costs ~2 ms, a run ~30 ms)."""
+    cache = _reused.__dict__.setdefault("physics", {})
+    key = as_params(params)
+    if key not in cache:
+        if len(cache) >= 8:
+            cache.pop(next(iter(cache)))
+        cache[key] = Physics.from_params(key)
+    return cache[key]
 
 
 def simulate(controller, initial_state=None, duration: float = DEFAULT_DURATION, params: Params | None = None,
@@ -52,37 +80,42 @@ def simulate(controller, initial_state=None, duration: float = DEFAULT_DURATION,
     If MuJoCo finds the physics diverged (e.g. a velocity of 1e6), the run ends there: the trajectory
     holds every step computed, and ``info["diverged_at_s"]`` says when.
     """
-    env = environment(initial_state, duration, params, noise_snr_db, noise_std, disturbance, seed)
+    env = environment(initial_state, duration, params, noise_snr_db, noise_std, disturbance, seed, _physics(params))
     policy = as_policy(controller)
     steps = int(round(duration / env.control_timestep()))
-    t, x, measured, u, solve, iters, status, fallback, x_hat, d_hat = [], [], [], [], [], [], [], [], [], []
+    substeps = int(round(env.control_timestep() / env.physics.timestep()))
+    physics, task = env.physics, env.task
+    data = physics.data.ptr
+    t, x, measured, u, diags = [], [], [], [], []
     diverged = None
-    bar = progress_bar(steps, progress, f"simulating {policy.name}", "step")
+    bar = progress_bar(steps, progress, f"simulating {policy.name}", "step") if progress else None
+    warnings = data.warning.number  # a view; reset to 0 with the episode, so any count is a new warning
     ts = env.reset()
-    while True:
-        t.append(env.physics.data.time)
-        x.append(env.physics.state())
-        measured.append(ts.observation["measured"])
-        if ts.last():
+    for k in range(steps + 1):
+        observation = ts.observation
+        t.append(data.time)
+        x.append(np.concatenate((observation["position"], observation["velocity"])))
+        measured.append(observation["measured"])
+        if k == steps:
             break
         action = np.asarray(policy(ts), dtype=float)
-        diag = policy.diagnostics
-        try:
-            ts = env.step(action)
-        except PhysicsError as error:
-            diverged = (t[-1], str(error))
+        if action.shape != (2,) or not np.isfinite(action).all():
+            check_action(action)  # raises, naming the problem
+        data.ctrl[:] = action  # the task's before_step, without re-validating
+        physics.advance(substeps)
+        if warnings.any():  # what dm_control's check_invalid_state reports
+            names = np.compress(warnings > 0, list(mujoco.mjtWarning.__members__))
+            diverged = (t[-1], f"Physics state is invalid. Warning(s) raised: {', '.join(names)}")
             break
+        task.after_step(physics)
+        ts = dm_env.TimeStep(dm_env.StepType.LAST if k + 1 == steps else dm_env.StepType.MID, None, 1.0,
+                             task.get_observation(physics))
         u.append(action)
-        solve.append(diag.solve_time if diag else np.nan)
-        iters.append(diag.iterations if diag else 0)
-        status.append(diag.status if diag else "")
-        fallback.append(diag.fallback if diag else None)
-        estimate = getattr(diag, "state_estimate", None)
-        x_hat.append(np.full(8, np.nan) if estimate is None else estimate)
-        disturbance_estimate = getattr(diag, "disturbance_estimate", None)
-        d_hat.append(np.full(2, np.nan) if disturbance_estimate is None else disturbance_estimate)
-        bar.update(1)
-    bar.close()
+        diags.append(policy.diagnostics)
+        if bar is not None:
+            bar.update(1)
+    if bar is not None:
+        bar.close()
     if diverged is not None:  # the state at which the physics diverged is not kept
         t, x, measured = t[:len(u) + 1], x[:len(u) + 1], measured[:len(u) + 1]
     observer = getattr(policy, "observer", None)
@@ -94,5 +127,16 @@ def simulate(controller, initial_state=None, duration: float = DEFAULT_DURATION,
     if diverged is not None:
         meta["divergence"] = diverged[1]
     return Trajectory(policy.name, np.array(t), np.array(x), np.array(measured), np.array(u).reshape(-1, 2),
-                      np.array(solve), np.array(iters), status, fallback, plant, meta,
-                      np.array(x_hat).reshape(-1, 8), np.array(d_hat).reshape(-1, 2))
+                      params=plant, info=meta, **_per_step(diags))
+
+
+def _per_step(diags: list) -> dict:
+    """The `Trajectory` fields read from each step's diagnostics (a policy without them gives NaN or empty)."""
+    def field(name, missing):
+        return [missing if getattr(d, name, None) is None else getattr(d, name) for d in diags]
+
+    return {"solve_time": np.array(field("solve_time", np.nan), dtype=float),
+            "iterations": np.array(field("iterations", 0), dtype=int),
+            "status": field("status", ""), "fallback": [getattr(d, "fallback", None) for d in diags],
+            "x_hat": np.array(field("state_estimate", np.full(8, np.nan)), dtype=float).reshape(-1, 8),
+            "d_hat": np.array(field("disturbance_estimate", np.full(2, np.nan)), dtype=float).reshape(-1, 2)}

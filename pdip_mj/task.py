@@ -18,12 +18,13 @@ from __future__ import annotations
 
 import collections
 
+import mujoco
 import numpy as np
 from dm_control import mujoco as dm_mujoco
 from dm_control.mujoco import wrapper
 from dm_control.rl import control
 from dm_control.suite import base
-from dm_control.utils import containers, rewards
+from dm_control.utils import containers
 from dm_env import specs
 
 from pdip_mj.disturbance import Disturbance
@@ -34,6 +35,10 @@ from pdip_mj.params import CART_OUTPUTS, CONTROL_TIMESTEP, DEFAULT_DURATION, OUT
 #: Joint names in ``qpos`` order: the generalised coordinates q of the paper.
 JOINTS = OUTPUTS
 CARTS, POLES = tuple(JOINTS[i] for i in CART_OUTPUTS), tuple(JOINTS[i] for i in POLE_OUTPUTS)
+#: A gust is held over this many physics steps (10 ms) at a time, at its midpoint value (`Physics.advance`).
+GUST_SUBSTEPS = 4
+#: dm_control's ``rewards.tolerance`` default: a Gaussian worth 0.1 at the margin.
+_GAUSSIAN_AT_MARGIN = 0.1
 #: The measurement noise's SNR must lie in this range, dB (outside it σ over- or underflows).
 NOISE_SNR_RANGE_DB = (-100.0, 300.0)
 
@@ -43,57 +48,98 @@ SUITE = containers.TaggedTasks()
 class Physics(dm_mujoco.Physics):
     """Physics of the double pendulum with the quantities of the paper read by name.
 
-    ``disturbance`` (a `Disturbance` or None) is applied to ``qfrc_applied`` before every physics step.
+    The joints' ``qpos``/``qvel``/dof indices are looked up by name once (dm_control's named indexing costs
+    ~3 µs a read, which the closed loop would pay several times a step).  ``disturbance`` (a `Disturbance`
+    or None) is applied through ``qfrc_applied`` at every physics step (`advance`).
     """
 
     disturbance: Disturbance | None = None
 
     def step(self, nstep: int = 1) -> None:
-        if self.disturbance is None:
-            return super().step(nstep)
-        dofs = self._joint_dofs()
-        if self.disturbance.kind == "constant":
-            self.data.qfrc_applied[dofs] = self.disturbance(0.0)
-            return super().step(nstep)
-        for _ in range(nstep):
-            self.data.qfrc_applied[dofs] = self.disturbance(self.data.time)
-            super().step(1)
+        """dm_control's step (state checked, derived quantities up to date), with the disturbance applied."""
+        with self.check_invalid_state():
+            self.advance(nstep)
+            if self.legacy_step:
+                mujoco.mj_step1(self.model.ptr, self.data.ptr)
+
+    def advance(self, nstep: int) -> None:
+        """``nstep`` physics steps with the disturbance applied at each (no checks, derived fields stale).
+
+        A constant force is set once; a step is set at the physics step where t ≥ start first holds; a gust
+        is held over stretches of `GUST_SUBSTEPS` physics steps at its value at each stretch's midpoint (the
+        midpoint rule: its impulse over a stretch is off by ~Δt³ f''/24, 8e-7 of the peak for a 1 s gust at
+        Δt = 10 ms, less than holding it from the start of every 2.5 ms step, ~Δt² f'/2 = 1e-5).  MuJoCo is
+        called once per stretch of constant force.
+        """
+        model, data, profile = self.model.ptr, self.data.ptr, self.disturbance
+        if profile is None:
+            return mujoco.mj_step(model, data, nstep)
+        forces = self.data.qfrc_applied
+        dofs = self._indices()[2]
+        if profile.kind == "constant":
+            forces[dofs] = profile.magnitude
+            return mujoco.mj_step(model, data, nstep)
+        t, dt, times = data.time, model.opt.timestep, []
+        for _ in range(nstep):  # the physics steps' start times, accumulated as MuJoCo does
+            times.append(t)
+            t += dt
+        if profile.kind == "step":
+            before = sum(1 for t in times if t < profile.start)
+            for count, on in ((before, 0.0), (nstep - before, 1.0)):
+                if count:
+                    forces[dofs] = np.multiply(on, profile.magnitude)
+                    mujoco.mj_step(model, data, count)
+            return None
+        if t <= profile.start or times[0] >= profile.start + profile.duration:  # wholly outside: no force
+            forces[dofs] = 0.0
+            return mujoco.mj_step(model, data, nstep)
+        firsts = range(0, nstep, GUST_SUBSTEPS)
+        counts = [min(GUST_SUBSTEPS, nstep - first) for first in firsts]
+        values = profile.forces([times[first] + 0.5 * count * dt for first, count in zip(firsts, counts)])
+        for force, count in zip(values, counts):
+            forces[dofs] = force
+            mujoco.mj_step(model, data, count)
+        return None
 
     @classmethod
     def from_params(cls, params: Params | None = None) -> Physics:
         """A `Physics` of the MJCF compiled for ``params`` (default Table I)."""
         return cls.from_model(wrapper.MjModel(build_model(params)))
 
-    def _joint_dofs(self) -> np.ndarray:
-        """dof indices of `JOINTS`, looked up by name once."""
-        if getattr(self, "_dofs", None) is None:
-            self._dofs = self.model.jnt_dofadr[[self.model.name2id(j, "joint") for j in JOINTS]]
-        return self._dofs
+    def _indices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``qpos`` and ``qvel`` addresses and dof indices of `JOINTS`, looked up by name once."""
+        if getattr(self, "_joint_indices", None) is None:
+            ids = [self.model.name2id(j, "joint") for j in JOINTS]
+            dofs = self.model.jnt_dofadr[ids].copy()
+            self._joint_indices = (self.model.jnt_qposadr[ids].copy(), dofs, dofs)
+        return self._joint_indices
 
     def cart_positions(self) -> np.ndarray:
         """[x1, x2], m."""
-        return self.named.data.qpos[list(CARTS)].copy()
+        return self.data.qpos[self._indices()[0][list(CART_OUTPUTS)]]
 
     def pole_angles(self) -> np.ndarray:
         """[θ1, θ2], rad; positive tips the pendulum towards −x."""
-        return self.named.data.qpos[list(POLES)].copy()
+        return self.data.qpos[self._indices()[0][list(POLE_OUTPUTS)]]
 
     def generalized_position(self) -> np.ndarray:
         """q = [x1, θ1, x2, θ2]."""
-        return self.named.data.qpos[list(JOINTS)].copy()
+        return self.data.qpos[self._indices()[0]]
 
     def generalized_velocity(self) -> np.ndarray:
         """q̇ = [ẋ1, θ̇1, ẋ2, θ̇2]."""
-        return self.named.data.qvel[list(JOINTS)].copy()
+        return self.data.qvel[self._indices()[1]]
 
     def state(self) -> np.ndarray:
         """x = [q, q̇], the paper's 8-state vector."""
-        return np.concatenate([self.generalized_position(), self.generalized_velocity()])
+        qpos, qvel, _ = self._indices()
+        return np.concatenate([self.data.qpos[qpos], self.data.qvel[qvel]])
 
     def set_state_vector(self, x) -> None:
         """Set q and q̇ from the 8-vector x = [q, q̇] and recompute derived quantities."""
-        self.named.data.qpos[list(JOINTS)] = x[:4]
-        self.named.data.qvel[list(JOINTS)] = x[4:]
+        qpos, qvel, _ = self._indices()
+        self.data.qpos[qpos] = x[:4]
+        self.data.qvel[qvel] = x[4:]
         self.forward()
 
     def spring_length(self) -> float:
@@ -197,12 +243,21 @@ class Balance(base.Task):
         return obs
 
     def get_reward(self, physics: Physics) -> float:
-        """Smooth reward in [0, 1], 1 only upright, centred, at rest and unforced (cf. cartpole)."""
-        upright = ((np.cos(physics.pole_angles()) + 1) / 2).prod()
-        centred = (1 + rewards.tolerance(physics.cart_positions(), margin=self._params.x_max).prod()) / 2
-        small_control = (4 + rewards.tolerance(physics.control() / self._params.u_max, margin=1,
-                                               value_at_margin=0, sigmoid="quadratic").prod()) / 5
-        small_velocity = (1 + rewards.tolerance(physics.generalized_velocity(), margin=5).min()) / 2
+        r"""Smooth reward in [0, 1], 1 only upright, centred, at rest and unforced (cf. cartpole).
+
+        The product of: upright Π (1 + cos θ_j)/2; centred (1 + Π g(x_j / x_max))/2; small control
+        (4 + Π max(0, 1 − (u_j/u_max)²))/5; small velocity (1 + min g(q̇_i / 5))/2, with the Gaussian
+        g(z) = 0.1^{z²}.  These are dm_control's ``rewards.tolerance`` with zero bounds (gaussian, value 0.1 at
+        the margin; quadratic, 0 at the margin), written out since the environment evaluates it every step.
+        """
+        p = self._params
+        qpos, qvel, _ = physics._indices()
+        q, qdot = physics.data.qpos[qpos], physics.data.qvel[qvel]
+        poles, carts = q[list(POLE_OUTPUTS)], q[list(CART_OUTPUTS)]
+        upright = np.prod((np.cos(poles) + 1.0) / 2.0)
+        centred = (1.0 + np.prod(_GAUSSIAN_AT_MARGIN ** ((carts / p.x_max) ** 2))) / 2.0
+        small_control = (4.0 + np.prod(np.maximum(0.0, 1.0 - (physics.data.ctrl / p.u_max) ** 2))) / 5.0
+        small_velocity = (1.0 + np.min(_GAUSSIAN_AT_MARGIN ** ((qdot / 5.0) ** 2))) / 2.0
         return float(upright * centred * small_control * small_velocity)
 
 

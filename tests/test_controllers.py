@@ -129,11 +129,11 @@ class _FailingAfter:
     def reset(self):
         self.backend.reset()
 
-    def solve(self, s):
+    def solve(self, s, s_scale=None):
         from pdip_mj.controllers.qp import Solution
 
         self.good -= 1
-        return self.backend.solve(s) if self.good >= 0 else Solution(None, "maximum iterations reached", 4000)
+        return self.backend.solve(s, s_scale) if self.good >= 0 else Solution(None, "maximum iterations reached", 4000)
 
 
 def test_fallbacks_never_apply_a_non_solution():

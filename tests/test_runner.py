@@ -116,3 +116,41 @@ def test_cli_scenarios_lists_paper_and_beyond(capsys):
     out = capsys.readouterr().out
     for name in ("fig2-3", "fig4-5-lqr", "fig6-7", "fig8-9-lqr", "push", "gust", "mass+20", "dry-friction-lqr"):
         assert name in out
+
+
+@pytest.mark.parametrize("kind", ["constant", "step", "gust", None])
+def test_simulate_equals_stepping_the_dm_control_environment(kind):
+    """Whatever path simulate takes, its trajectory is what env.step gives, bit for bit (noise, observer, and
+    each kind of disturbance, whose force changes inside a control step for 'step' and 'gust')."""
+    dist = None if kind is None else Disturbance((0.7, 0.01, -0.4, 0.0), kind, start=0.33, duration=0.6)
+    kwargs = dict(initial_state=paper.X_BARBAR, duration=1.5, noise_snr_db=35, seed=4, disturbance=dist)
+    tr = pdip_mj.simulate(controllers.make("ofmpc", observer="disturbance"), **kwargs)
+    env = pdip_mj.runner.environment(**kwargs)
+    c = controllers.make("ofmpc", observer="disturbance")
+    ts, states, inputs = env.reset(), [], []
+    states.append(env.physics.state())
+    while not ts.last():
+        inputs.append(c(ts))
+        ts = env.step(inputs[-1])
+        states.append(env.physics.state())
+    np.testing.assert_array_equal(tr.u, inputs)
+    np.testing.assert_array_equal(tr.x, states)
+
+
+def test_reward_is_dm_controls_tolerance_written_out():
+    from dm_control.utils import rewards
+
+    env = pdip_mj.load(task_kwargs={"random": 3})
+    env.reset()
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        x = rng.uniform(-1, 1, 8) * [0.9, 1.5, 0.9, 1.5, 3, 5, 3, 5]
+        env.physics.set_state_vector(x)
+        env.physics.set_control(rng.uniform(-5, 5, 2))
+        ph = env.physics
+        expected = (((np.cos(ph.pole_angles()) + 1) / 2).prod()
+                    * (1 + rewards.tolerance(ph.cart_positions(), margin=1.0).prod()) / 2
+                    * (4 + rewards.tolerance(ph.control() / 5, margin=1, value_at_margin=0,
+                                             sigmoid="quadratic").prod()) / 5
+                    * (1 + rewards.tolerance(ph.generalized_velocity(), margin=5).min()) / 2)
+        assert env.task.get_reward(ph) == pytest.approx(expected, rel=1e-12, abs=1e-15)
