@@ -9,6 +9,7 @@ the optional ``diagnostics`` holds the step's `Diagnostics`.  `as_policy` makes 
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from typing import Protocol, runtime_checkable
 
@@ -133,7 +134,7 @@ class Controller:
             u, diag = np.zeros(2), Diagnostics(0.0, 0, "non-finite observation", "zero")
         diag.raw_action, diag.state_estimate = u, x_hat
         diag.disturbance_estimate = self.observer.disturbance
-        if not (u.shape == (2,) and np.isfinite(u).all()):  # last guard: never apply a NaN
+        if not (u.shape == (2,) and math.isfinite(u[0]) and math.isfinite(u[1])):  # last guard: never a NaN
             u, diag.fallback = np.zeros(2), "zero"
         u = np.minimum(np.maximum(u, -self.u_max), self.u_max)
         diag.solve_time = time.perf_counter() - start

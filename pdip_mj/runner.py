@@ -12,6 +12,7 @@ between steps.  The trajectory equals stepping the environment, bit for bit (tes
 
 from __future__ import annotations
 
+import math
 import threading
 
 import dm_env
@@ -99,7 +100,7 @@ def simulate(controller, initial_state=None, duration: float = DEFAULT_DURATION,
         if k == steps:
             break
         action = np.asarray(policy(ts), dtype=float)
-        if action.shape != (2,) or not np.isfinite(action).all():
+        if action.shape != (2,) or not (math.isfinite(action[0]) and math.isfinite(action[1])):
             check_action(action)  # raises, naming the problem
         data.ctrl[:] = action  # the task's before_step, without re-validating
         physics.advance(substeps)
