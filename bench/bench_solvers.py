@@ -1,0 +1,59 @@
+"""The QP backends side by side: fallbacks from hard starts, long horizons, and step times.
+
+Run: ``.venv/bin/python bench/bench_solvers.py`` (about 3 min).  Starts: 500 random ones in |x_j| ≤ 0.9,
+|θ_j| ≤ 0.15, |ẋ_j| ≤ 0.6, |θ̇_j| ≤ 0.5, and 120 with both carts at ±0.9 m heading outward at 0.6 m/s
+(most cannot be saved within ±5 N: this measures the solvers, not the balance), 3 s each.
+"""
+
+import time
+import warnings
+
+import numpy as np
+
+import pdip_mj
+from pdip_mj import controllers, paper
+
+
+def starts(n_random=500, n_rails=120, seed=2026):
+    rng = np.random.default_rng(seed)
+    box = np.array([0.9, 0.15, 0.9, 0.15, 0.6, 0.5, 0.6, 0.5])
+    rails = []
+    for _ in range(n_rails):
+        s1, s2 = rng.choice([-1.0, 1.0], 2)
+        rails.append([0.9 * s1, rng.uniform(-0.15, 0.15), 0.9 * s2, rng.uniform(-0.15, 0.15),
+                      0.6 * s1, rng.uniform(-0.5, 0.5), 0.6 * s2, rng.uniform(-0.5, 0.5)])
+    return rng.uniform(-box, box, (n_random, 8)), np.array(rails)
+
+
+def fallbacks(x0s, **options):
+    count = steps = 0
+    for x0 in x0s:
+        tr = pdip_mj.simulate(controllers.make("ofmpc", **options), x0, duration=3.0)
+        count, steps = count + tr.summary()["fallback_count"], steps + len(tr.u)
+    return count, steps
+
+
+def main():
+    random_starts, rail_starts = starts()
+    print("fallback steps / steps, 3 s runs:")
+    for label, options in (("exact (default)", {}), ("OSQP", {"solver": "osqp"})):
+        for name, x0s in (("500 random starts", random_starts), ("120 rail starts", rail_starts)):
+            t0 = time.perf_counter()
+            count, steps = fallbacks(x0s, **options)
+            print(f"  {label:16s} {name:18s} {count:5d} / {steps}  ({time.perf_counter() - t0:.0f} s)")
+    print("\nlong horizons from x̿, 10 s:")
+    for N, Nu in ((10, 3), (50, 10), (100, 20)):
+        for solver in ("exact", "osqp"):
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                c = controllers.make("ofmpc", N=N, Nu=Nu, solver=solver)
+            tr = pdip_mj.simulate(c, paper.X_BARBAR, 10.0)
+            s = tr.summary()
+            settle = "never" if s["settling_time_s"] is None else f"{s['settling_time_s']:.2f} s"
+            print(f"  N={N:3d} Nu={Nu:2d} tail={c.tail:4s} cond {c.condition_number:8.2e} {solver:5s}: "
+                  f"settles {settle}, fallbacks {s['fallback_count']:3d}, "
+                  f"step median {s['solve_time_us']['median']:6.0f} us")
+
+
+if __name__ == "__main__":
+    main()
