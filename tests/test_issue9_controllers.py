@@ -157,3 +157,23 @@ def test_a_reasonable_sampling_period_gives_a_stable_design(Ts):
 def test_options_are_checked(options, match):
     with pytest.raises(InputError, match=match):
         controllers.make("ofmpc", **options)
+
+
+@pytest.mark.parametrize("solver", ["exact", "osqp"])
+def test_an_estimate_beyond_the_solvers_range_is_a_fallback_not_a_stale_plan(solver):
+    """A state estimate of ~1e30 made OSQP reject its update (it prints an error and keeps its old data) while
+    the controller reported "solved" and applied the previous plan; now it is a recorded fallback."""
+
+    class Step:
+        def __init__(self, x, first=False):
+            self.observation = {"position": x[:4], "velocity": x[4:], "measured": x[:4]}
+            self._first = first
+
+        def first(self):
+            return self._first
+
+    c = controllers.make("ofmpc", solver=solver)
+    c(Step(paper.X_BARBAR, first=True))
+    assert c.diagnostics.status == "solved"
+    c(Step(np.r_[1e30, 0, 0, 0, 0, 0, 0, 0]))
+    assert c.diagnostics.status != "solved" and c.diagnostics.fallback in ("shifted_plan", "lqr")
