@@ -8,21 +8,9 @@ Run: ``.venv/bin/python bench/bench_solvers.py`` (about 3 min).  Starts: 500 ran
 import time
 import warnings
 
-import numpy as np
-
 import pdip_mj
 from pdip_mj import controllers, paper
-
-
-def starts(n_random=500, n_rails=120, seed=2026):
-    rng = np.random.default_rng(seed)
-    box = np.array([0.9, 0.15, 0.9, 0.15, 0.6, 0.5, 0.6, 0.5])
-    rails = []
-    for _ in range(n_rails):
-        s1, s2 = rng.choice([-1.0, 1.0], 2)
-        rails.append([0.9 * s1, rng.uniform(-0.15, 0.15), 0.9 * s2, rng.uniform(-0.15, 0.15),
-                      0.6 * s1, rng.uniform(-0.5, 0.5), 0.6 * s2, rng.uniform(-0.5, 0.5)])
-    return rng.uniform(-box, box, (n_random, 8)), np.array(rails)
+from pdip_mj.scenarios import stress_starts
 
 
 def fallbacks(x0s, **options):
@@ -34,7 +22,8 @@ def fallbacks(x0s, **options):
 
 
 def main():
-    random_starts, rail_starts = starts()
+    both = stress_starts(500, 120)
+    random_starts, rail_starts = both[:500], both[500:]
     print("fallback steps / steps, 3 s runs:")
     for label, options in (("exact (default)", {}), ("OSQP", {"solver": "osqp"})):
         for name, x0s in (("500 random starts", random_starts), ("120 rail starts", rail_starts)):

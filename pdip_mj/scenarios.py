@@ -73,6 +73,22 @@ def _beyond_paper() -> list[Scenario]:
 SCENARIOS = {s.name: s for s in _paper_and_lqr() + _beyond_paper()}
 
 
+#: The box of `stress_starts`' random starts: |x_j| ≤ 0.9 m, |θ_j| ≤ 0.15 rad, |ẋ_j| ≤ 0.6 m/s, |θ̇_j| ≤ 0.5 rad/s.
+STRESS_BOX = np.array([0.9, 0.15, 0.9, 0.15, 0.6, 0.5, 0.6, 0.5])
+
+
+def stress_starts(n_random: int, n_rails: int, seed: int = 2026) -> np.ndarray:
+    """Hard starts for the QP solvers: ``n_random`` uniform in `STRESS_BOX`, then ``n_rails`` with both carts
+    at ±0.9 m heading outward at 0.6 m/s (θ, θ̇ random in the box); most cannot be saved within ±5 N."""
+    rng = np.random.default_rng(seed)
+    rails = []
+    for _ in range(n_rails):
+        s1, s2 = rng.choice([-1.0, 1.0], 2)
+        rails.append([0.9 * s1, rng.uniform(-0.15, 0.15), 0.9 * s2, rng.uniform(-0.15, 0.15),
+                      0.6 * s1, rng.uniform(-0.5, 0.5), 0.6 * s2, rng.uniform(-0.5, 0.5)])
+    return np.vstack([rng.uniform(-STRESS_BOX, STRESS_BOX, (n_random, 8)), np.array(rails).reshape(-1, 8)])
+
+
 def get(name: str) -> Scenario:
     if name not in SCENARIOS:
         raise InputError(f"unknown scenario {name!r}; scenarios: {', '.join(SCENARIOS)}")

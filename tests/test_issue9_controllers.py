@@ -32,16 +32,9 @@ def test_reset_behaves_like_a_fresh_controller(name, options):
 
 
 def _stress_starts(n_random: int, n_rails: int, seed: int = 2026) -> np.ndarray:
-    """Random starts in |x_j| ≤ 0.9, |θ_j| ≤ 0.15, |ẋ_j| ≤ 0.6, |θ̇_j| ≤ 0.5, and starts with both carts at
-    ±0.9 m heading outward at 0.6 m/s (most cannot be saved within ±5 N: this tests the solver)."""
-    rng = np.random.default_rng(seed)
-    box = np.array([0.9, 0.15, 0.9, 0.15, 0.6, 0.5, 0.6, 0.5])
-    rails = []
-    for _ in range(n_rails):
-        s1, s2 = rng.choice([-1.0, 1.0], 2)
-        rails.append([0.9 * s1, rng.uniform(-0.15, 0.15), 0.9 * s2, rng.uniform(-0.15, 0.15),
-                      0.6 * s1, rng.uniform(-0.5, 0.5), 0.6 * s2, rng.uniform(-0.5, 0.5)])
-    return np.vstack([rng.uniform(-box, box, (n_random, 8)), np.array(rails).reshape(-1, 8)])
+    from pdip_mj.scenarios import stress_starts
+
+    return stress_starts(n_random, n_rails, seed)
 
 
 def _fallbacks_and_agreement(starts, duration=3.0):
