@@ -176,11 +176,6 @@ def prediction(At, Bt, Ct, Q, R, P_N, N: int, Nu: int, K=None) -> Prediction:
     return Prediction(X_x, X_c, U_x, U_c, Y_x, Y_c, 0.5 * (H + H.T), F, K)
 
 
-def unconstrained_gain(pred: Prediction, m: int) -> np.ndarray:
-    """K_mpc with Δu(k) = −K_mpc x̃(k): the first move of the unconstrained optimum."""
-    return pred.unconstrained_gain()
-
-
 def velocity_closed_loop(plant: Plant, K_mpc: np.ndarray) -> np.ndarray:
     r"""Closed-loop matrix of the plant under Δu = −K_mpc x̃ on the minimal state z(k) = [x(k); u(k−1)].
 

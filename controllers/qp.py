@@ -35,13 +35,11 @@ KKT_TOL = 1e-9
 @dataclasses.dataclass
 class Solution:
     """v: the solution (or None).  status: ``"solved"`` or the solver's reason.  iterations: solver iterations
-    (0 when a cached active set answered).  certified: v satisfies the KKT conditions to `KKT_TOL`.
-    outputs: the `ParametricQP` outputs at v."""
+    (0 when a cached active set answered).  outputs: the `ParametricQP` outputs at v."""
 
     v: np.ndarray | None
     status: str
     iterations: int = 0
-    certified: bool = False
     outputs: np.ndarray | None = None
 
 
@@ -143,7 +141,7 @@ class ExactSolver:
         if self._last is not None:
             found = self.qp.certify(self._last, s, s_scale)
             if found is not None:
-                return Solution(found[0], "solved", 0, True, found[1])
+                return Solution(found[0], "solved", 0, found[1])
         q, l, u = self.qp.data(s)
         if self._model is None:
             self._model = self._daqp.Model()
@@ -160,9 +158,9 @@ class ExactSolver:
         found = self.qp.certify(signs, s)
         if found is None:  # DAQP's optimum, not certifiable on this active set (degenerate): exact to DAQP's tols
             v = np.asarray(x, float)
-            return Solution(v, "solved", int(info["iterations"]), False, self.qp.outputs_of(v, s))
+            return Solution(v, "solved", int(info["iterations"]), self.qp.outputs_of(v, s))
         self._last = signs
-        return Solution(found[0], "solved", int(info["iterations"]), True, found[1])
+        return Solution(found[0], "solved", int(info["iterations"]), found[1])
 
 
 class OSQPSolver:
@@ -208,8 +206,8 @@ class OSQPSolver:
         found = self.qp.certify(self.qp.signs_from_duals(result.y), s)
         if found is None:
             v = np.asarray(result.x, float)
-            return Solution(v, "solved", int(info.iter), False, self.qp.outputs_of(v, s))
-        return Solution(found[0], "solved", int(info.iter), True, found[1])
+            return Solution(v, "solved", int(info.iter), self.qp.outputs_of(v, s))
+        return Solution(found[0], "solved", int(info.iter), found[1])
 
 
 SOLVERS = {"exact": ExactSolver, "osqp": OSQPSolver}
