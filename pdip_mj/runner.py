@@ -104,7 +104,7 @@ def simulate(controller, initial_state=None, duration: float = DEFAULT_DURATION,
             check_action(action)  # raises, naming the problem
         data.ctrl[:] = action  # the task's before_step, without re-validating
         physics.advance(substeps)
-        if warnings.any():  # what dm_control's check_invalid_state reports
+        if warnings.any():  # what dm_control's check_invalid_state reports; the invalid state is not recorded
             names = np.compress(warnings > 0, list(mujoco.mjtWarning.__members__))
             diverged = (t[-1], f"Physics state is invalid. Warning(s) raised: {', '.join(names)}")
             break
@@ -117,8 +117,6 @@ def simulate(controller, initial_state=None, duration: float = DEFAULT_DURATION,
             bar.update(1)
     if bar is not None:
         bar.close()
-    if diverged is not None:  # the state at which the physics diverged is not kept
-        t, x, measured = t[:len(u) + 1], x[:len(u) + 1], measured[:len(u) + 1]
     observer = getattr(policy, "observer", None)
     plant = env.task.params
     meta = {"label": policy.label, "observer": getattr(observer, "name", None), "noise_snr_db": noise_snr_db,
