@@ -23,6 +23,7 @@ demo: $(STAMP)
 bench: $(STAMP)
 	$(PY) bench/bench_control.py
 	$(PY) bench/bench_solvers.py
+	$(PY) bench/bench_observer.py
 	$(PY) bench/bench_render.py
 
 test: $(STAMP)
