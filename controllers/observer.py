@@ -91,7 +91,7 @@ class DisturbanceKalman(Kalman):
     Tuning, on the MuJoCo plant at 35 dB over noise seeds 0–19 (x̿, 1 N constant on either cart, and a plant
     with 1.2× masses with 0.5–0.6 N from t = 1 s on either cart): falls per case were 0 for (Q_d, R_n) =
     (3e4, 0.01); 1 for (3e4, 1), the paper's R_n; 1–15 for Q_d = 1e4 or 6e4; 2–20 for slower filters
-    (R_n = 10–1000).  Over seeds 0–39 the default still falls on 1–3 of 40 in those x̿ cases (0 from x̄), and
+    (R_n = 10–1000).  Over seeds 0–39 the default still falls on 1–2 of 40 in those x̿ cases (0 from x̄), and
     no setting tried did better.  The limit is the OfMPC's own margin on the heavier
     plant: its full-state loop there has spectral radius 0.981 on the linear model (0.929 on the nominal
     one), a lightly damped mode that noise and saturation can drive.
