@@ -198,6 +198,20 @@ def _scenarios(args) -> int:
     return 0
 
 
+def _sweep(args) -> int:
+    from pdip_mj.sweep import Sweep
+
+    sweep = Sweep.build(args.controllers, args.axis or (), args.param or (), args.duration,
+                        _initial_state(args.initial_state), args.observer, args.noise_snr, args.seed, args.samples,
+                        args.vary, args.spread)
+    summary = sweep.run(args.out, jobs=args.jobs, scheduler=args.scheduler, progress=not args.quiet)
+    for name, entry in summary["controllers"].items():
+        area = f", area {entry['area_stabilised']:.4g} {entry['area_units']}" if "area_stabilised" in entry else ""
+        print(f"{name}: {entry['stabilised']}/{entry['runs']} stabilised ({entry['fraction_stabilised']:.1%}){area}")
+    print(f"  wrote {args.out}/results.csv, timings.csv, summary.json" + (", roa.png" if sweep.axes else ""))
+    return 0
+
+
 def _export_model(args) -> int:
     from pdip_mj.model import export
 
@@ -227,6 +241,32 @@ def build_parser() -> argparse.ArgumentParser:
     comp.add_argument("--controllers", required=True, help="comma-separated, e.g. ofmpc,lqr")
     _add_run_options(comp)
     comp.set_defaults(run=_compare)
+    from pdip_mj.controllers.observer import OBSERVERS
+    from pdip_mj.sweep import DEFAULT_VARY
+
+    sw = sub.add_parser("sweep", help="map where each controller stabilises, over starts, parameters or samples",
+                        description="Runs each controller over the grid of --axis (starts) and --param (plant), "
+                                    "or --samples Monte-Carlo draws; writes results.csv, timings.csv, summary.json "
+                                    "and roa.png into --out. Rerunning the same command resumes.")
+    sw.add_argument("--controllers", required=True, help="comma-separated, e.g. ofmpc,lqr")
+    sw.add_argument("--axis", action="append", metavar="NAME=START:STOP:COUNT",
+                    help="a state axis, e.g. theta1=-0.3:0.3:13, or linked: x1,-x2=-0.1:0.1:21 (repeatable)")
+    sw.add_argument("--param", action="append", metavar="NAME=START:STOP:COUNT",
+                    help="a Params axis, e.g. M1=0.8:1.6:9 (repeatable)")
+    sw.add_argument("--samples", type=int, default=0, help="Monte-Carlo draws per grid point (default 0: none)")
+    sw.add_argument("--vary", default=",".join(DEFAULT_VARY),
+                    help="parameters each sample scales by 1 + U(-spread, spread) (default %(default)s)")
+    sw.add_argument("--spread", type=float, default=0.2, help="relative spread of the draws (default 0.2)")
+    sw.add_argument("--initial-state", type=_floats, help="the states no axis sets (default: at rest, upright)")
+    sw.add_argument("--duration", type=float, default=8.0, help="seconds per run (default 8)")
+    sw.add_argument("--observer", choices=list(OBSERVERS), help="state estimate (default: full state)")
+    sw.add_argument("--noise-snr", type=float, help="measurement noise SNR in dB")
+    sw.add_argument("--seed", type=int, default=0, help="noise seed (and Monte-Carlo seed) (default 0)")
+    sw.add_argument("--jobs", type=int, default=1, help="local worker processes (default 1)")
+    sw.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler, e.g. tcp://host:8786, instead of --jobs")
+    sw.add_argument("--out", required=True, help="results folder (reused: only missing runs are computed)")
+    sw.add_argument("--quiet", action="store_true", help="no progress bar")
+    sw.set_defaults(run=_sweep)
     scen = sub.add_parser("scenarios", help="list the named scenarios")
     scen.add_argument("--run", dest="run_all", action="store_true", help="run every scenario and print a table")
     scen.set_defaults(run=_scenarios)

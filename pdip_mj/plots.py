@@ -5,6 +5,7 @@ and the user's matplotlib backend (a notebook's inline one) is left alone."""
 from __future__ import annotations
 
 import pathlib
+import warnings
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -81,6 +82,63 @@ def plot_estimation_error(trajectories: list[Trajectory], path, title: str = "")
     axes[-1].set_xlabel("t (s)")
     fig.suptitle(title or "estimation error")
     return _save(fig, path)
+
+
+def plot_roa(sweep, rows: list, path) -> pathlib.Path:
+    """Heat maps of a sweep's first two axes, one panel per controller: stabilised runs coloured by settling
+    time, the others grey (fell) or white (held but not settled); the paper's starts marked where their
+    coordinates on the two axes fall in the grid (a 1-axis sweep draws one row)."""
+    from pdip_mj import paper
+
+    a = sweep.axes[0]
+    b = sweep.axes[1] if len(sweep.axes) > 1 else None
+    fig = Figure(figsize=(4.2 * len(sweep.controllers) + 1, 4.2))
+    axes = np.atleast_1d(fig.subplots(1, len(sweep.controllers), sharey=True))
+    extent = [a.start, a.stop, b.start if b else -0.5, b.stop if b else 0.5]
+    for ax, name in zip(axes, sweep.controllers):
+        mine = [r for r in rows if r["inputs"][-2] == name]
+        shape = (a.count, b.count if b else 1) + ((len(mine) // (a.count * (b.count if b else 1))),)
+        settle = np.full(shape, np.nan)
+        fell = np.zeros(shape, bool)
+        for flat, row in enumerate(mine):
+            index = np.unravel_index(flat, shape)
+            fell[index] = row["fell"]
+            if row["success"]:
+                settle[index] = row["settling_time_s"]
+        fraction = np.mean([r["success"] for r in mine])
+        ax.imshow(np.where(fell.all(axis=2), 1.0, np.nan).T, origin="lower", extent=extent, aspect="auto",
+                  cmap="Greys", vmin=0, vmax=2, interpolation="nearest")
+        with warnings.catch_warnings():  # cells where no sample settled are NaN: drawn white
+            warnings.simplefilter("ignore", RuntimeWarning)
+            mean_settle = np.nanmean(settle, axis=2)
+        image = ax.imshow(mean_settle.T, origin="lower", extent=extent, aspect="auto", cmap="viridis", vmin=0,
+                          vmax=sweep.duration, interpolation="nearest")
+        for label, x0 in (("x̄", paper.X_BAR), ("x̿", paper.X_BARBAR)):
+            point = [_on_axis(axis, x0) for axis in (a, b) if axis is not None] + ([0.0] if b is None else [])
+            if all(p is not None for p in point) and _inside(point, extent):
+                ax.plot(*point, "r*", ms=12)
+                ax.annotate(label, point, textcoords="offset points", xytext=(6, 6), color="red")
+        ax.set_title(f"{name}: {fraction:.0%} stabilised")
+        ax.set_xlabel(a.label)
+    axes[0].set_ylabel(b.label if b else "")
+    fig.colorbar(image, ax=list(axes), label="settling time (s); grey: fell; white: held, not settled")
+    fig.suptitle(f"where each controller stabilises ({sweep.duration:g} s runs)")
+    path = pathlib.Path(path)
+    fig.savefig(path, dpi=110)
+    return path
+
+
+def _on_axis(axis, x0) -> float | None:
+    """The axis value v at which state x0 lies on a linked axis (x_i = sign_i v for all its states), else None."""
+    from pdip_mj.params import STATES
+
+    values = [sign * x0[STATES.index(name)] for name, sign in zip(axis.names, axis.signs)]
+    return values[0] if np.allclose(values, values[0], atol=1e-12) else None
+
+
+def _inside(point, extent) -> bool:
+    (x, y), (x0, x1, y0, y1) = point, extent
+    return min(x0, x1) <= x <= max(x0, x1) and min(y0, y1) <= y <= max(y0, y1)
 
 
 def _save(fig, path) -> pathlib.Path:

@@ -69,7 +69,7 @@ def _physics(params: Params | None) -> Physics:
 def simulate(controller, initial_state=None, duration: float = DEFAULT_DURATION, params: Params | None = None,
              noise_snr_db: float | None = None, noise_std: float | None = None,
              disturbance: Disturbance | None = None, seed: int = 0, progress: bool = False,
-             info: dict | None = None) -> Trajectory:
+             info: dict | None = None, stop_on_fall: bool = False) -> Trajectory:
     """Run ``controller`` on the MuJoCo plant for ``duration`` s and return the `Trajectory`.
 
     controller: a `pdip_mj.controllers.Policy`, or any callable ``u = f(time_step)``.
@@ -79,7 +79,10 @@ def simulate(controller, initial_state=None, duration: float = DEFAULT_DURATION,
     seed: seeds the random start and the measurement noise.
 
     If MuJoCo finds the physics diverged (e.g. a velocity of 1e6), the run ends there: the trajectory
-    holds every step computed, and ``info["diverged_at_s"]`` says when.
+    holds every step computed, and ``info["diverged_at_s"]`` says when.  With ``stop_on_fall``, the run
+    also ends at the first control step where a pendulum has fallen (|θ_j| ≥ π/2) or a cart is past the
+    rail end (|x_j| > x_max), and ``info["stopped_at_s"]`` says when (a sweep's runs then cost about their
+    time to fall).
     """
     env = environment(initial_state, duration, params, noise_snr_db, noise_std, disturbance, seed, _physics(params))
     policy = as_policy(controller)
@@ -88,7 +91,8 @@ def simulate(controller, initial_state=None, duration: float = DEFAULT_DURATION,
     physics, task = env.physics, env.task
     data = physics.data.ptr
     t, x, measured, u, diags = [], [], [], [], []
-    diverged = None
+    diverged = stopped = None
+    x_max = task.params.x_max
     bar = progress_bar(steps, progress, f"simulating {policy.name}", "step") if progress else None
     warnings = data.warning.number  # a view; reset to 0 with the episode, so any count is a new warning
     ts = env.reset()
@@ -98,6 +102,9 @@ def simulate(controller, initial_state=None, duration: float = DEFAULT_DURATION,
         x.append(np.concatenate((observation["position"], observation["velocity"])))
         measured.append(observation["measured"])
         if k == steps:
+            break
+        if stop_on_fall and k and _lost(x[-1], x_max):
+            stopped = t[-1]
             break
         action = np.asarray(policy(ts), dtype=float)
         if action.shape != (2,) or not (math.isfinite(action[0]) and math.isfinite(action[1])):
@@ -123,10 +130,17 @@ def simulate(controller, initial_state=None, duration: float = DEFAULT_DURATION,
             "noise_std": env.task.noise_std, "seed": seed, "initial_state": np.asarray(x[0]).tolist(),
             "disturbance": disturbance.as_dict() if disturbance else None,
             "diverged_at_s": None if diverged is None else round(float(diverged[0]), 9), **(info or {})}
+    if stop_on_fall:
+        meta["stopped_at_s"] = None if stopped is None else round(float(stopped), 9)
     if diverged is not None:
         meta["divergence"] = diverged[1]
     return Trajectory(policy.name, np.array(t), np.array(x), np.array(measured), np.array(u).reshape(-1, 2),
                       params=plant, info=meta, **_per_step(diags))
+
+
+def _lost(x: np.ndarray, x_max: float) -> bool:
+    """A pendulum has fallen (|θ_j| ≥ π/2) or a cart is past the rail end (|x_j| > x_max)."""
+    return bool(abs(x[1]) >= np.pi / 2 or abs(x[3]) >= np.pi / 2 or abs(x[0]) > x_max or abs(x[2]) > x_max)
 
 
 def _per_step(diags: list) -> dict:
