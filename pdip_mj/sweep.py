@@ -228,11 +228,18 @@ class Sweep:
         runs = self.runs()
         todo = [r for r in runs if r["key"] not in done]
         spec = self.spec()
-        with (out / "runs.jsonl").open("a") as log:
-            for row in _execute(spec, todo, jobs, client, progress, len(runs) - len(todo)):
-                log.write(json.dumps(row) + "\n")
-                log.flush()
-        rows = _read_log(out / "runs.jsonl")
+        log_path = out / "runs.jsonl"
+        try:
+            with log_path.open("a") as log:
+                if log_path.stat().st_size and not log_path.read_bytes().endswith(b"\n"):
+                    log.write("\n")  # a line cut short by a kill: the next row starts on its own line
+                for row in _execute(spec, todo, jobs, client, progress, len(runs) - len(todo)):
+                    log.write(json.dumps(row) + "\n")
+                    log.flush()
+        finally:
+            if client is not None:
+                client.close()
+        rows = _read_log(log_path)
         return self._write_results(out, rows)
 
     def _write_results(self, out: pathlib.Path, rows: dict) -> dict:

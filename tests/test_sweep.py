@@ -1,0 +1,125 @@
+"""Sweeps (issue 10): deterministic whatever the workers, resumable, clear errors, and the facts they record."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from pdip_mj import InputError, Params, sweep
+from pdip_mj.cli import main
+
+GRID = dict(controllers="ofmpc,lqr", axes=["theta1=-0.2:0.2:3", "x1,-x2=-0.03:0.03:3"], duration=6.0)
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    out = tmp_path_factory.mktemp("sweep") / "one"
+    summary = sweep.Sweep.build(**GRID).run(out, jobs=1, progress=False)
+    return out, summary
+
+
+def test_results_are_the_same_bytes_with_two_workers(reference, tmp_path):
+    out, _ = reference
+    sweep.Sweep.build(**GRID).run(tmp_path, jobs=2, progress=False)
+    assert (tmp_path / "results.csv").read_bytes() == (out / "results.csv").read_bytes()
+
+
+def test_results_are_the_same_bytes_on_a_dask_cluster(reference, tmp_path):
+    from dask.distributed import LocalCluster
+
+    out, _ = reference
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        sweep.Sweep.build(**GRID).run(tmp_path, scheduler=cluster.scheduler_address, progress=False)
+    assert (tmp_path / "results.csv").read_bytes() == (out / "results.csv").read_bytes()
+
+
+def test_a_killed_sweep_resumes_and_computes_only_what_is_missing(reference, tmp_path, monkeypatch):
+    out, _ = reference
+    lines = (out / "runs.jsonl").read_text().splitlines()
+    (tmp_path / "sweep.json").write_text((out / "sweep.json").read_text())
+    (tmp_path / "runs.jsonl").write_text("\n".join(lines[:7]) + "\n" + lines[7][:40])  # killed mid-line
+    calls = []
+    real = sweep.run_one
+    monkeypatch.setattr(sweep, "run_one", lambda spec, run: calls.append(run["key"]) or real(spec, run))
+    sweep.Sweep.build(**GRID).run(tmp_path, jobs=1, progress=False)
+    assert len(calls) == len(lines) - 7 == 11  # the 7 whole lines are kept, the cut one is redone
+    assert (tmp_path / "results.csv").read_bytes() == (out / "results.csv").read_bytes()
+
+
+def test_results_csv_columns_rows_and_linked_axes(reference):
+    out, summary = reference
+    rows = list(csv.DictReader((out / "results.csv").open()))
+    assert list(rows[0])[:6] == ["theta1", "x1", "x2", "controller", "seed", "success"]
+    assert len(rows) == 18 and [r["controller"] for r in rows] == ["ofmpc"] * 9 + ["lqr"] * 9
+    for r in rows:  # the linked axis x1,-x2 sets x1 = v and x2 = −v
+        assert float(r["x2"]) == -float(r["x1"])
+    centre = next(r for r in rows if r["controller"] == "lqr" and float(r["theta1"]) == 0 and float(r["x1"]) == 0)
+    assert centre["success"] == "true" and centre["settling_time_s"] == "0.0"  # at rest upright: nothing to do
+    fallen = [r for r in rows if r["fell"] == "true"]
+    assert fallen and all(r["success"] == "false" and 0 < float(r["fell_at_s"]) < 6.0 for r in fallen)
+    assert {"wall_s", "solve_median_us"} <= set(next(csv.DictReader((out / "timings.csv").open())))
+    entry = summary["controllers"]["lqr"]
+    stabilised = sum(r["success"] == "true" for r in rows if r["controller"] == "lqr")
+    assert entry["stabilised"] == stabilised and entry["fraction_stabilised"] == stabilised / 9
+    assert entry["area_stabilised"] == pytest.approx(stabilised * 0.2 * 0.03)
+    assert (out / "roa.png").stat().st_size > 0
+
+
+def test_an_early_stop_ends_a_fallen_run():
+    import pdip_mj
+    from pdip_mj import controllers
+
+    tr = pdip_mj.simulate(controllers.make("lqr"), [0.0, 1.0, 0.0, -1.0, 0, 0, 0, 0], duration=8,
+                          stop_on_fall=True)
+    assert tr.info["stopped_at_s"] == pytest.approx(tr.t[-1]) and tr.t[-1] < 2.0
+    assert np.abs(tr.x[-1, [1, 3]]).max() >= np.pi / 2
+    assert np.abs(tr.x[-2, [1, 3]]).max() < np.pi / 2  # stopped at the first step past π/2
+
+
+def test_monte_carlo_draws_are_documented_and_reproducible():
+    s = sweep.Sweep.build("lqr", samples=5, spread=0.2, seed=3)
+    runs = s.runs()
+    nominal = Params()
+    for i, run in enumerate(runs):
+        assert run["seed"] == 3 + i and set(run["plant"]) == set(sweep.DEFAULT_VARY)
+        for name, value in run["plant"].items():
+            assert abs(value / getattr(nominal, name) - 1) <= 0.2
+    again = sweep.Sweep.build("lqr,ofmpc", samples=5, spread=0.2, seed=3).runs()
+    assert [r["plant"] for r in again[:5]] == [r["plant"] for r in runs]
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--axis", "theta1=0:0:5"], "is empty"),
+    (["--axis", "theta1=-0.3:0.3"], "START:STOP:COUNT"),
+    (["--axis", "theta1"], "must be NAME=START:STOP:COUNT"),
+    (["--axis", "phi=-0.3:0.3:3"], "unknown name 'phi'"),
+    (["--param", "mass=1:2:3"], "unknown name 'mass'"),
+    (["--axis", "theta1=-0.1:0.1:3", "--controllers", "pid"], "unknown controller 'pid'"),
+    (["--axis", "theta1=-0.1:0.1:3", "--scheduler", "tcp://127.0.0.1:9"], "cannot reach the Dask scheduler"),
+    ([], "needs an --axis, a --param or --samples"),
+])
+def test_bad_sweeps_are_one_clear_line_and_write_nothing(argv, message, tmp_path, capsys):
+    out = tmp_path / "out"
+    controllers = [] if "--controllers" in argv else ["--controllers", "lqr"]
+    with pytest.raises(SystemExit) as exit_info:
+        main(["sweep", *controllers, *argv, "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err
+    assert exit_info.value.code == 2 and message in err and "Traceback" not in err
+    assert not out.exists()
+
+
+def test_a_folder_holding_another_sweep_is_refused(reference):
+    out, _ = reference
+    before = (out / "results.csv").read_bytes()
+    with pytest.raises(InputError, match="different sweep"):
+        sweep.Sweep.build("lqr", ["theta1=-0.1:0.1:3"], duration=3.0).run(out, progress=False)
+    assert (out / "results.csv").read_bytes() == before
+    assert json.loads((out / "sweep.json").read_text())["controllers"] == ["ofmpc", "lqr"]
+
+
+def test_the_cli_runs_a_sweep(tmp_path, capsys):
+    assert main(["sweep", "--controllers", "lqr", "--axis", "theta1=-0.1:0.1:3", "--duration", "8",
+                 "--out", str(tmp_path), "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "lqr: 3/3 stabilised (100.0%)" in out and (tmp_path / "results.csv").exists()
