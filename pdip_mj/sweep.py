@@ -128,7 +128,7 @@ class Sweep:
         from pdip_mj import controllers as registry
         from pdip_mj.controllers.observer import OBSERVERS
         from pdip_mj.runner import check_duration
-        from pdip_mj.task import check_state
+        from pdip_mj.task import NOISE_SNR_RANGE_DB, check_state
 
         names = tuple(controllers.split(",")) if isinstance(controllers, str) else tuple(controllers)
         names = tuple(n.strip() for n in names if n.strip())
@@ -153,12 +153,16 @@ class Sweep:
             if name not in PARAMETERS:
                 raise InputError(f"--vary: unknown parameter {name!r}; known: {', '.join(PARAMETERS)}")
         x0 = check_state(np.zeros(8) if initial_state is None else initial_state, Params())
+        low, high = NOISE_SNR_RANGE_DB
         sweep = cls(names, axes, params, check_duration(duration), tuple(float(v) for v in x0), observer,
-                    None if noise_snr_db is None else real("noise_snr_db", noise_snr_db),
+                    None if noise_snr_db is None else real("noise_snr_db", noise_snr_db, low=low, high=high,
+                                                           unit="dB"),
                     integer("seed", seed, low=0), integer("samples", samples, low=0), vary,
                     real("spread", spread, low=0.0, high=0.9))
         if not sweep.axes and not sweep.params and not sweep.samples:
             raise InputError("a sweep needs an --axis, a --param or --samples")
+        for run in sweep.runs():  # every start on the rails and every plant buildable, before anything runs
+            check_state([run["state"][s] for s in STATES], Params().replace(**run["plant"]))
         return sweep
 
     def spec(self) -> dict:

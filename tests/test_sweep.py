@@ -98,6 +98,9 @@ def test_monte_carlo_draws_are_documented_and_reproducible():
     (["--axis", "theta1=-0.1:0.1:3", "--controllers", "pid"], "unknown controller 'pid'"),
     (["--axis", "theta1=-0.1:0.1:3", "--scheduler", "tcp://127.0.0.1:9"], "cannot reach the Dask scheduler"),
     ([], "needs an --axis, a --param or --samples"),
+    (["--axis", "theta1=-0.1:0.1:3", "--noise-snr", "1e308"], "noise_snr_db must be <= 300"),
+    (["--param", "M1=-1:1:3"], "Params.M1 must be > 0"),
+    (["--axis", "x1=-1.5:1.5:3"], "outside the rails"),
 ])
 def test_bad_sweeps_are_one_clear_line_and_write_nothing(argv, message, tmp_path, capsys):
     out = tmp_path / "out"
