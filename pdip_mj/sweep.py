@@ -37,6 +37,7 @@ import itertools
 import json
 import math
 import pathlib
+import threading
 import time
 
 import numpy as np
@@ -358,7 +359,7 @@ def _execute(spec: dict, todo: list, jobs: int, client, progress: bool, already:
         bar.close()
 
 
-_WORKER_CONTROLLERS: dict = {}
+_worker = threading.local()  # each worker thread's controllers (a Dask worker may run several threads)
 
 
 def run_one(spec: dict, run: dict) -> dict:
@@ -369,12 +370,13 @@ def run_one(spec: dict, run: dict) -> dict:
     from pdip_mj.runner import simulate
 
     with threadpool_limits(1):
+        built = _worker.__dict__.setdefault("controllers", {})
         key = (run["controller"], spec["observer"])
-        if key not in _WORKER_CONTROLLERS:  # built once per worker, reset by every run's first step
+        if key not in built:  # built once per worker thread, reset by every run's first step
             options = {} if spec["observer"] is None else {"observer": spec["observer"]}
-            _WORKER_CONTROLLERS[key] = controllers.make(run["controller"], **options)
+            built[key] = controllers.make(run["controller"], **options)
         start = time.perf_counter()
-        tr = simulate(_WORKER_CONTROLLERS[key], [run["state"][s] for s in STATES], spec["duration_s"],
+        tr = simulate(built[key], [run["state"][s] for s in STATES], spec["duration_s"],
                       params=Params().replace(**run["plant"]) if run["plant"] else None,
                       noise_snr_db=spec["noise_snr_db"], seed=run["seed"], stop_on_fall=True)
         wall = time.perf_counter() - start
