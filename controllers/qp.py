@@ -26,6 +26,8 @@ import dataclasses
 
 import numpy as np
 
+from pdip_mj.errors import InputError
+
 #: Bound magnitude that stands for ±∞ (OSQP's and DAQP's convention).
 INFINITY = 1e30
 #: Relative tolerance of the KKT certificate (primal feasibility and dual signs).
@@ -127,8 +129,6 @@ class ExactSolver:
         self.settings = dict(settings or {})
         known = set(daqp.Model().settings)
         if set(self.settings) - known:
-            from pdip_mj.errors import InputError
-
             raise InputError(f"bad solver_settings {sorted(set(self.settings) - known)} for DAQP; "
                              f"its settings: {', '.join(sorted(known))}")
         self.reset()
@@ -185,8 +185,6 @@ class OSQPSolver:
         """A fresh OSQP workspace, so no warm start or step-size adaptation survives."""
         q, l, u = self.qp.data(np.r_[np.zeros(self.qp.Gq.shape[1] - 1), 1.0])
         self.solver = self._osqp.OSQP()
-        from pdip_mj.errors import InputError
-
         try:
             self.solver.setup(self._sparse.csc_matrix(np.triu(self.qp.H)), q, self._sparse.csc_matrix(self.qp.A),
                               l, u, **self.settings)
