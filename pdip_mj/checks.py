@@ -72,14 +72,17 @@ NEAR_UPRIGHT = {"x": 0.05, "theta": 0.05, "qdot": 0.0, "u": 0.0}
 FAR_FROM_UPRIGHT = {"x": 0.3, "theta": 0.2, "qdot": 0.0, "u": 0.0}
 
 
-def mujoco_linearization(params: Params | None = None, eps: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
-    """(A, B) by central finite differences of MuJoCo's continuous-time dynamics ẋ = [q̇, q̈] at x = 0."""
+def mujoco_linearization(params: Params | None = None, eps: float = 1e-6, x0=None, u0=None
+                         ) -> tuple[np.ndarray, np.ndarray]:
+    """(A, B) by central finite differences of MuJoCo's continuous-time dynamics ẋ = [q̇, q̈] at (x0, u0)
+    (default the upright at rest, u = 0)."""
     mj = MujocoDynamics(build_model(params))
 
     def f(x, u):
         return np.concatenate([x[4:], mj.qacc(x[:4], x[4:], u)])
 
-    x0, u0 = np.zeros(8), np.zeros(2)
+    x0 = np.zeros(8) if x0 is None else np.asarray(x0, float)
+    u0 = np.zeros(2) if u0 is None else np.asarray(u0, float)
     A = np.column_stack([(f(x0 + eps * e, u0) - f(x0 - eps * e, u0)) / (2 * eps) for e in np.eye(8)])
     B = np.column_stack([(f(x0, u0 + eps * e) - f(x0, u0 - eps * e)) / (2 * eps) for e in np.eye(2)])
     return A, B

@@ -180,6 +180,41 @@ def linearize(params: Params | None = None, geometry: str = "exact") -> tuple[np
     return A, B
 
 
+def jacobian(x, u, params: Params | None = None, geometry: str = "exact") -> tuple[np.ndarray, np.ndarray]:
+    r"""Continuous-time (A, B) = (∂g/∂x, ∂g/∂u) of ẋ = g(x, u) at any state x = [q, q̇] and input u, analytic.
+
+    With q̈ = M(q)⁻¹ r, r = H u − C(q, q̇) q̇ − K(q):
+
+    .. math::  \frac{\partial \ddot q}{\partial q_i} = M^{-1}\Big(-\frac{\partial M}{\partial q_i}\ddot q
+               - \frac{\partial (C \dot q)}{\partial q_i} - \frac{\partial K}{\partial q_i}\Big), \quad
+               \frac{\partial \ddot q}{\partial \dot q} = -M^{-1} \frac{\partial (C \dot q)}{\partial \dot q},
+               \quad \frac{\partial \ddot q}{\partial u} = M^{-1} H
+
+    where M depends on θ_j only (∂M_{x_j θ_j}/∂θ_j = m_j l_j sin θ_j) and C q̇ adds
+    m_j l_j θ̇_j² sin θ_j to cart j's row.  At x = 0, u = 0 it is `linearize`.
+    """
+    p = _params(params)
+    x, u = _vec("x", x, 8), _vec("u", u, 2)
+    q, qdot = x[:4], x[4:]
+    M = mass_matrix(q, p)
+    qdd = np.linalg.solve(M, H @ u - coriolis_matrix(q, qdot, p) @ qdot - stiffness_vector(q, p, geometry))
+    d_rhs_dq = -stiffness_jacobian(q, p, geometry)
+    d_rhs_dqdot = -friction_matrix(p)
+    for cart, pole, m, l in ((0, 1, p.m1, p.l1), (2, 3, p.m2, p.l2)):
+        theta, omega = q[pole], qdot[pole]
+        d_rhs_dq[cart, pole] -= m * l * omega**2 * np.cos(theta)  # from C q̇
+        d_rhs_dqdot[cart, pole] -= 2.0 * m * l * omega * np.sin(theta)
+        dM = np.zeros((4, 4))
+        dM[cart, pole] = dM[pole, cart] = m * l * np.sin(theta)
+        d_rhs_dq[:, pole] -= dM @ qdd  # −(∂M/∂θ_j) q̈
+    A = np.zeros((8, 8))
+    A[:4, 4:] = np.eye(4)
+    A[4:, :4] = np.linalg.solve(M, d_rhs_dq)
+    A[4:, 4:] = np.linalg.solve(M, d_rhs_dqdot)
+    B = np.vstack([np.zeros((4, 2)), np.linalg.solve(M, H)])
+    return A, B
+
+
 def discretize(A, B, Ts: float) -> tuple[np.ndarray, np.ndarray]:
     r"""Zero-order-hold discretisation: ``A_d = e^{A T_s}``, ``B_d = ∫₀^{T_s} e^{A τ} dτ B``."""
     A, B = np.asarray(A, dtype=float), np.asarray(B, dtype=float)

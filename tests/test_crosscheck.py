@@ -110,3 +110,23 @@ def test_paper_geometry_against_exact():
         A_paper, B_paper = lagrangian.linearize(params, "paper")
         np.testing.assert_allclose(A_paper, A_exact, atol=1e-15, rtol=0)
         np.testing.assert_array_equal(B_paper, B_exact)
+
+
+def test_jacobian_at_any_state_matches_mujoco_finite_differences():
+    """lagrangian.jacobian(x, u), analytic, against central differences of MuJoCo's q̈ at 20 states far from
+    the upright (|x| ≤ 0.8 m, |θ| ≤ 0.5 rad, |q̇| ≤ 2, |u| ≤ 5 N).  Measured: 4.7e-10 relative (A), 2e-8 (B),
+    the differences' truncation and round-off; bound 1e-7.  The upright linearisation is far off there."""
+    rng = np.random.default_rng(0)
+    A0, _ = lagrangian.linearize()
+    far = 0.0
+    for _ in range(20):
+        x = rng.uniform(-1, 1, 8) * [0.8, 0.5, 0.8, 0.5, 2, 2, 2, 2]
+        u = rng.uniform(-5, 5, 2)
+        A, B = lagrangian.jacobian(x, u)
+        A_fd, B_fd = checks.mujoco_linearization(x0=x, u0=u)
+        scale = max(1.0, np.abs(A_fd).max())
+        assert np.abs(A - A_fd).max() / scale <= 1e-7
+        assert np.abs(B - B_fd).max() <= 1e-7
+        far = max(far, np.abs(A0 - A_fd).max() / scale)
+    assert far > 1e-2  # the check can tell a wrong Jacobian from the right one
+    np.testing.assert_allclose(lagrangian.jacobian(np.zeros(8), np.zeros(2))[0], A0, atol=1e-14)
