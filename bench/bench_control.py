@@ -7,7 +7,7 @@ the same model and integrator, which no closed loop can beat.  Floors (issue 9):
 * ``pdip_mj.simulate``, 10 s OfMPC (exact backend) from x̿: ≤ 1.2× the reference;
 * stepping the dm_control environment by hand with the same controller: ≤ 1.5×;
 * a step or a gust disturbance: ≤ 1.1× the same run without one;
-* the whole OfMPC step: median ≤ 25 µs (exact), ≤ 60 µs (OSQP); p99 ≤ 5× the median;
+* the whole OfMPC step: median ≤ 25 µs (exact), ≤ 60 µs (OSQP); p99 ≤ 5× the median; NMPC ≤ 1 ms (issue 11);
 * ``controllers.make("ofmpc")`` ≤ 3 ms, ``pdip_mj.load()`` ≤ 4 ms.
 """
 
@@ -51,8 +51,8 @@ def run_by_hand(controller) -> float:
     return time.perf_counter() - start
 
 
-def step_times(solver: str) -> np.ndarray:
-    controller = controllers.make("ofmpc", solver=solver)
+def step_times(name: str, **options) -> np.ndarray:
+    controller = controllers.make(name, **options)
     times = []
     for _ in range(REPEATS):
         tr = pdip_mj.simulate(controller, paper.X_BARBAR, DURATION)
@@ -94,10 +94,12 @@ def main():
         vs_plain = f"{wall / plain:16.2f}x" if "push" in name or "gust" in name else ""
         print(f"{name:40s} {wall * 1e3:7.1f}ms {DURATION / wall:11.0f}x {wall / reference:11.2f}x {vs_plain}")
     print("\nwhole controller step (estimate, QP data, solve, bookkeeping), after the first:")
-    for solver in ("exact", "osqp"):
-        t = step_times(solver)
-        print(f"  OfMPC {solver:5s}: median {np.median(t) * 1e6:5.1f} us, p99 {np.percentile(t, 99) * 1e6:5.1f} us "
-              f"({np.percentile(t, 99) / np.median(t):.1f}x the median)")
+    for label, name, options in (("OfMPC exact", "ofmpc", {}), ("OfMPC osqp", "ofmpc", {"solver": "osqp"}),
+                                 ("NMPC (DAQP)", "nmpc", {})):
+        t = step_times(name, **options)
+        print(f"  {label:12s}: median {np.median(t) * 1e6:6.1f} us, p99 {np.percentile(t, 99) * 1e6:6.1f} us "
+              f"({np.percentile(t, 99) / np.median(t):.1f}x the median); a 10 s run's steps take "
+              f"{np.median(t) * 200:.3f} s")
     print("\nset-up per run, median of 30:")
     print(f"  controllers.make('ofmpc'): {construction(lambda: controllers.make('ofmpc')) * 1e3:.2f} ms")
     print(f"  pdip_mj.load():            {construction(pdip_mj.load) * 1e3:.2f} ms")

@@ -17,7 +17,8 @@ from pdip_mj.controllers.base import Controller, Diagnostics, Policy, as_policy
 from pdip_mj.errors import InputError
 
 ENTRY_POINT_GROUP = "pdip_mj.controllers"
-_BUILTIN = {"ofmpc": "pdip_mj.controllers.ofmpc:OfMPC", "lqr": "pdip_mj.controllers.lqr:LQR"}
+_BUILTIN = {"ofmpc": "pdip_mj.controllers.ofmpc:OfMPC", "lqr": "pdip_mj.controllers.lqr:LQR",
+            "nmpc": "pdip_mj.controllers.nmpc:NMPC"}
 
 
 def _registry() -> dict[str, str]:
