@@ -57,3 +57,15 @@ def test_the_cli_runs_it(tmp_path, capsys):
     assert main(["simulate", "--controller", "nmpc", "--initial-state", "0.03,0,-0.03,0", "--duration", "5",
                  "--out", str(tmp_path), "--quiet"]) == 0
     assert "NMPC: settling" in capsys.readouterr().out
+
+
+@pytest.mark.slow
+def test_it_stabilises_three_times_the_ofmpcs_antisymmetric_area(tmp_path):
+    """The sweep's summary on the antisymmetric plane x1 = −x2 ∈ ±0.1 m × θ1 = −θ2 ∈ ±0.2 rad, 21 × 21, 8 s:
+    measured 0.0586 m·rad against 0.0114 (5.1x); the floor is 3x."""
+    from pdip_mj.sweep import Sweep
+
+    summary = Sweep.build("ofmpc,nmpc", ["x1,-x2=-0.1:0.1:21", "theta1,-theta2=-0.2:0.2:21"],
+                          duration=8.0).run(tmp_path, jobs=2, progress=False)
+    areas = {name: entry["area_stabilised"] for name, entry in summary["controllers"].items()}
+    assert areas["nmpc"] >= 3 * areas["ofmpc"] > 0, areas
