@@ -69,3 +69,15 @@ def test_it_stabilises_three_times_the_ofmpcs_antisymmetric_area(tmp_path):
                           duration=8.0).run(tmp_path, jobs=2, progress=False)
     areas = {name: entry["area_stabilised"] for name, entry in summary["controllers"].items()}
     assert areas["nmpc"] >= 3 * areas["ofmpc"] > 0, areas
+
+
+@pytest.mark.parametrize("name", ["fig6-7", "fig8-9"])
+def test_with_the_papers_observer_it_settles_figs_6_to_9(name):
+    """The OfMPC's observer options work here too: with the Kalman filter at 35 dB, inside 2 cm / 0.02 rad
+    before 5 s (measured ≤ 1.95 s over seeds 0–4)."""
+    from pdip_mj import scenarios
+
+    for seed in range(2):
+        tr = pdip_mj.simulate(controllers.make("nmpc", observer="kalman"), seed=seed, **scenarios.get(name).run_kwargs())
+        t = tr.settling_time(np.full(4, 0.02))
+        assert t is not None and t < 5.0 and tr.summary()["fallback_count"] == 0, (seed, t)
