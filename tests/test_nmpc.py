@@ -78,6 +78,7 @@ def test_with_the_papers_observer_it_settles_figs_6_to_9(name):
     from pdip_mj import scenarios
 
     for seed in range(2):
-        tr = pdip_mj.simulate(controllers.make("nmpc", observer="kalman"), seed=seed, **scenarios.get(name).run_kwargs())
+        kwargs = scenarios.get(name).run_kwargs()
+        tr = pdip_mj.simulate(controllers.make("nmpc", observer="kalman"), seed=seed, **kwargs)
         t = tr.settling_time(np.full(4, 0.02))
         assert t is not None and t < 5.0 and tr.summary()["fallback_count"] == 0, (seed, t)
