@@ -53,7 +53,39 @@ def make(name: str, **options):
         if unknown:
             raise InputError(f"controller {name!r} takes no option(s) {sorted(unknown)}; "
                              f"its options: {', '.join(parameters) or 'none'}")
-    return factory(**options)
+    controller = factory(**options)
+    try:  # what summary.json records, so that a run can be repeated (`pdip_mj.runner.rerun`)
+        bound = inspect.signature(factory).bind(**options)
+        bound.apply_defaults()
+        settings = {"name": name, **{k: _jsonable(v) for k, v in bound.arguments.items()}}
+        # the values in effect where an option was left to its default
+        for key, value in (("Q", getattr(controller, "Q", None)), ("R", getattr(controller, "R", None)),
+                           ("tail", getattr(controller, "tail", None)),
+                           ("solver_settings", getattr(getattr(controller, "backend", None), "settings", None)),
+                           ("observer_options", getattr(getattr(controller, "observer", None), "options", None))):
+            if key in settings and value is not None:
+                settings[key] = _jsonable(value)
+        controller.settings = settings
+    except (TypeError, AttributeError):  # **kwargs factories, or objects that take no attributes
+        pass
+    return controller
+
+
+def _jsonable(value):
+    """A setting as JSON: arrays as lists, `Params` as their fields."""
+    import dataclasses
+
+    import numpy as np
+
+    if dataclasses.is_dataclass(value):
+        return dataclasses.asdict(value)
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    return value
 
 
 __all__ = ["Controller", "Diagnostics", "Policy", "as_policy", "available", "make"]

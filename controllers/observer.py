@@ -34,6 +34,7 @@ class FullState:
     name = "full"
     label = "full state"
     disturbance = None
+    options = None
 
     def __init__(self, plant: design.Plant | None = None):
         pass
@@ -60,7 +61,10 @@ class Kalman:
 
     def __init__(self, plant: design.Plant, Qn=None, Rn=None):
         self.A, self.B, self.C = plant.A, plant.B, plant.C
-        self.L, _, _ = design.kalman_gains(plant, _covariance("Qn", Qn, 8), _covariance("Rn", Rn, 4))
+        Qn = np.eye(8) if Qn is None else _covariance("Qn", Qn, 8)
+        Rn = np.eye(4) if Rn is None else _covariance("Rn", Rn, 4)
+        self.options = {"Qn": Qn.tolist(), "Rn": Rn.tolist()}  # the covariances in effect
+        self.L, _, _ = design.kalman_gains(plant, Qn, Rn)
         self._x = None
 
     def reset(self) -> None:
@@ -117,6 +121,7 @@ class DisturbanceKalman(Kalman):
         self.A, self.B, self.C = A, B, C
         self.C_out = plant.C
         Rn = self.DEFAULT_RN * np.eye(4) if Rn is None else _covariance("Rn", Rn, 4)
+        self.options = {"Qn": Qa[:n, :n].tolist(), "Rn": Rn.tolist(), "Qd": qd}  # the covariances in effect
         self.L, _, _ = design.kalman_gains(augmented, Qa, Rn)
         self._x = None
 

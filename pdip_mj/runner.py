@@ -12,6 +12,7 @@ between steps.  The trajectory equals stepping the environment, bit for bit (tes
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import threading
 
@@ -126,7 +127,9 @@ def simulate(controller, initial_state=None, duration: float = DEFAULT_DURATION,
         bar.close()
     observer = getattr(policy, "observer", None)
     plant = env.task.params
-    meta = {"label": policy.label, "observer": getattr(observer, "name", None), "noise_snr_db": noise_snr_db,
+    meta = {"label": policy.label, "controller_settings": getattr(policy, "settings", None),
+            "plant": dataclasses.asdict(plant), "duration_request_s": duration, "versions": versions(),
+            "observer": getattr(observer, "name", None), "noise_snr_db": noise_snr_db,
             "noise_std": env.task.noise_std, "seed": seed, "initial_state": np.asarray(x[0]).tolist(),
             "disturbance": disturbance.as_dict() if disturbance else None,
             "diverged_at_s": None if diverged is None else round(float(diverged[0]), 9), **(info or {})}
@@ -136,6 +139,45 @@ def simulate(controller, initial_state=None, duration: float = DEFAULT_DURATION,
         meta["divergence"] = diverged[1]
     return Trajectory(policy.name, np.array(t), np.array(x), np.array(measured), np.array(u).reshape(-1, 2),
                       params=plant, info=meta, **_per_step(diags))
+
+
+def versions() -> dict:
+    """The versions of pdip-mj and of what it runs on, as summary.json records them."""
+    import importlib.metadata
+
+    from pdip_mj.version import __version__
+
+    found = {"pdip-mj": __version__}
+    for package in ("mujoco", "dm-control", "numpy", "scipy", "daqp", "osqp"):
+        try:
+            found[package] = importlib.metadata.version(package)
+        except importlib.metadata.PackageNotFoundError:
+            found[package] = None
+    return found
+
+
+def rerun(summary) -> Trajectory:
+    """Run again what a `Trajectory.summary()` (or the path of a summary.json) recorded: the same controller
+    and settings, plant, start, duration, noise, seed and disturbance; its trajectory is the same."""
+    import json
+    import pathlib
+
+    from pdip_mj import controllers
+
+    if isinstance(summary, (str, pathlib.Path)):
+        summary = json.loads(pathlib.Path(summary).read_text())
+    settings = dict(summary.get("controller_settings") or {})
+    if not settings:
+        raise InputError("this summary records no controller settings (a plain-callable controller?); "
+                         "it cannot be re-run by name")
+    name = settings.pop("name")
+    if isinstance(settings.get("params"), dict):
+        settings["params"] = Params(**settings["params"])
+    disturbance = summary.get("disturbance")
+    return simulate(controllers.make(name, **settings), summary["initial_state"], summary["duration_request_s"],
+                    params=Params(**summary["plant"]), noise_snr_db=summary.get("noise_snr_db"),
+                    noise_std=None if summary.get("noise_snr_db") is not None else (summary.get("noise_std") or None),
+                    disturbance=Disturbance(**disturbance) if disturbance else None, seed=summary["seed"])
 
 
 def _lost(x: np.ndarray, x_max: float) -> bool:

@@ -53,14 +53,14 @@ def test_a_recorded_episode_lasts_as_long_as_the_episode(tmp_path):
 
     env = gymnasium.make("pdip_mj.gym:pdip_mj/Balance-v0", render_mode="rgb_array", width=160, height=120,
                          task_kwargs={"time_limit": 2.0, "initial_state": [0.04, -0.1, 0.04, -0.15, 0, 0, 0, 0]})
-    env = RecordVideo(env, str(tmp_path), episode_trigger=lambda episode: True, disable_logger=True)
+    env = RecordVideo(env, str(tmp_path / "videos"), episode_trigger=lambda episode: True, disable_logger=True)
     env.reset(seed=0)
     steps, done = 0, False
     while not done:
         _, _, terminated, truncated, _ = env.step(np.zeros(2))
         steps, done = steps + 1, terminated or truncated
     env.close()
-    (video,) = tmp_path.glob("*.mp4")
+    (video,) = (tmp_path / "videos").glob("*.mp4")
     meta = next(imageio_ffmpeg.read_frames(str(video)))
     assert steps == 40 and meta["fps"] == pytest.approx(20.0)
     assert meta["duration"] == pytest.approx(2.0, abs=0.1)

@@ -154,3 +154,29 @@ def test_reward_is_dm_controls_tolerance_written_out():
                                              sigmoid="quadratic").prod()) / 5
                     * (1 + rewards.tolerance(ph.generalized_velocity(), margin=5).min()) / 2)
         assert env.task.get_reward(ph) == pytest.approx(expected, rel=1e-12, abs=1e-15)
+
+
+@pytest.mark.parametrize("name, options", [("ofmpc", {"observer": "disturbance", "N": 12}), ("lqr", {}),
+                                           ("ofmpc", {"solver": "osqp", "Q": np.diag([2.0, 0.1, 2.0, 0.1])})])
+def test_summary_json_says_what_ran_and_reruns_to_the_same_trajectory(name, options, tmp_path):
+    """summary.json records the plant, every controller setting in effect, the seed and the versions; reloaded
+    from disk, `pdip_mj.runner.rerun` repeats the run bit for bit."""
+    from pdip_mj import Params
+
+    tr = pdip_mj.simulate(controllers.make(name, **options), paper.X_BARBAR, 1.5, noise_snr_db=35, seed=3,
+                          params=Params().scaled_masses(1.1), disturbance=Disturbance((0.5, 0, 0, 0), "step", 0.4))
+    path = tr.save(tmp_path)["summary"]
+    summary = json.loads(path.read_text())
+    assert summary["plant"]["M1"] == pytest.approx(1.1 * 1.096) and summary["seed"] == 3
+    assert summary["controller_settings"]["name"] == name and len(summary["controller_settings"]["Q"]) == 4
+    assert {"pdip-mj", "mujoco", "dm-control"} <= set(summary["versions"])
+    if "observer" in options:
+        assert summary["controller_settings"]["observer_options"]["Qd"] == 3e4
+    again = pdip_mj.runner.rerun(path)
+    np.testing.assert_array_equal(again.u, tr.u)
+    np.testing.assert_array_equal(again.x, tr.x)
+
+
+def test_a_constant_disturbance_records_no_start_or_duration():
+    tr = pdip_mj.simulate(controllers.make("lqr"), paper.X_BAR, 0.5, disturbance=Disturbance((0.2, 0, 0, 0)))
+    assert tr.summary()["disturbance"] == {"magnitude": [0.2, 0.0, 0.0, 0.0], "kind": "constant"}
