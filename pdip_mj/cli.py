@@ -90,6 +90,24 @@ def _initial_state(values):
     raise InputError(f"--initial-state takes 4 positions x1,θ1,x2,θ2 or 8 states, got {len(values)} values")
 
 
+def _options(pairs, flag: str) -> dict:
+    """``["N=20", "terminal=output", "Q=[[...]]"]`` → {"N": 20, "terminal": "output", ...}: Python literals
+    where the value is one (numbers, lists, None, True), else the text."""
+    import ast
+
+    options = {}
+    for pair in pairs or ():
+        key, sep, text = pair.partition("=")
+        if not sep or not key.strip():
+            raise InputError(f"{flag} takes NAME=VALUE, e.g. {flag} N=20; got {pair!r}")
+        try:
+            value = ast.literal_eval(text)
+        except (ValueError, SyntaxError):
+            value = text
+        options[key.strip()] = value
+    return options
+
+
 def _runs(args) -> tuple[list, str]:
     """The (controller, simulate-kwargs) runs a `simulate` command asks for, each checked, and the plots' title."""
     from pdip_mj import controllers, paper, runner, scenarios
@@ -107,10 +125,17 @@ def _runs(args) -> tuple[list, str]:
         kwargs["initial_state"] = _initial_state(args.initial_state)
     if args.duration is not None:
         kwargs["duration"] = args.duration
+    if args.noise_std is not None:
+        kwargs["noise_std"] = args.noise_std
     kwargs["seed"] = args.seed
     runner.environment(**kwargs)  # every argument checked now, before any output exists
     names = [name] + [c for c in (args.compare.split(",") if args.compare else []) if c != name]
-    options = {} if observer is None else {"observer": observer}  # a plug-in need not take one
+    options = _options(args.option, "--option")  # a plug-in need not take an observer
+    if observer is not None:
+        options["observer"] = observer
+    observer_options = _options(args.observer_option, "--observer-option")
+    if observer_options:
+        options["observer_options"] = observer_options
     runs = [(controllers.make(n, **options), kwargs) for n in names]
     return runs, title or f"{', '.join(names)} from x0 = {np.round(kwargs['initial_state'], 4).tolist()}"
 
@@ -212,6 +237,35 @@ def _sweep(args) -> int:
     return 0
 
 
+#: Controller arguments with a flag of their own (or none: a Params object cannot be typed).
+_OWN_FLAGS = ("params", "observer", "observer_options")
+
+
+def _controllers(args) -> int:
+    """Every registered controller with its options and defaults, and the observers with theirs."""
+    import inspect
+
+    from pdip_mj import controllers
+    from pdip_mj.controllers import observer as observers
+
+    for name in controllers.available():
+        factory = controllers._load(controllers._registry()[name])
+        doc = (inspect.getdoc(factory) or "").splitlines()
+        print(f"{name}: {doc[0] if doc else ''}")
+        for option, parameter in inspect.signature(factory).parameters.items():
+            if parameter.kind in (parameter.VAR_KEYWORD, parameter.VAR_POSITIONAL) or option in _OWN_FLAGS:
+                continue
+            default = ("required" if parameter.default is parameter.empty else
+                       "built in" if parameter.default is None else repr(parameter.default))
+            print(f"    --option {option}=…  (default {default})")
+    print("observers (--observer NAME, --observer-option KEY=VALUE):")
+    defaults = {"kalman": "Qn=I8, Rn=I4", "disturbance": f"Qn=I8, Rn={observers.DisturbanceKalman.DEFAULT_RN}*I4, "
+                                                          f"Qd={observers.DisturbanceKalman.DEFAULT_QD:g}"}
+    for name in observers.OBSERVERS:
+        print(f"    {name}: {defaults.get(name, 'no options')}")
+    return 0
+
+
 def _export_model(args) -> int:
     from pdip_mj.model import export
 
@@ -267,6 +321,8 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--out", required=True, help="results folder (reused: only missing runs are computed)")
     sw.add_argument("--quiet", action="store_true", help="no progress bar")
     sw.set_defaults(run=_sweep)
+    ctl = sub.add_parser("controllers", help="list the registered controllers with their options and defaults")
+    ctl.set_defaults(run=_controllers)
     scen = sub.add_parser("scenarios", help="list the named scenarios")
     scen.add_argument("--run", dest="run_all", action="store_true", help="run every scenario and print a table")
     scen.set_defaults(run=_scenarios)
@@ -279,7 +335,13 @@ def _add_run_options(sim: argparse.ArgumentParser) -> None:
     from pdip_mj.controllers.observer import OBSERVERS
 
     sim.add_argument("--observer", choices=list(OBSERVERS), help="state estimate (default: full state)")
-    sim.add_argument("--noise-snr", type=float, help="measurement noise SNR in dB (e.g. 35)")
+    noise = sim.add_mutually_exclusive_group()
+    noise.add_argument("--noise-snr", type=float, help="measurement noise SNR in dB (e.g. 35)")
+    noise.add_argument("--noise-std", type=float, help="measurement noise standard deviation (m and rad)")
+    sim.add_argument("--option", action="append", metavar="NAME=VALUE",
+                     help="a controller option, e.g. N=20 or terminal=output (repeatable; see `pdip-mj controllers`)")
+    sim.add_argument("--observer-option", action="append", metavar="NAME=VALUE",
+                     help="an observer option, e.g. Qd=1e5 (repeatable)")
     sim.add_argument("--initial-state", type=_floats, help="x1,θ1,x2,θ2 (m, rad) or all 8 states (default x̿)")
     sim.add_argument("--scenario", help="a named scenario (see `pdip-mj scenarios`)")
     sim.add_argument("--duration", type=float,

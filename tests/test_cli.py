@@ -42,3 +42,35 @@ def test_compare_needs_two_controllers(capsys):
     with pytest.raises(SystemExit) as exit_info:
         main(["compare", "--controllers", "ofmpc"])
     assert exit_info.value.code == 2 and "at least two" in capsys.readouterr().err
+
+
+def test_controllers_lists_every_option_with_its_default(capsys):
+    assert main(["controllers"]) == 0
+    out = capsys.readouterr().out
+    for needle in ("ofmpc:", "lqr:", "nmpc:", "--option N=…  (default 10)", "--option solver=…  (default 'exact')",
+                   "disturbance: Qn=I8, Rn=0.01*I4, Qd=30000"):
+        assert needle in out, needle
+
+
+def test_controller_and_observer_options_and_noise_std_reach_the_run(tmp_path):
+    import json
+
+    assert main(["simulate", "--option", "N=20", "--option", "Nu=5", "--option", "terminal=output",
+                 "--observer", "disturbance", "--observer-option", "Qd=1e5", "--noise-std", "0.002",
+                 "--duration", "0.5", "--out", str(tmp_path), "--quiet"]) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    settings = summary["controller_settings"]
+    assert (settings["N"], settings["Nu"], settings["terminal"]) == (20, 5, "output")
+    assert settings["observer_options"]["Qd"] == 1e5 and summary["noise_std"] == 0.002
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--option", "N"], "--option takes NAME=VALUE"),
+    (["--option", "horizon=3"], "takes no option(s) ['horizon']"),
+    (["--option", "N=0"], "N must be an integer >= 1"),
+])
+def test_bad_options_are_one_line(argv, message, capsys, tmp_path):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["simulate", *argv, "--out", str(tmp_path / "o"), "--quiet"])
+    err = capsys.readouterr().err
+    assert exit_info.value.code == 2 and message in err and not (tmp_path / "o").exists()
