@@ -160,12 +160,12 @@ def _simulate(args) -> int:
         print(f"{tr.label}: {_summary_line(tr.summary())}")
         print(f"  wrote {paths['trajectory']} and {paths['summary']}")
     if args.plot:
-        figures = [plots.plot_outputs(trajectories, out / "outputs.png", title),
-                   plots.plot_controls(trajectories, out / "control.png", title)]
+        figures = {"outputs.png": plots.plot_outputs, "control.png": plots.plot_controls}
         if any(np.isfinite(tr.x_hat).all() and tr.info.get("observer") not in (None, "full") for tr in trajectories):
-            figures.append(plots.plot_estimation_error(trajectories, out / "estimation.png", title))
-        for path in figures:
-            print(f"  wrote {path}")
+            figures["estimation.png"] = plots.plot_estimation_error
+        for name, plot in figures.items():
+            plot(trajectories, out / name, title)
+            print(f"  wrote {out / name}")
     if args.video:
         return _video(trajectories, args)
     return 0

@@ -1,6 +1,7 @@
-"""Paper-style figures as PNG: outputs with the ±x_max cart limits, controls with the ±u_max limits, several
-controllers overlaid.  Figures are built with `matplotlib.figure.Figure`, not pyplot, so no display is needed
-and the user's matplotlib backend (a notebook's inline one) is left alone."""
+"""Paper-style figures: outputs with the ±x_max cart limits, controls with the ±u_max limits, several
+controllers overlaid.  Each function returns a `matplotlib.figure.Figure` (a notebook shows it inline) and
+saves it as PNG when given a ``path``.  Figures are built without pyplot, so no display is needed and the
+user's matplotlib backend (a notebook's inline one) is left alone."""
 
 from __future__ import annotations
 
@@ -17,8 +18,9 @@ _LABELS = ("$x_1$ (m)", r"$\theta_1$ (rad)", "$x_2$ (m)", r"$\theta_2$ (rad)")
 _STYLES = ("-", "--", ":", "-.")
 
 
-def plot_outputs(trajectories: list[Trajectory], path, title: str = "") -> pathlib.Path:
+def plot_outputs(trajectories, path=None, title: str = "") -> Figure:
     """Four panels y = [x1, θ1, x2, θ2] against t; dashed ±x_max on the cart panels."""
+    trajectories = _runs(trajectories)
     fig = Figure(figsize=(7, 8))
     axes = fig.subplots(4, 1, sharex=True)
     for k, tr in enumerate(trajectories):
@@ -37,8 +39,9 @@ def plot_outputs(trajectories: list[Trajectory], path, title: str = "") -> pathl
     return _save(fig, path)
 
 
-def plot_controls(trajectories: list[Trajectory], path, title: str = "") -> pathlib.Path:
+def plot_controls(trajectories, path=None, title: str = "") -> Figure:
     """Two panels u1, u2 (N) as held over each control step; dashed ±u_max."""
+    trajectories = _runs(trajectories)
     fig = Figure(figsize=(7, 5))
     axes = fig.subplots(2, 1, sharex=True)
     for k, tr in enumerate(trajectories):
@@ -57,11 +60,12 @@ def plot_controls(trajectories: list[Trajectory], path, title: str = "") -> path
     return _save(fig, path)
 
 
-def plot_estimation_error(trajectories: list[Trajectory], path, title: str = "") -> pathlib.Path:
+def plot_estimation_error(trajectories, path=None, title: str = "") -> Figure:
     """x̂ − x of the four positions (top) and four velocities (bottom) at the control steps; with a
     disturbance observer, its estimate d̂ of the cart forces as well."""
     from pdip_mj.params import STATES
 
+    trajectories = _runs(trajectories)
     with_d = any(np.isfinite(tr.d_hat).any() for tr in trajectories)
     fig = Figure(figsize=(7, 9 if with_d else 6))
     axes = fig.subplots(3 if with_d else 2, 1, sharex=True)
@@ -84,7 +88,7 @@ def plot_estimation_error(trajectories: list[Trajectory], path, title: str = "")
     return _save(fig, path)
 
 
-def plot_roa(sweep, rows: list, path) -> pathlib.Path:
+def plot_roa(sweep, rows: list, path=None) -> Figure:
     """Heat maps of a sweep's first two axes, one panel per controller: stabilised runs coloured by settling
     time, the others grey (fell) or white (held but not settled); the paper's starts marked where their
     coordinates on the two axes fall in the grid (a 1-axis sweep draws one row)."""
@@ -123,9 +127,9 @@ def plot_roa(sweep, rows: list, path) -> pathlib.Path:
     axes[0].set_ylabel(b.label if b else "")
     fig.colorbar(image, ax=list(axes), label="settling time (s); grey: fell; white: held, not settled")
     fig.suptitle(f"where each controller stabilises ({sweep.duration:g} s runs)")
-    path = pathlib.Path(path)
-    fig.savefig(path, dpi=110)
-    return path
+    if path is not None:
+        fig.savefig(pathlib.Path(path), dpi=110)
+    return fig
 
 
 def _on_axis(axis, x0) -> float | None:
@@ -141,8 +145,13 @@ def _inside(point, extent) -> bool:
     return min(x0, x1) <= x <= max(x0, x1) and min(y0, y1) <= y <= max(y0, y1)
 
 
-def _save(fig, path) -> pathlib.Path:
-    path = pathlib.Path(path)
+def _runs(trajectories) -> list:
+    """One `Trajectory` or several, as a list."""
+    return [trajectories] if isinstance(trajectories, Trajectory) else list(trajectories)
+
+
+def _save(fig, path) -> Figure:
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    return path
+    if path is not None:
+        fig.savefig(pathlib.Path(path), dpi=110)
+    return fig

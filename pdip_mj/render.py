@@ -65,6 +65,17 @@ def check_video_args(path, fps: float = DEFAULT_FPS, size=DEFAULT_SIZE, camera: 
     path = pathlib.Path(path)
     if path.suffix.lower() != ".mp4":
         raise InputError(f"video path must end in .mp4, got {str(path)!r}")
+    _check_settings(fps, size, camera, quality)
+    if poster is not None:
+        real("poster", poster, low=0.0, high=duration, unit="s (a time within the run)")
+    check_writable_dir(path.parent)
+    if path.is_dir() or (path.exists() and not os.access(path, os.W_OK)):
+        raise InputError(f"cannot write video {str(path)!r}")
+    return path
+
+
+def _check_settings(fps, size, camera: str, quality: str) -> None:
+    """The frame rate, panel size, camera and quality, each named if wrong."""
     real("fps", fps, low=0.0, strict_low=True, high=240.0)
     if not (len(size) == 2 and all(isinstance(n, (int, np.integer)) and 16 <= n <= 4096 and n % 2 == 0
                                    for n in size)):
@@ -73,12 +84,6 @@ def check_video_args(path, fps: float = DEFAULT_FPS, size=DEFAULT_SIZE, camera: 
         raise InputError(f"camera must be one of {sorted(CAMERAS)}, got {camera!r}")
     if quality not in QUALITY:
         raise InputError(f"quality must be one of {sorted(QUALITY)}, got {quality!r}")
-    if poster is not None:
-        real("poster", poster, low=0.0, high=duration, unit="s (a time within the run)")
-    check_writable_dir(path.parent)
-    if path.is_dir() or (path.exists() and not os.access(path, os.W_OK)):
-        raise InputError(f"cannot write video {str(path)!r}")
-    return path
 
 
 def frame_times(trajectory: Trajectory, fps: float = DEFAULT_FPS) -> np.ndarray:
@@ -99,8 +104,9 @@ def write_video(trajectories, path, fps: float = DEFAULT_FPS, size=DEFAULT_SIZE,
 
     size: (width, height) of one panel in pixels.  camera: ``"track"`` (follows the centre of mass) or
     ``"fixed"`` (both rails end to end).  quality: a key of `QUALITY`.  poster: if a time in s, also
-    save that frame as a PNG beside the video (same name, ``.png``).  Side by side, the shortest run
-    sets the length.  The video is written to a temporary file and moved into place only when complete.
+    save that frame as a PNG beside the video (same name, ``.png``).  Side by side, the longest run
+    sets the length, and a shorter one holds its last frame.  The video is written to a temporary file
+    and moved into place only when complete.
     Raises `pdip_mj.gl.RenderingUnavailable` if no off-screen OpenGL context can be created.
     """
     import imageio_ffmpeg
@@ -109,11 +115,11 @@ def write_video(trajectories, path, fps: float = DEFAULT_FPS, size=DEFAULT_SIZE,
     runs = [trajectories] if isinstance(trajectories, Trajectory) else list(trajectories)
     if not runs or not all(isinstance(tr, Trajectory) for tr in runs):
         raise InputError("write_video takes a pdip_mj.Trajectory or a list of them")
-    path = check_video_args(path, fps, tuple(size), camera, quality, poster, min(tr.t[-1] for tr in runs))
+    path = check_video_args(path, fps, tuple(size), camera, quality, poster, max(tr.t[-1] for tr in runs))
     writable_dir(path.parent)
-    frames = min(len(frame_times(tr, fps)) for tr in runs)
+    frames = max(len(frame_times(tr, fps)) for tr in runs)
     if frames == 0:
-        raise InputError(f"a run of {min(tr.t[-1] for tr in runs):g} s is shorter than one frame at {fps:g} fps")
+        raise InputError(f"a run of {max(tr.t[-1] for tr in runs):g} s is shorter than one frame at {fps:g} fps")
     mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
     partial = path.with_name(f".{path.stem}.partial.mp4")
     poster_frame = None if poster is None else min(int(round(poster * fps)), frames - 1)
@@ -140,6 +146,32 @@ def write_video(trajectories, path, fps: float = DEFAULT_FPS, size=DEFAULT_SIZE,
     return path
 
 
+def frames(trajectories, fps: float = DEFAULT_FPS, size=DEFAULT_SIZE, camera: str = DEFAULT_CAMERA,
+           quality: str = "fast") -> np.ndarray:
+    """The frames `write_video` would encode, as an array (N, height, width × runs, 3) of uint8."""
+    runs = [trajectories] if isinstance(trajectories, Trajectory) else list(trajectories)
+    if not runs or not all(isinstance(tr, Trajectory) for tr in runs):
+        raise InputError("frames takes a pdip_mj.Trajectory or a list of them")
+    _check_settings(fps, tuple(size), camera, quality)
+    count = max(len(frame_times(tr, fps)) for tr in runs)
+    painters = []
+    try:
+        painters.extend(_Panel(tr, fps, size, camera, QUALITY[quality]) for tr in runs)
+        return np.stack([np.concatenate([p.frame(i) for p in painters], axis=1) for i in range(count)])
+    finally:
+        for p in painters:
+            p.close()
+
+
+def show(trajectories, fps: float = DEFAULT_FPS, size=DEFAULT_SIZE, camera: str = DEFAULT_CAMERA, **kwargs):
+    """Show the run(s) as a video inline in a notebook (`mediapy.show_video` of `frames`)."""
+    import imageio_ffmpeg
+    import mediapy
+
+    mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
+    return mediapy.show_video(frames(trajectories, fps, size, camera), fps=fps, **kwargs)
+
+
 class _Panel:
     """One run's frames: the MuJoCo scene at the frame times and the overlay on top."""
 
@@ -160,6 +192,8 @@ class _Panel:
         self.overlay = Overlay(size, trajectory)
 
     def frame(self, i: int) -> np.ndarray:
+        """Frame i, or this run's last frame once it has ended (side by side, a shorter run holds its end)."""
+        i = min(i, len(self.q) - 1)
         self.data.qpos[:] = self.q[i]
         mujoco.mj_fwdPosition(self.model, self.data)  # kinematics, centre of mass (track camera), spring path
         self.renderer.update_scene(self.data, camera=self.camera)

@@ -120,11 +120,29 @@ def test_overlay_shows_name_time_inputs_and_carts(run):
 
 
 def test_side_by_side_comparison(run, tmp_path):
+    """The longer run sets the length; the shorter panel holds its last frame (issue 12)."""
     lqr = simulate(controllers.make("lqr"), initial_state=paper.X_BARBAR, duration=0.5)
     path = render.write_video([run, lqr], tmp_path / "both.mp4", size=(320, 240), progress=False)
     meta = next(imageio_ffmpeg.read_frames(str(path)))
-    assert meta["size"] == (640, 240)  # the shorter run sets the length
-    assert meta["duration"] == pytest.approx(0.5, abs=1 / 30 + 1e-6)
+    assert meta["size"] == (640, 240)
+    assert meta["duration"] == pytest.approx(2.0, abs=1 / 30 + 1e-6)
+    images = render.frames([run, lqr], size=(320, 240))
+    assert images.shape == (60, 240, 640, 3) and images.dtype == np.uint8
+    left, right = images[:, :, :320], images[:, :, 320:]
+    np.testing.assert_array_equal(right[15], right[-1])  # held from t = 0.5 s on
+    assert np.abs(left[15].astype(int) - left[-1]).mean() > 1  # the longer run still moves
+    assert np.abs(right[0].astype(int) - right[14]).mean() > 1
+
+
+def test_plots_return_figures_and_save_when_given_a_path(run, tmp_path):
+    from matplotlib.figure import Figure
+
+    from pdip_mj import plots
+
+    figure = plots.plot_outputs(run)
+    assert isinstance(figure, Figure) and len(figure.axes) == 4 and not list(tmp_path.iterdir())
+    plots.plot_controls([run, run], tmp_path / "c.png")
+    assert (tmp_path / "c.png").stat().st_size > 0
 
 
 @pytest.mark.parametrize("kwargs, match", [
