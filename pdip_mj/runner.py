@@ -120,7 +120,7 @@ def simulate(controller, initial_state=None, duration: float = DEFAULT_DURATION,
         ts = dm_env.TimeStep(dm_env.StepType.LAST if k + 1 == steps else dm_env.StepType.MID, None, 1.0,
                              task.get_observation(physics))
         u.append(action)
-        diags.append(policy.diagnostics)
+        diags.append(getattr(policy, "diagnostics", None))  # optional in the Policy protocol
         if bar is not None:
             bar.update(1)
     if bar is not None:

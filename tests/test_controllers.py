@@ -247,3 +247,19 @@ def test_policy_resets_on_first_step():
     a = pdip_mj.simulate(c, paper.X_BARBAR, duration=1.0)
     b = pdip_mj.simulate(c, paper.X_BARBAR, duration=1.0)
     np.testing.assert_array_equal(a.u, b.u)
+
+
+def test_a_policy_without_diagnostics_runs():
+    """`diagnostics` is optional in the Policy protocol: a class with name, label and reset() only."""
+
+    class Still:
+        name, label = "still", "Still"
+
+        def reset(self):
+            pass
+
+        def __call__(self, time_step):
+            return np.zeros(2)
+
+    tr = pdip_mj.simulate(Still(), paper.X_BAR, duration=0.5)
+    assert tr.label == "Still" and np.isnan(tr.solve_time).all() and tr.fallback == [None] * 10
