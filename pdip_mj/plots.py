@@ -33,7 +33,7 @@ def plot_outputs(trajectories, path=None, title: str = "") -> Figure:
     for ax, label in zip(axes, _LABELS):
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
-    axes[0].legend(loc="upper right")
+    _legend(fig, axes[0], len(trajectories))
     axes[-1].set_xlabel("t (s)")
     fig.suptitle(title or "outputs")
     return _save(fig, path)
@@ -54,7 +54,7 @@ def plot_controls(trajectories, path=None, title: str = "") -> Figure:
         ax.set_ylim(-1.15 * u_max, 1.15 * u_max)
         ax.set_ylabel(f"$u_{j + 1}$ (N)")
         ax.grid(alpha=0.3)
-    axes[0].legend(loc="upper right")
+    _legend(fig, axes[0], len(trajectories))
     axes[-1].set_xlabel("t (s)")
     fig.suptitle(title or "control")
     return _save(fig, path)
@@ -145,13 +145,19 @@ def _inside(point, extent) -> bool:
     return min(x0, x1) <= x <= max(x0, x1) and min(y0, y1) <= y <= max(y0, y1)
 
 
+def _legend(fig, ax, runs: int) -> None:
+    """One legend above the panels, a column per run, so it covers none of the limit lines."""
+    handles, labels = ax.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="upper center", ncol=max(1, runs), bbox_to_anchor=(0.5, 0.955), frameon=False)
+
+
 def _runs(trajectories) -> list:
     """One `Trajectory` or several, as a list."""
     return [trajectories] if isinstance(trajectories, Trajectory) else list(trajectories)
 
 
 def _save(fig, path) -> Figure:
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 0.93))  # room for the title and the legend above the panels
     if path is not None:
         fig.savefig(pathlib.Path(path), dpi=110)
     return fig

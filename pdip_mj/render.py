@@ -205,7 +205,8 @@ class _Panel:
 
 
 class Overlay:
-    """Controller name and time (top left); u1, u2 against ±u_max and x1, x2 against ±x_max (bottom).
+    """Controller name and time (top left), a red "FALLEN" mark (top right) from the moment a pendulum passes
+    horizontal; u1, u2 against ±u_max and x1, x2 against ±x_max (bottom).
 
     Gauge row 0 is u1, row 1 u2, row 2 the carts; `gauge` gives each one's box, `strip_top` the strip's top.
     """
@@ -220,6 +221,7 @@ class Overlay:
         self.big, self.small = (ImageFont.load_default(size=max(9, round(n * s))) for n in (20, 14))
         self.colours = {j: tuple(round(255 * c) for c in COLOURS[f"cart{j}"][:3]) for j in (1, 2)}
         self.k_max = len(trajectory.u) - 1
+        self.fell_at = trajectory.fell_at
 
     @property
     def strip_top(self) -> float:
@@ -242,6 +244,11 @@ class Overlay:
                             6 * s, fill=(255, 255, 255, 200))
         d.text((16 * s, 12 * s), tr.label, fill=(20, 20, 20), font=self.big)
         d.text((16 * s, 38 * s), f"t = {t:5.2f} s", fill=(50, 50, 50), font=self.small)
+        if self.fell_at is not None and t >= self.fell_at - 1e-9:  # from the moment |θ| passes π/2
+            text = f"FALLEN at {self.fell_at:.2f} s"
+            x0 = w - d.textlength(text, self.big) - 28 * s
+            d.rounded_rectangle([x0, 8 * s, w - 8 * s, 44 * s], 6 * s, fill=(200, 30, 30, 230))
+            d.text((x0 + 10 * s, 14 * s), text, fill=(255, 255, 255), font=self.big)
         d.rectangle([0, self.strip_top, w, h], fill=(255, 255, 255, 200))
         values = ([u[0]], [u[1]], list(q[list(CART_OUTPUTS)]))
         for row, ((name, unit), value) in enumerate(zip(self.ROWS, values)):

@@ -26,6 +26,7 @@ SUMMARY_DOC = {
     "steady_state_offset": f"mean of y_i over the last {STEADY_WINDOW:g} s",
     "solve_time_us": "wall time of the whole controller step (estimate, QP data, solve, fallback), microseconds",
     "diverged_at_s": "time at which MuJoCo found the physics diverged and the run was ended; null: it did not",
+    "fell_at_s": "first control step at which a pendulum is past horizontal, |theta_j| >= pi/2; null: never",
 }
 
 
@@ -74,6 +75,12 @@ class Trajectory:
     def diverged(self) -> bool:
         return self.info.get("diverged_at_s") is not None
 
+    @property
+    def fell_at(self) -> float | None:
+        """The first sampled time at which a pendulum is past horizontal (|θ_j| ≥ π/2), s; None if never."""
+        fallen = np.flatnonzero(np.abs(self.x[:, list(POLE_OUTPUTS)]).max(axis=1) >= np.pi / 2)
+        return round(float(self.t[fallen[0]]), 9) if fallen.size else None
+
     def settling_time(self, band=SETTLING_BAND) -> float | None:
         """Earliest t after which every output stays within ±band until the end (None: never, or diverged)."""
         outside = np.any(np.abs(self.y) > band, axis=1)
@@ -98,6 +105,8 @@ class Trajectory:
             "max_abs_u_N": float(np.abs(self.u).max(initial=0.0)),
             "max_abs_x_m": float(carts.max()),
             "max_abs_theta_rad": float(np.abs(self.x[:, list(POLE_OUTPUTS)]).max()),
+            "fell": self.fell_at is not None,
+            "fell_at_s": self.fell_at,
             "input_violations": int(np.sum(np.abs(self.u) > p.u_max + 1e-9)),
             "cart_limit_violations": int(np.sum(np.any(carts > p.x_max, axis=1))),
             "iae": dict(zip(OUTPUTS, (np.abs(y) * dt[:, None]).sum(axis=0).tolist())),

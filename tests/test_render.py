@@ -210,3 +210,28 @@ def test_broken_egl_falls_back_to_osmesa(tmp_path):
 def test_a_run_shorter_than_one_frame_is_refused(run, tmp_path):
     with pytest.raises(ValueError, match="shorter than one frame"):
         render.write_video(run, tmp_path / "v.mp4", fps=0.2)
+
+
+def test_a_fallen_run_says_so_in_the_summary_and_the_overlay():
+    fallen = simulate(controllers.make("lqr"), initial_state=[0.0, 1.2, 0.0, -1.2, 0, 0, 0, 0], duration=2.0)
+    summary = fallen.summary()
+    assert summary["fell"] and 0 < summary["fell_at_s"] < 1.0
+    held = simulate(controllers.make("lqr"), initial_state=paper.X_BAR, duration=1.0).summary()
+    assert held["fell"] is False and held["fell_at_s"] is None
+    overlay = render.Overlay((640, 480), fallen)
+    blank = np.full((480, 640, 3), 128, np.uint8)
+
+    def red_top_right(t):
+        corner = overlay.draw(blank, t, fallen.x[int(round(t / CONTROL_TIMESTEP)), :4])[8:44, 400:632].astype(int)
+        return int(np.sum((corner[..., 0] > 180) & (corner[..., 1] < 60)))
+
+    assert red_top_right(0.0) == 0 and red_top_right(summary["fell_at_s"]) > 500
+
+
+def test_the_plot_legend_sits_above_the_panels(run):
+    from pdip_mj import plots
+
+    lqr = simulate(controllers.make("lqr"), initial_state=paper.X_BARBAR, duration=2.0)
+    figure = plots.plot_outputs([run, lqr])
+    assert len(figure.legends) == 1 and all(ax.get_legend() is None for ax in figure.axes)
+    assert [t.get_text() for t in figure.legends[0].get_texts()] == ["OfMPC", "LQR"]
