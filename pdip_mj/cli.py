@@ -355,8 +355,9 @@ def _add_run_options(sim: argparse.ArgumentParser) -> None:
     video.add_argument("--fps", type=float, default=render.DEFAULT_FPS, help="frames per second (default %(default)g)")
     video.add_argument("--size", type=_size, default=render.DEFAULT_SIZE, metavar="WxH",
                        help="pixels per panel (default 640x480)")
-    video.add_argument("--camera", choices=sorted(render.CAMERAS), default=render.DEFAULT_CAMERA,
-                       help="track: follows the centre of mass; fixed: both rails end to end (default %(default)s)")
+    video.add_argument("--camera", choices=sorted(render.VIDEO_CAMERAS), default=render.DEFAULT_CAMERA,
+                       help="follow: follows the rig slowly; track: moves with the centre of mass; "
+                            "fixed: both rails end to end (default %(default)s)")
     video.add_argument("--quality", choices=sorted(render.QUALITY), default="fast",
                        help="fast: no anti-aliasing, x264 ultrafast; high: 4x MSAA, x264 medium (default fast)")
     video.add_argument("--poster", type=float, metavar="SECONDS", help="also save the frame at this time as PNG")

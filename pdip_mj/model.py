@@ -34,11 +34,15 @@ PIVOT_HEIGHT = 0.6
 
 #: Cameras: name -> (distance from `CAMERA_TARGET` in m, azimuth and elevation in degrees, mode).  Azimuth 0
 #: looks along +y from the cart-1 side; positive azimuth moves the eye towards +x, so cart 2 shows beside
-#: cart 1 instead of behind it.  ``fixed`` sees both rails end to end; ``track`` follows the system's centre
-#: of mass (MuJoCo ``trackcom``) from closer.
-CAMERAS = {"fixed": (2.25, 20.0, 14.0, mujoco.mjtCamLight.mjCAMLIGHT_FIXED),
+#: cart 1 instead of behind it.  ``fixed`` sees both rails end to end with margin; ``track`` moves with the
+#: centre of mass (MuJoCo ``trackcom``) from close up, so the carts stay still on screen.  (The videos'
+#: default, ``follow``, is a camera of the renderer's that follows the rig slowly: `pdip_mj.render`.)
+CAMERAS = {"fixed": (3.0, 14.0, 12.0, mujoco.mjtCamLight.mjCAMLIGHT_FIXED),
            "track": (1.45, 28.0, 16.0, mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM)}
 CAMERA_TARGET = (0.0, 0.0, PIVOT_HEIGHT + 0.12)
+#: Each camera looks at `CAMERA_TARGET` lowered by this much, m (``fixed`` aims lower so the rails clear the
+#: overlay's gauge strip at the bottom of the frame).
+CAMERA_AIM_DROP = {"fixed": -0.12, "track": 0.0}
 
 _CART_SIZE = (0.08, 0.045, 0.03)  # half-extents of a cart box, m
 _ROD_RADIUS = 0.012
@@ -222,8 +226,17 @@ def _add_scene(spec: mujoco.MjSpec, p: Params) -> None:
     world.add_light(name="fill", pos=[-1.5, -1.5, 2.0], dir=[0.5, 0.5, -0.7], diffuse=[0.3, 0.3, 0.3],
                     castshadow=False)
     for name, (distance, azimuth, elevation, mode) in CAMERAS.items():
-        eye = _orbit(CAMERA_TARGET, distance, azimuth, elevation)
-        world.add_camera(name=name, pos=eye, quat=_look_at(eye, CAMERA_TARGET), mode=mode, fovy=45)
+        target = np.add(CAMERA_TARGET, [0.0, 0.0, -CAMERA_AIM_DROP[name]])
+        eye = _orbit(target, distance, azimuth, elevation)
+        world.add_camera(name=name, pos=eye, quat=_look_at(eye, target), mode=mode, fovy=45)
+    z_rail = PIVOT_HEIGHT - 2 * _CART_SIZE[2]
+    for side, sign in (("minus", -1), ("plus", 1)):  # a frame that stands on the floor under each rail end
+        x = sign * (half - 0.03)
+        for j, y in ((1, -p.d / 2), (2, p.d / 2)):
+            world.add_geom(name=f"leg{j}_{side}", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.012, 0.012, z_rail / 2],
+                           pos=[x, y, z_rail / 2], rgba=COLOURS["rail"])
+        world.add_geom(name=f"crossbar_{side}", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.012, p.d / 2, 0.01],
+                       pos=[x, 0.0, z_rail - 0.03], rgba=COLOURS["rail"])
 
 
 def _add_cart_and_pendulum(spec: mujoco.MjSpec, p: Params, j: int, y: float) -> None:

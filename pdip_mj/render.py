@@ -30,7 +30,7 @@ from pdip_mj import gl
 from pdip_mj.disturbance import Disturbance
 from pdip_mj.errors import InputError, real
 from pdip_mj.files import check_writable_dir, writable_dir
-from pdip_mj.model import CAMERAS, COLOURS, PHYSICS_TIMESTEP, SUBSTEPS, build_model
+from pdip_mj.model import CAMERA_TARGET, CAMERAS, COLOURS, PHYSICS_TIMESTEP, SUBSTEPS, build_model
 from pdip_mj.params import CART_OUTPUTS, CONTROL_TIMESTEP
 from pdip_mj.progress import progress_bar
 from pdip_mj.task import Physics
@@ -38,7 +38,13 @@ from pdip_mj.trajectory import Trajectory
 
 DEFAULT_FPS = 30.0
 DEFAULT_SIZE = (640, 480)  # width, height of one panel, pixels
-DEFAULT_CAMERA = "track"
+DEFAULT_CAMERA = "follow"
+#: The renderer's own camera: (distance m, azimuth and elevation in degrees as in `pdip_mj.model.CAMERAS`,
+#: time constant s).  It looks at the system's centre of mass through a first-order lag, so the rig moves
+#: on screen when the carts travel and the view catches up within about a second.
+FOLLOW = (1.6, 26.0, 15.0, 1.0)
+#: Every camera a video can use: the model's and ``follow``.
+VIDEO_CAMERAS = ("follow", *CAMERAS)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -80,8 +86,8 @@ def _check_settings(fps, size, camera: str, quality: str) -> None:
     if not (len(size) == 2 and all(isinstance(n, (int, np.integer)) and 16 <= n <= 4096 and n % 2 == 0
                                    for n in size)):
         raise InputError(f"video size must be two even integers in [16, 4096] (H.264 4:2:0), got {size!r}")
-    if camera not in CAMERAS:
-        raise InputError(f"camera must be one of {sorted(CAMERAS)}, got {camera!r}")
+    if camera not in VIDEO_CAMERAS:
+        raise InputError(f"camera must be one of {sorted(VIDEO_CAMERAS)}, got {camera!r}")
     if quality not in QUALITY:
         raise InputError(f"quality must be one of {sorted(QUALITY)}, got {quality!r}")
 
@@ -190,12 +196,32 @@ class _Panel:
             raise gl.unavailable(f"{type(error).__name__}: {error}") from error
         self.model, self.data, self.camera = model, mujoco.MjData(model), camera
         self.overlay = Overlay(size, trajectory)
+        if camera == "follow":
+            self.camera, self.lookat = mujoco.MjvCamera(), self._follow_lookat(fps)
+            distance, azimuth, elevation, _ = FOLLOW
+            self.camera.type = mujoco.mjtCamera.mjCAMERA_FREE
+            # MuJoCo's free camera: azimuth of the viewing direction (90: along +y), elevation negative looks down
+            self.camera.distance, self.camera.azimuth, self.camera.elevation = distance, 90.0 + azimuth, -elevation
+
+    def _follow_lookat(self, fps: float) -> np.ndarray:
+        """The look-at point of each frame: the centre of mass through a first-order lag of time constant τ."""
+        gain = 1.0 - np.exp(-1.0 / (fps * FOLLOW[3]))
+        points, lookat = [], None
+        for q in self.q:
+            self.data.qpos[:] = q
+            mujoco.mj_fwdPosition(self.model, self.data)
+            com = np.array([self.data.subtree_com[0][0], self.data.subtree_com[0][1], CAMERA_TARGET[2]])
+            lookat = com if lookat is None else lookat + gain * (com - lookat)
+            points.append(lookat)
+        return np.array(points)
 
     def frame(self, i: int) -> np.ndarray:
         """Frame i, or this run's last frame once it has ended (side by side, a shorter run holds its end)."""
         i = min(i, len(self.q) - 1)
         self.data.qpos[:] = self.q[i]
         mujoco.mj_fwdPosition(self.model, self.data)  # kinematics, centre of mass (track camera), spring path
+        if isinstance(self.camera, mujoco.MjvCamera):
+            self.camera.lookat[:] = self.lookat[i]
         self.renderer.update_scene(self.data, camera=self.camera)
         return self.overlay.draw(self.renderer.render(), self.t[i], self.q[i])
 

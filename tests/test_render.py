@@ -235,3 +235,31 @@ def test_the_plot_legend_sits_above_the_panels(run):
     figure = plots.plot_outputs([run, lqr])
     assert len(figure.legends) == 1 and all(ax.get_legend() is None for ax in figure.axes)
     assert [t.get_text() for t in figure.legends[0].get_texts()] == ["OfMPC", "LQR"]
+
+
+def _centroid_travel(images, colour):
+    xs = [np.nonzero(_colour_class(f[SCENE], colour))[1].mean() for f in images]
+    return float(np.ptp(xs))
+
+
+def test_the_default_camera_shows_the_carts_travel():
+    """Both carts driven 0.5 m along +x: on screen they move with the default ``follow`` camera, which lags
+    the centre of mass, far more than with ``track``, which moves with it (issue 12)."""
+    push = simulate(lambda ts: np.array([3.0, 3.0]) if ts.observation["position"][0] < 0.5 else np.zeros(2),
+                    initial_state=np.zeros(8), duration=1.5)
+    assert push.x[:, 0].max() > 0.45
+    follow = _centroid_travel(render.frames(push, size=(320, 240), camera="follow"), "blue")
+    track = _centroid_travel(render.frames(push, size=(320, 240), camera="track"), "blue")
+    assert render.DEFAULT_CAMERA == "follow" and follow > 20 and follow > 3 * track, (follow, track)
+
+
+def test_the_fixed_camera_frames_both_rails_end_to_end():
+    """Carts at ±0.99 m: both whole, and all four red rail stops, above the gauge strip."""
+    ends = simulate(lambda ts: np.zeros(2), initial_state=[0.99, 0, -0.99, 0, 0, 0, 0, 0], duration=0.2)
+    image = render.frames(ends, camera="fixed")[0]
+    scene = image[:int(render.Overlay((640, 480), ends).strip_top)]
+    assert _colour_class(scene, "blue").sum() > 300 and _colour_class(scene, "orange").sum() > 300
+    r, g, b = (scene[..., i].astype(int) for i in range(3))
+    stops = (r > 150) & (g < 70) & (b < 70)
+    left, right = stops[:, :320].sum(), stops[:, 320:].sum()
+    assert left > 50 and right > 50, (left, right)
