@@ -18,17 +18,19 @@ from pdip_mj import controllers, paper, render
 FRAMES = 300
 
 
-def bare_render_fps(offsamples: int, shadows: bool, frames: int) -> float:
+def bare_render_fps(offsamples: int, shadows: bool, frames: int, all_lights: bool = False) -> float:
+    """Render-only frames per second; shadows from the key light (as the videos), or from every light."""
     model = pdip_mj.build_model()
     model.vis.quality.offsamples = offsamples
-    model.light_castshadow[:] = shadows
+    model.light_castshadow[:] = shadows if all_lights else False
+    model.light_castshadow[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_LIGHT, "key")] = shadows
     data = mujoco.MjData(model)
     renderer = mujoco.Renderer(model, 480, 640)
     start = time.perf_counter()
     for i in range(frames):
         data.qpos[0] = 0.001 * i
         mujoco.mj_fwdPosition(model, data)
-        renderer.update_scene(data, camera=render.DEFAULT_CAMERA)
+        renderer.update_scene(data, camera="track")  # a model camera, same scene size as the default's
         renderer.render()
     renderer.close()
     return frames / (time.perf_counter() - start)
@@ -46,11 +48,11 @@ def end_to_end_fps(trajectory, quality: str, repeats: int = 3) -> float:
 
 def main():
     trajectory = pdip_mj.simulate(controllers.make("ofmpc"), paper.X_BARBAR, FRAMES / render.DEFAULT_FPS)
-    defaults = bare_render_fps(offsamples=4, shadows=True, frames=30)
+    defaults = bare_render_fps(offsamples=4, shadows=True, frames=30, all_lights=True)
     print(f"reference: MuJoCo's defaults (shadows, 4x MSAA), render only: {defaults:6.1f} frames/s")
     print(f"{'quality':8s} {'render only':>12s} {'end to end':>11s} {'10 s video in':>14s} {'/ defaults':>11s}")
     for quality, settings in render.QUALITY.items():
-        bare = bare_render_fps(settings.offsamples, shadows=False, frames=FRAMES)
+        bare = bare_render_fps(settings.offsamples, shadows=settings.shadows, frames=FRAMES)
         fps = end_to_end_fps(trajectory, quality)
         print(f"{quality:8s} {bare:9.1f} f/s {fps:7.1f} f/s {FRAMES / fps:12.2f} s {fps / defaults:10.1f}x")
 

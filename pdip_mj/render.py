@@ -49,17 +49,18 @@ VIDEO_CAMERAS = ("follow", *CAMERAS)
 
 @dataclasses.dataclass(frozen=True)
 class Quality:
-    """Render and encode settings: MSAA samples and the libx264 preset and CRF (shadows are always off:
-    the lights cast none, which costs 4× and would only show the rig floating above the floor)."""
+    """Render and encode settings: MSAA samples, whether the key light casts shadows (they show the rig
+    standing on its legs, at about 4× the render cost), and the libx264 preset and CRF."""
 
     offsamples: int
+    shadows: bool
     preset: str
     crf: int
 
 
 #: ``fast`` (default) renders and encodes several times faster than ``high``; see ``make bench``.
-QUALITY = {"fast": Quality(offsamples=0, preset="ultrafast", crf=23),
-           "high": Quality(offsamples=4, preset="medium", crf=18)}
+QUALITY = {"fast": Quality(offsamples=0, shadows=False, preset="ultrafast", crf=23),
+           "high": Quality(offsamples=4, shadows=True, preset="medium", crf=18)}
 
 
 def check_video_args(path, fps: float = DEFAULT_FPS, size=DEFAULT_SIZE, camera: str = DEFAULT_CAMERA,
@@ -190,6 +191,7 @@ class _Panel:
         buffer = model.vis.global_
         buffer.offwidth, buffer.offheight = max(size[0], buffer.offwidth), max(size[1], buffer.offheight)
         model.vis.quality.offsamples = quality.offsamples
+        model.light_castshadow[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_LIGHT, "key")] = quality.shadows
         try:
             self.renderer = mujoco.Renderer(model, height=size[1], width=size[0])
         except Exception as error:  # no display, library or device: whatever the backend raises
