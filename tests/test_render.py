@@ -263,3 +263,8 @@ def test_the_fixed_camera_frames_both_rails_end_to_end():
     stops = (r > 150) & (g < 70) & (b < 70)
     left, right = stops[:, :320].sum(), stops[:, 320:].sum()
     assert left > 50 and right > 50, (left, right)
+
+
+def test_show_gives_a_notebook_video(run):
+    html = render.show(run, size=(160, 120), return_html=True)
+    assert "<video" in html and "base64" in html
