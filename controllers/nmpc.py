@@ -64,34 +64,18 @@ class NMPC(OfMPC):
         self.qp = self._build_qp()
 
     def _control(self, x_hat, y):
-        s = self._s  # s = [x̃(k); u(k−1); 1], as in `OfMPC._control`
-        if self._x_prev is None:
-            self._x_prev, self._y_prev = x_hat, y
-        np.subtract(x_hat, self._x_prev, out=s[:8])
-        s[8:12], s[12:14] = self._y_prev, self.u_prev
-        self._x_prev, self._y_prev = x_hat, y
+        s = self._parameter(x_hat, y)
         x_tilde = s[:12]
-        v = None
-        if max(s.max(), -s.min()) <= MAX_PARAMETER and np.abs(x_hat).max() <= MAX_PARAMETER:
-            self._relinearise(x_hat)
-            q, l, u = self.qp.data(s)
-            v, _, flag, info = self._daqp.solve(self.qp.H, q, self.qp.A, u, l, np.zeros(len(u), dtype=np.int32))
-            diag = Diagnostics(0.0, int(info["iterations"]), "solved" if flag >= 1 else f"DAQP exit flag {flag}")
-            if flag < 1:
-                v = None
-        else:
+        if max(s.max(), -s.min()) > MAX_PARAMETER or np.abs(x_hat).max() > MAX_PARAMETER:
             diag = Diagnostics(0.0, 0, f"state beyond the QP's range (|x̃| > {MAX_PARAMETER:.0e})")
-        if v is not None:
-            self._plan, self._shift = np.asarray(v[:-1], float), 0
-            c = self._plan
-        elif self._plan is not None and self._shift + 1 < self.Nu:
-            self._shift += 1
-            c = np.concatenate([self._plan[2 * self._shift:], np.zeros(2 * self._shift)])
-            diag.fallback = "shifted_plan"
-        else:
-            self._plan = None
-            diag.fallback = "lqr"
-            return -self.lqr_K @ x_hat, diag
-        out = self._Ox @ x_tilde + self._Oc @ c
+            return self._fall_back(diag, x_tilde, x_hat)
+        self._relinearise(x_hat)
+        q, l, u = self.qp.data(s)
+        v, _, flag, info = self._daqp.solve(self.qp.H, q, self.qp.A, u, l, np.zeros(len(u), dtype=np.int32))
+        diag = Diagnostics(0.0, int(info["iterations"]), "solved" if flag >= 1 else f"DAQP exit flag {flag}")
+        if flag < 1:
+            return self._fall_back(diag, x_tilde, x_hat)
+        self._plan, self._shift = np.asarray(v[:-1], float), 0
+        out = self._Ox @ x_tilde + self._Oc @ self._plan
         diag.predicted_outputs = out[2:].reshape(self.N, 4)
         return self.u_prev + out[:2], diag

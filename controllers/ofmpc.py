@@ -190,15 +190,32 @@ class OfMPC(Controller):
         self._shift = 0
         self.backend.reset()
 
-    def _control(self, x_hat, y):
-        # s = [x̃(k); u(k−1); 1] with x̃(k) = [x̂(k) − x̂(k−1); y(k−1)], written in place; at the first step the
-        # plant is taken at rest: x(−1) = x(0)
+    def _parameter(self, x_hat, y) -> np.ndarray:
+        """s = [x̃(k); u(k−1); 1], written in place, with x̃(k) = [x̂(k) − x̂(k−1); y(k−1)]; at the first step
+        the plant is taken at rest: x(−1) = x(0)."""
         s = self._s
         if self._x_prev is None:
             self._x_prev, self._y_prev = x_hat, y
         np.subtract(x_hat, self._x_prev, out=s[:8])
         s[8:12], s[12:14] = self._y_prev, self.u_prev
         self._x_prev, self._y_prev = x_hat, y
+        return s
+
+    def _fall_back(self, diag: Diagnostics, x_tilde: np.ndarray, x_hat: np.ndarray):
+        """After a failed solve: the shifted last plan while it has moves left, else the saturated LQR."""
+        if self._plan is not None and self._shift + 1 < self.Nu:
+            self._shift += 1
+            c = np.concatenate([self._plan[2 * self._shift:], np.zeros(2 * self._shift)])
+            diag.fallback = "shifted_plan"
+            out = self._Ox @ x_tilde + self._Oc @ c
+            diag.predicted_outputs = out[2:].reshape(self.N, 4)
+            return self.u_prev + out[:2], diag
+        self._plan = None
+        diag.fallback = "lqr"
+        return -self.lqr_K @ x_hat, diag
+
+    def _control(self, x_hat, y):
+        s = self._parameter(x_hat, y)
         x_tilde = s[:12]
         scale = max(s.max(), -s.min())
         if scale <= MAX_PARAMETER:
@@ -206,17 +223,9 @@ class OfMPC(Controller):
             diag = Diagnostics(0.0, solution.iterations, solution.status)
         else:
             solution, diag = None, Diagnostics(0.0, 0, f"state beyond the QP's range (|x̃| > {MAX_PARAMETER:.0e})")
-        if solution is not None and solution.v is not None:
-            self._plan, self._shift = solution.v[:-1], 0
-            out = solution.outputs
-        elif self._plan is not None and self._shift + 1 < self.Nu:
-            self._shift += 1
-            c = np.concatenate([self._plan[2 * self._shift:], np.zeros(2 * self._shift)])
-            diag.fallback = "shifted_plan"
-            out = self._Ox @ x_tilde + self._Oc @ c
-        else:
-            self._plan = None
-            diag.fallback = "lqr"
-            return -self.lqr_K @ x_hat, diag
+        if solution is None or solution.v is None:
+            return self._fall_back(diag, x_tilde, x_hat)
+        self._plan, self._shift = solution.v[:-1], 0
+        out = solution.outputs
         diag.predicted_outputs = out[2:].reshape(self.N, 4)
         return self.u_prev + out[:2], diag
