@@ -13,6 +13,7 @@ between steps.  The trajectory equals stepping the environment, bit for bit (tes
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import threading
 
@@ -141,8 +142,9 @@ def simulate(controller, initial_state=None, duration: float = DEFAULT_DURATION,
                       params=plant, info=meta, **_per_step(diags))
 
 
-def versions() -> dict:
-    """The versions of pdip-mj and of what it runs on, as summary.json records them."""
+@functools.lru_cache(maxsize=1)
+def _versions() -> tuple:
+    """Read once per process: the package metadata look-ups cost ~3.4 ms, a tenth of a 10 s run."""
     import importlib.metadata
 
     from pdip_mj.version import __version__
@@ -153,7 +155,12 @@ def versions() -> dict:
             found[package] = importlib.metadata.version(package)
         except importlib.metadata.PackageNotFoundError:
             found[package] = None
-    return found
+    return tuple(found.items())
+
+
+def versions() -> dict:
+    """The versions of pdip-mj and of what it runs on, as summary.json records them."""
+    return dict(_versions())
 
 
 def rerun(summary) -> Trajectory:
