@@ -25,10 +25,10 @@ from dm_control.rl import control
 from pdip_mj.controllers.base import as_policy
 from pdip_mj.disturbance import Disturbance
 from pdip_mj.errors import InputError, integer, real
-from pdip_mj.params import CONTROL_TIMESTEP, DEFAULT_DURATION, Params, as_params
+from pdip_mj.params import CART_OUTPUTS, CONTROL_TIMESTEP, DEFAULT_DURATION, POLE_OUTPUTS, Params, as_params
 from pdip_mj.progress import progress_bar
 from pdip_mj.task import Balance, Physics, check_action
-from pdip_mj.trajectory import Trajectory
+from pdip_mj.trajectory import FALL_ANGLE, Trajectory
 
 
 def check_duration(duration) -> float:
@@ -188,8 +188,8 @@ def rerun(summary) -> Trajectory:
 
 
 def _lost(x: np.ndarray, x_max: float) -> bool:
-    """A pendulum has fallen (|θ_j| ≥ π/2) or a cart is past the rail end (|x_j| > x_max)."""
-    return bool(abs(x[1]) >= np.pi / 2 or abs(x[3]) >= np.pi / 2 or abs(x[0]) > x_max or abs(x[2]) > x_max)
+    """A pendulum has fallen (|θ_j| ≥ `FALL_ANGLE`) or a cart is past the rail end (|x_j| > x_max)."""
+    return bool(max(abs(x[i]) for i in POLE_OUTPUTS) >= FALL_ANGLE or max(abs(x[i]) for i in CART_OUTPUTS) > x_max)
 
 
 def _per_step(diags: list) -> dict:

@@ -381,16 +381,12 @@ def run_one(spec: dict, run: dict) -> dict:
                       noise_snr_db=spec["noise_snr_db"], seed=run["seed"], stop_on_fall=True)
         wall = time.perf_counter() - start
     summary = tr.summary()
-    theta, carts = np.abs(tr.x[:, [1, 3]]), np.abs(tr.x[:, [0, 2]])
-    fallen = np.flatnonzero(theta.max(axis=1) >= np.pi / 2)
-    fell = bool(fallen.size) or tr.diverged
-    off_rails = bool((carts > tr.params.x_max).any())
-    last = tr.t >= tr.t[-1] - 1.0
+    fell = summary["fell"] or tr.diverged
     complete = abs(tr.t[-1] - spec["duration_s"]) < 1e-9
-    inside = bool(np.all(np.abs(tr.y[last]) <= SETTLING_BAND))
+    inside = bool(np.all(np.abs(tr.y[tr.t >= tr.t[-1] - 1.0]) <= SETTLING_BAND))  # over the last second
     return {"key": run["key"], "inputs": run["inputs"],
-            "success": bool(complete and not fell and not off_rails and inside),
+            "success": bool(complete and not fell and summary["cart_limit_violations"] == 0 and inside),
             "settling_time_s": summary["settling_time_s"] if complete and not fell else None,
-            "fell": fell, "fell_at_s": round(float(tr.t[fallen[0]]), 9) if fallen.size else None,
-            "fallbacks": summary["fallback_count"], "max_abs_u_N": summary["max_abs_u_N"],
-            "max_abs_x_m": float(carts.max()), "wall_s": wall, "solve_median_us": summary["solve_time_us"]["median"]}
+            "fell": fell, "fell_at_s": summary["fell_at_s"], "fallbacks": summary["fallback_count"],
+            "max_abs_u_N": summary["max_abs_u_N"], "max_abs_x_m": summary["max_abs_x_m"], "wall_s": wall,
+            "solve_median_us": summary["solve_time_us"]["median"]}

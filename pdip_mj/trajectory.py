@@ -13,6 +13,8 @@ from pdip_mj.params import CART_OUTPUTS, OUTPUTS, POLE_OUTPUTS, STATES, Params
 
 #: Settling band: every output within 1 cm (carts) and 0.01 rad (pendulums) of zero.
 SETTLING_BAND = np.array([0.01, 0.01, 0.01, 0.01])
+#: A pendulum at or past this angle from the upright, rad (horizontal), has fallen.
+FALL_ANGLE = np.pi / 2
 #: Window at the end of a run over which the steady-state offset is averaged, s.
 STEADY_WINDOW = 1.0
 
@@ -77,8 +79,8 @@ class Trajectory:
 
     @property
     def fell_at(self) -> float | None:
-        """The first sampled time at which a pendulum is past horizontal (|θ_j| ≥ π/2), s; None if never."""
-        fallen = np.flatnonzero(np.abs(self.x[:, list(POLE_OUTPUTS)]).max(axis=1) >= np.pi / 2)
+        """The first sampled time at which a pendulum has fallen (|θ_j| ≥ `FALL_ANGLE`), s; None if never."""
+        fallen = np.flatnonzero(np.abs(self.x[:, list(POLE_OUTPUTS)]).max(axis=1) >= FALL_ANGLE)
         return round(float(self.t[fallen[0]]), 9) if fallen.size else None
 
     def settling_time(self, band=SETTLING_BAND) -> float | None:
