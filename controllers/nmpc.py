@@ -49,14 +49,12 @@ class NMPC(OfMPC):
 
         self._daqp = daqp
         self._tail_K = self.pred.K if self.tail == "lqr" else None
-        self._linearised_plant = self.plant
 
     def _relinearise(self, x_hat: np.ndarray) -> None:
         """Rebuild the predictions and the QP on the model linearised at (x̂(k), u(k−1))."""
         A, B = lagrangian.jacobian(x_hat, self.u_prev, self.params)
         Ad, Bd = lagrangian.discretize(A, B, self.Ts)
-        self._linearised_plant = design.Plant(Ad, Bd, design.C_OUT, self.Ts, self.params)
-        self.At, self.Bt, self.Ct = design.velocity_form(self._linearised_plant)
+        self.At, self.Bt, self.Ct = design.velocity_form(design.Plant(Ad, Bd, design.C_OUT, self.Ts, self.params))
         self.pred = design.prediction(self.At, self.Bt, self.Ct, self.Q, self.R, self.P_N, self.N, self.Nu,
                                       self._tail_K)
         self._Ox = np.vstack([self.pred.U_x[:2], self.pred.Y_x])

@@ -110,7 +110,6 @@ class OfMPC(Controller):
         self._s = np.zeros(self.At.shape[0] + 3)
         self._s[-1] = 1.0
         self.backend = SOLVERS[solver](self.qp, solver_settings)
-        self.solver = solver
         self.reset()
 
     # --- offline -------------------------------------------------------------------------------------
