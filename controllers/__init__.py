@@ -36,6 +36,24 @@ def _load(target: str):
     return getattr(importlib.import_module(module), attr)
 
 
+def _factory(name: str):
+    """The class (or function) registered as ``name``, else an `InputError` listing the registered ones."""
+    registry = _BUILTIN if name in _BUILTIN else _registry()  # the entry-point scan costs ~2 ms: only when needed
+    if name not in registry:
+        raise InputError(f"unknown controller {name!r}; available: {', '.join(sorted(registry))}")
+    return _load(registry[name])
+
+
+def describe(name: str) -> tuple[str, dict]:
+    """(first line of its docstring, {option: default}) of controller ``name``; a required option's default is
+    `inspect.Parameter.empty`.  ``pdip-mj controllers`` prints these."""
+    factory = _factory(name)
+    doc = (inspect.getdoc(factory) or "").splitlines()
+    options = {option: p.default for option, p in inspect.signature(factory).parameters.items()
+               if p.kind not in (p.VAR_KEYWORD, p.VAR_POSITIONAL)}
+    return (doc[0] if doc else ""), options
+
+
 def make(name: str, **options):
     """Build controller ``name`` with ``options`` (e.g. ``params=``, ``Ts=``, ``N=``, ``observer="kalman"``).
 
@@ -43,10 +61,7 @@ def make(name: str, **options):
       InputError: unknown name (the message lists the registered ones), or an option the controller does
         not take (the message lists those it does), or a bad option value.
     """
-    registry = _BUILTIN if name in _BUILTIN else _registry()  # the entry-point scan costs ~2 ms: only when needed
-    if name not in registry:
-        raise InputError(f"unknown controller {name!r}; available: {', '.join(sorted(registry))}")
-    factory = _load(registry[name])
+    factory = _factory(name)
     parameters = inspect.signature(factory).parameters
     if not any(p.kind is p.VAR_KEYWORD for p in parameters.values()):
         unknown = set(options) - set(parameters)
@@ -88,4 +103,4 @@ def _jsonable(value):
     return value
 
 
-__all__ = ["Controller", "Diagnostics", "Policy", "as_policy", "available", "make"]
+__all__ = ["Controller", "Diagnostics", "Policy", "as_policy", "available", "describe", "make"]

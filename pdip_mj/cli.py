@@ -249,15 +249,13 @@ def _controllers(args) -> int:
     from pdip_mj.controllers import observer as observers
 
     for name in controllers.available():
-        factory = controllers._load(controllers._registry()[name])
-        doc = (inspect.getdoc(factory) or "").splitlines()
-        print(f"{name}: {doc[0] if doc else ''}")
-        for option, parameter in inspect.signature(factory).parameters.items():
-            if parameter.kind in (parameter.VAR_KEYWORD, parameter.VAR_POSITIONAL) or option in _OWN_FLAGS:
-                continue
-            default = ("required" if parameter.default is parameter.empty else
-                       "built in" if parameter.default is None else repr(parameter.default))
-            print(f"    --option {option}=…  (default {default})")
+        summary, options = controllers.describe(name)
+        print(f"{name}: {summary}")
+        for option, default in options.items():
+            if option not in _OWN_FLAGS:
+                text = ("required" if default is inspect.Parameter.empty else
+                        "built in" if default is None else repr(default))
+                print(f"    --option {option}=…  (default {text})")
     print("observers (--observer NAME, --observer-option KEY=VALUE):")
     defaults = {"kalman": "Qn=I8, Rn=I4", "disturbance": f"Qn=I8, Rn={observers.DisturbanceKalman.DEFAULT_RN}*I4, "
                                                           f"Qd={observers.DisturbanceKalman.DEFAULT_QD:g}"}
