@@ -6,7 +6,7 @@ import imageio_ffmpeg
 import numpy as np
 import pytest
 
-import pdip_mj  # noqa: F401  (before shimmy imports dm_control: pdip_mj chooses the headless GL backend)
+import pdip_mj  # before shimmy imports dm_control: pdip_mj chooses the headless GL backend
 
 gymnasium = pytest.importorskip("gymnasium")
 pytest.importorskip("shimmy")
@@ -24,15 +24,17 @@ def test_make_by_id_imports_and_registers():
 
 
 def test_normalized_actions_are_scaled_to_newtons():
-    """Action 1.0 applies u_max = 5 N to cart 1, as the dm_control environment's own action 5.0 does."""
+    """Action [1, −0.5] moves the plant as the dm_control environment's [5, −2.5] N does, bit for bit."""
     env = gymnasium.make("pdip_mj.gym:pdip_mj/Balance-v0", task_kwargs={"initial_state": np.zeros(8)})
     env.reset(seed=0)
-    env.step(np.array([1.0, -0.5]))
-    np.testing.assert_allclose(env.unwrapped._env.physics.data.ctrl, [5.0, -2.5])
     dm = pdip_mj.load(task_kwargs={"initial_state": np.zeros(8)})
     dm.reset()
-    dm.step(np.array([5.0, -2.5]))
-    np.testing.assert_allclose(env.unwrapped._env.physics.state(), dm.physics.state())
+    for _ in range(5):
+        observation, *_ = env.step(np.array([1.0, -0.5]))
+        expected = dm.step(np.array([5.0, -2.5])).observation
+        np.testing.assert_array_equal(observation["position"], expected["position"])
+        np.testing.assert_array_equal(observation["velocity"], expected["velocity"])
+    assert observation["position"][0] > 0 > observation["position"][2]  # cart 1 pushed +x, cart 2 −x
 
 
 def test_check_env_passes_with_no_action_space_warning():
