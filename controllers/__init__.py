@@ -1,20 +1,27 @@
 """Controller plug-ins for pdip-mj.
 
-``controllers.make(name, **options)`` builds one by name; ``controllers.available()`` lists them.  Built in:
-``"ofmpc"`` (`pdip_mj.controllers.ofmpc.OfMPC`) and ``"lqr"`` (`pdip_mj.controllers.lqr.LQR`).  Third
-parties register theirs through the entry-point group ``pdip_mj.controllers``
-(``name = "package.module:Class"``).  A controller is a `Policy`: ``action = controller(time_step)`` with
-``name``, ``label`` and ``reset()``; a plain callable works too (`as_policy`).
+``controllers.make(name, **options)`` builds one by name; ``controllers.available()`` lists them, and
+``controllers.describe(name)`` gives one's options.  Built in: ``"ofmpc"`` (`pdip_mj.controllers.ofmpc.OfMPC`),
+``"nmpc"`` (`pdip_mj.controllers.nmpc.NMPC`) and ``"lqr"`` (`pdip_mj.controllers.lqr.LQR`).  Third parties
+register theirs through the entry-point group ``pdip_mj.controllers`` (``name = "package.module:Class"``).
+A controller is a `Policy`: ``action = controller(time_step)`` with ``name``, ``label`` and ``reset()``; a
+plain callable works too (`as_policy`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import importlib.metadata
 import inspect
+from typing import Any
+
+import numpy as np
 
 from pdip_mj.controllers.base import Controller, Diagnostics, Policy, as_policy
 from pdip_mj.errors import InputError
+
+__all__ = ["ENTRY_POINT_GROUP", "Controller", "Diagnostics", "Policy", "as_policy", "available", "describe", "make"]
 
 ENTRY_POINT_GROUP = "pdip_mj.controllers"
 _BUILTIN = {"ofmpc": "pdip_mj.controllers.ofmpc:OfMPC", "lqr": "pdip_mj.controllers.lqr:LQR",
@@ -31,12 +38,12 @@ def available() -> list[str]:
     return sorted(_registry())
 
 
-def _load(target: str):
+def _load(target: str) -> Any:
     module, _, attr = target.partition(":")
     return getattr(importlib.import_module(module), attr)
 
 
-def _factory(name: str):
+def _factory(name: str) -> Any:
     """The class (or function) registered as ``name``, else an `InputError` listing the registered ones."""
     registry = _BUILTIN if name in _BUILTIN else _registry()  # the entry-point scan costs ~2 ms: only when needed
     if name not in registry:
@@ -44,7 +51,7 @@ def _factory(name: str):
     return _load(registry[name])
 
 
-def describe(name: str) -> tuple[str, dict]:
+def describe(name: str) -> tuple[str, dict[str, Any]]:
     """(first line of its docstring, {option: default}) of controller ``name``; a required option's default is
     `inspect.Parameter.empty`.  ``pdip-mj controllers`` prints these."""
     factory = _factory(name)
@@ -54,8 +61,9 @@ def describe(name: str) -> tuple[str, dict]:
     return (doc[0] if doc else ""), options
 
 
-def make(name: str, **options):
-    """Build controller ``name`` with ``options`` (e.g. ``params=``, ``Ts=``, ``N=``, ``observer="kalman"``).
+def make(name: str, **options: Any) -> Any:
+    """Build controller ``name`` with ``options`` (e.g. ``params=``, ``Ts=``, ``N=``, ``observer="kalman"``): a
+    `Controller` for the built-in ones, whatever its factory returns for a plug-in (`as_policy` takes it).
 
     Raises:
       InputError: unknown name (the message lists the registered ones), or an option the controller does
@@ -86,13 +94,9 @@ def make(name: str, **options):
     return controller
 
 
-def _jsonable(value):
+def _jsonable(value: Any) -> Any:
     """A setting as JSON: arrays as lists, `Params` as their fields."""
-    import dataclasses
-
-    import numpy as np
-
-    if dataclasses.is_dataclass(value):
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
         return dataclasses.asdict(value)
     if isinstance(value, np.ndarray):
         return value.tolist()
@@ -102,5 +106,3 @@ def _jsonable(value):
         return [_jsonable(v) for v in value]
     return value
 
-
-__all__ = ["Controller", "Diagnostics", "Policy", "as_policy", "available", "describe", "make"]

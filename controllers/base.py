@@ -11,14 +11,18 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from typing import Protocol, runtime_checkable
+from collections.abc import Callable, Mapping
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
 from pdip_mj.controllers import design
 from pdip_mj.controllers import observer as observers
+from pdip_mj.controllers.design import N_INPUTS
 from pdip_mj.errors import real
-from pdip_mj.params import CONTROL_TIMESTEP, as_params
+from pdip_mj.params import CONTROL_TIMESTEP, Params, as_params, control_substeps
+
+__all__ = ["CLOSED_FORM", "Action", "Controller", "Diagnostics", "Policy", "as_policy"]
 
 #: Solver statuses a controller may report besides the solver's own.
 CLOSED_FORM = "closed-form"
@@ -33,7 +37,7 @@ class Diagnostics:
     status: the solver's status string (``"solved"`` on success), or ``"closed-form"``.
     fallback: ``None``, or which fallback produced the action (``"shifted_plan"``, ``"lqr"``).
     predicted_outputs: for MPC, y(k+1..k+N) of the applied plan, shape (N, 4); else None.
-    raw_action: the law's u(k) before the guard clips it to ±u_max (the QP's own input, for MPC).
+    raw_action: the law's u(k), unclipped by the guard's ±u_max (the QP's own input, for MPC).
     state_estimate: x̂(k), the 8 states the law used.  disturbance_estimate: d̂(k), the estimated constant
     forces on the carts [d1, d2] in N (observer ``"disturbance"``), else None.
     """
@@ -48,6 +52,25 @@ class Diagnostics:
     disturbance_estimate: np.ndarray | None = None
 
 
+class Action(np.ndarray):
+    """The cart forces [u1, u2] in N, carrying ``Ts``, the control period the controller was designed for (s).
+
+    A plain float array everywhere; a task's ``before_step`` reads ``Ts`` to refuse an environment stepped at
+    another period (`pdip_mj.task`), the mistake a hand-written loop would otherwise make silently.
+    """
+
+    Ts: float | None = None
+
+    @classmethod
+    def of(cls, u: np.ndarray, Ts: float) -> Action:
+        action = np.array(u, dtype=float).view(cls)
+        action.Ts = Ts
+        return action
+
+    def __array_finalize__(self, obj: Any) -> None:
+        self.Ts = getattr(obj, "Ts", None)
+
+
 @runtime_checkable
 class Policy(Protocol):
     """What the runner, the CLI and the video rely on.  ``diagnostics`` (a `Diagnostics` or None) is optional.
@@ -60,14 +83,14 @@ class Policy(Protocol):
 
     def reset(self) -> None: ...
 
-    def __call__(self, time_step) -> np.ndarray: ...
+    def __call__(self, time_step: Any) -> np.ndarray: ...
 
 
 @dataclasses.dataclass
 class _Callable:
     """A plain callable ``u = f(time_step)`` as a `Policy` without diagnostics (its own ``reset`` if it has one)."""
 
-    function: object
+    function: Callable[[Any], np.ndarray]
     name: str
     label: str
     diagnostics = None
@@ -75,35 +98,36 @@ class _Callable:
     def reset(self) -> None:
         getattr(self.function, "reset", lambda: None)()
 
-    def __call__(self, time_step) -> np.ndarray:
+    def __call__(self, time_step: Any) -> np.ndarray:
         return self.function(time_step)
 
 
-def as_policy(controller) -> Policy:
+def as_policy(controller: Any) -> Policy:
     """``controller`` itself if it is a `Policy`, else a callable wrapped as one, named after itself."""
     if isinstance(controller, Policy):
         return controller
     if not callable(controller):
         raise TypeError(f"a controller is a callable action = controller(time_step), got {type(controller).__name__}")
-    name = getattr(controller, "name", None) or getattr(controller, "__name__", type(controller).__name__)
-    return _Callable(controller, name, getattr(controller, "label", name))
+    name = str(getattr(controller, "name", None) or getattr(controller, "__name__", type(controller).__name__))
+    return _Callable(controller, name, str(getattr(controller, "label", name)))
 
 
 class Controller:
     """Base class: estimator handling, input bookkeeping and the output guard.
 
-    Subclasses set `name` and `title` and implement ``_control(x_hat, y_prev) -> (u, Diagnostics)``, and may
-    extend ``reset``.
+    Subclasses set `name` and `title` and implement ``_control(x_hat, y) -> (u, Diagnostics)``, the law on the
+    estimate x̂(k) and the observer's outputs y(k), and may extend ``reset``.
     """
 
     name = "controller"
     #: The controller's own name in plots and videos; `label` adds the observer's.
     title = "controller"
 
-    def __init__(self, params=None, Ts: float | None = None, observer: str | None = None,
-                 observer_options: dict | None = None):
+    def __init__(self, params: Params | None = None, Ts: float | None = None, observer: str | None = None,
+                 observer_options: Mapping[str, Any] | None = None) -> None:
         self.params = as_params(params)
         self.Ts = CONTROL_TIMESTEP if Ts is None else real("Ts", Ts, low=0.0, strict_low=True, unit="s")
+        control_substeps(self.Ts)  # the loop holds u(k) over whole physics steps
         self.plant = design.Plant.from_params(self.params, self.Ts)
         self.observer = observers.make_observer(observer, self.plant, observer_options)
         self.u_max = self.params.u_max
@@ -119,10 +143,10 @@ class Controller:
     def reset(self) -> None:
         """Forget the past: u(k−1) = 0, no previous state or plan."""
         self.observer.reset()
-        self.u_prev = np.zeros(2)
-        self.diagnostics = None
+        self.u_prev = np.zeros(N_INPUTS)
+        self.diagnostics: Diagnostics | None = None
 
-    def __call__(self, time_step) -> np.ndarray:
+    def __call__(self, time_step: Any) -> Action:
         if time_step.first():
             self.reset()
         start = time.perf_counter()
@@ -131,16 +155,16 @@ class Controller:
         if np.isfinite(x_hat.sum() + y.sum()):  # one reduction: NaN or ±inf anywhere makes the sum non-finite
             u, diag = self._control(x_hat, y)
         else:
-            u, diag = np.zeros(2), Diagnostics(0.0, 0, "non-finite observation", "zero")
+            u, diag = np.zeros(N_INPUTS), Diagnostics(0.0, 0, "non-finite observation", "zero")
         diag.raw_action, diag.state_estimate = u, x_hat
         diag.disturbance_estimate = self.observer.disturbance
-        if not (u.shape == (2,) and math.isfinite(u[0]) and math.isfinite(u[1])):  # last guard: never a NaN
-            u, diag.fallback = np.zeros(2), "zero"
+        if not (u.shape == (N_INPUTS,) and all(map(math.isfinite, u.tolist()))):  # last guard: never a NaN
+            u, diag.fallback = np.zeros(N_INPUTS), "zero"
         u = np.minimum(np.maximum(u, -self.u_max), self.u_max)
         diag.solve_time = time.perf_counter() - start
         self.u_prev = u
         self.diagnostics = diag
-        return u.copy()
+        return Action.of(u, self.Ts)
 
     def _control(self, x_hat: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, Diagnostics]:
         raise NotImplementedError

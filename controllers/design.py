@@ -18,26 +18,43 @@ import dataclasses
 
 import numpy as np
 import scipy.linalg
+from numpy.typing import ArrayLike
 
 from pdip_mj import lagrangian
 from pdip_mj.errors import InputError
-from pdip_mj.params import CONTROL_TIMESTEP, Params, as_params
+from pdip_mj.params import ACTUATORS, CONTROL_TIMESTEP, OUTPUTS, STATES, Params, as_params
+
+__all__ = ["C_OUT", "N_INPUTS", "N_OUTPUTS", "N_S", "N_STATES", "N_VELOCITY_STATE", "Plant", "Prediction",
+           "Q_PAPER", "R_PAPER", "S_DX", "S_U_PREV", "S_X_TILDE", "S_Y_PREV", "dlqr", "kalman_gains",
+           "output_lqr", "prediction", "riccati_terminal_weight", "spectral_radius", "velocity_closed_loop",
+           "velocity_form", "weights"]
+
+#: Sizes of the state x, the outputs y and the inputs u (`pdip_mj.params`: 8, 4, 2).
+N_STATES, N_OUTPUTS, N_INPUTS = len(STATES), len(OUTPUTS), len(ACTUATORS)
+#: Size of the velocity-form state x̃ = [x(k) − x(k−1); y(k−1)] (12).
+N_VELOCITY_STATE = N_STATES + N_OUTPUTS
+#: The MPC's QP parameter s = [x̃(k); u(k−1); 1] = [x(k) − x(k−1); y(k−1); u(k−1); 1], part by part, and its size.
+S_DX = slice(0, N_STATES)
+S_Y_PREV = slice(N_STATES, N_VELOCITY_STATE)
+S_X_TILDE = slice(0, N_VELOCITY_STATE)
+S_U_PREV = slice(N_VELOCITY_STATE, N_VELOCITY_STATE + N_INPUTS)
+N_S = N_VELOCITY_STATE + N_INPUTS + 1
 
 #: Output map: the four measured positions (ERRATA 8).
-C_OUT = np.hstack([np.eye(4), np.zeros((4, 4))])
+C_OUT = np.hstack([np.eye(N_OUTPUTS), np.zeros((N_OUTPUTS, N_STATES - N_OUTPUTS))])
 
 #: Section IV weights: Q on the outputs, R on the input moves (MPC) or inputs (LQR).
 Q_PAPER = np.diag([1.5, 0.1, 1.5, 0.1])
-R_PAPER = 0.05 * np.eye(2)
+R_PAPER = 0.05 * np.eye(N_INPUTS)
 
 
-def weights(Q=None, R=None) -> tuple[np.ndarray, np.ndarray]:
+def weights(Q: ArrayLike | None = None, R: ArrayLike | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(Q, R): the paper's weights where None; else checked: Q 4×4 symmetric PSD, R 2×2 symmetric PD, finite."""
-    return (_weight("Q", Q_PAPER if Q is None else Q, 4, definite=False),
-            _weight("R", R_PAPER if R is None else R, 2, definite=True))
+    return (_weight("Q", Q_PAPER if Q is None else Q, N_OUTPUTS, definite=False),
+            _weight("R", R_PAPER if R is None else R, N_INPUTS, definite=True))
 
 
-def _weight(name: str, value, n: int, definite: bool) -> np.ndarray:
+def _weight(name: str, value: ArrayLike, n: int, definite: bool) -> np.ndarray:
     try:
         W = np.array(value, dtype=float)
     except (TypeError, ValueError):
@@ -82,8 +99,8 @@ def velocity_form(plant: Plant) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return At, Bt, Ct
 
 
-def riccati_terminal_weight(A, B, Qx, R, tol: float = 1e-10, max_doublings: int = 40
-                            ) -> tuple[np.ndarray, np.ndarray]:
+def riccati_terminal_weight(A: np.ndarray, B: np.ndarray, Qx: np.ndarray, R: np.ndarray, tol: float = 1e-10,
+                            max_doublings: int = 40) -> tuple[np.ndarray, np.ndarray]:
     r"""Terminal weight P and gain K of the Riccati recursion, run until the gain converges.
 
     .. math::  P_{i+1} = Q_x + A^\top P_i A - A^\top P_i B (R + B^\top P_i B)^{-1} B^\top P_i A, \quad P_0 = Q_x,
@@ -124,16 +141,14 @@ class Prediction:
     * K = 0: the paper's law, Δu = 0 after the N_u free moves (eq. 22);
     * K = the Riccati gain: pre-stabilised predictions, the moves after N_u follow the LQR ("LQR tail").
 
-    :math:`\tilde X = [\tilde x(k+1); \dots; \tilde x(k+N)] = X_x \tilde x(k) + X_c c`, the moves
-    :math:`[\Delta u(k); \dots; \Delta u(k+N-1)] = U_x \tilde x(k) + U_c c`, the outputs y(k+1..k+N) =
-    ``Y_x x̃ + Y_c c``, and the cost (eq. 23)
+    The moves :math:`[\Delta u(k); \dots; \Delta u(k+N-1)] = U_x \tilde x(k) + U_c c`, the outputs
+    y(k+1..k+N) = ``Y_x x̃ + Y_c c``, and, with the predicted states
+    :math:`[\tilde x(k+1); \dots; \tilde x(k+N)] = X_x \tilde x(k) + X_c c`, the cost (eq. 23)
 
     .. math::  \sum_{i=1}^{N-1} \tilde x_i^\top \tilde C^\top Q \tilde C \tilde x_i + \tilde x_N^\top P_N \tilde x_N
                + \sum_{i=0}^{N-1} \Delta u_i^\top R \Delta u_i = \tfrac12 c^\top H c + \tilde x^\top F c + \text{const}.
     """
 
-    X_x: np.ndarray
-    X_c: np.ndarray
     U_x: np.ndarray
     U_c: np.ndarray
     Y_x: np.ndarray
@@ -142,15 +157,27 @@ class Prediction:
     F: np.ndarray
     K: np.ndarray
 
+    @property
+    def N(self) -> int:
+        """The prediction horizon."""
+        return self.U_x.shape[0] // self.K.shape[0]
+
+    @property
+    def Nu(self) -> int:
+        """The control horizon: the free moves c_0 … c_{N_u−1}."""
+        return self.U_c.shape[1] // self.K.shape[0]
+
     def unconstrained_gain(self) -> np.ndarray:
         """K_mpc with Δu(k) = −K_mpc x̃(k) when no constraint is active."""
         m = self.K.shape[0]
         return -(self.U_x[:m] - self.U_c[:m] @ np.linalg.solve(self.H, self.F.T))
 
 
-def prediction(At, Bt, Ct, Q, R, P_N, N: int, Nu: int, K=None) -> Prediction:
+def prediction(At: np.ndarray, Bt: np.ndarray, Ct: np.ndarray, Q: np.ndarray, R: np.ndarray, P_N: np.ndarray,
+               N: int, Nu: int, K: np.ndarray | None = None) -> Prediction:
     """`Prediction` for the velocity form (Ã, B̃, C̃), weights Q, R, P_N, horizons N ≥ N_u, tail gain K (or 0)."""
     nx, m = Bt.shape
+    p = Ct.shape[0]
     K = np.zeros((m, nx)) if K is None else np.asarray(K, float)
     closed = At - Bt @ K
     X_x, X_c = np.zeros((N * nx, nx)), np.zeros((N * nx, Nu * m))
@@ -172,8 +199,8 @@ def prediction(At, Bt, Ct, Q, R, P_N, N: int, Nu: int, K=None) -> Prediction:
     RUc = R @ Uc
     H = np.einsum("iac,iad->cd", Xc, WXc) + np.einsum("iac,iad->cd", Uc, RUc)
     F = (np.einsum("iac,iad->cd", WXc, Xx) + np.einsum("iac,iad->cd", RUc, Ux)).T
-    Y_x, Y_c = (Ct @ Xx).reshape(N * 4, nx), (Ct @ Xc).reshape(N * 4, Nu * m)
-    return Prediction(X_x, X_c, U_x, U_c, Y_x, Y_c, 0.5 * (H + H.T), F, K)
+    Y_x, Y_c = (Ct @ Xx).reshape(N * p, nx), (Ct @ Xc).reshape(N * p, Nu * m)
+    return Prediction(U_x, U_c, Y_x, Y_c, 0.5 * (H + H.T), F, K)
 
 
 def velocity_closed_loop(plant: Plant, K_mpc: np.ndarray) -> np.ndarray:
@@ -193,22 +220,24 @@ def velocity_closed_loop(plant: Plant, K_mpc: np.ndarray) -> np.ndarray:
 
 
 def spectral_radius(M: np.ndarray) -> float:
+    """max |λ| over the eigenvalues λ of M."""
     return float(np.abs(np.linalg.eigvals(M)).max())
 
 
-def dlqr(A, B, Qx, R) -> tuple[np.ndarray, np.ndarray]:
+def dlqr(A: np.ndarray, B: np.ndarray, Qx: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Discrete LQR: (K, P) for u = −K x minimising Σ xᵀQx x + uᵀRu = x₀ᵀPx₀ (DARE solution P)."""
     P = scipy.linalg.solve_discrete_are(A, B, Qx, R)
     K = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
     return K, P
 
 
-def output_lqr(plant: Plant, Q, R) -> tuple[np.ndarray, np.ndarray]:
+def output_lqr(plant: Plant, Q: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """`dlqr` of ``plant`` with the output weight moved onto the state: Q_x = Cᵀ Q C."""
     return dlqr(plant.A, plant.B, plant.C.T @ Q @ plant.C, R)
 
 
-def kalman_gains(plant: Plant, Qn=None, Rn=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def kalman_gains(plant: Plant, Qn: ArrayLike | None = None, Rn: ArrayLike | None = None
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     r"""Steady-state Kalman gains for x(k+1) = A x + B u + w, y = C x + v, cov(w) = Q_n, cov(v) = R_n.
 
     P is the a-priori (predicted) error covariance from the filter DARE.  Returns (L_filter, L_predictor, P):

@@ -13,19 +13,53 @@ r"""State estimators, one verb for all: ``x_hat = estimator.make_step(observatio
 * `DisturbanceKalman` is the same filter on the model augmented with a constant force d_j on each cart,
   entering like the input: x(k+1) = A_d x + B_d (u + d), d(k+1) = d(k) + w_d.  Its estimate is unbiased
   under constant pushes and model mismatch, which is what makes the observer-based OfMPC offset-free.
-  Pendulum torques are not estimated: the model with constant torques as well is observable (rank 12),
-  but its loop fell on 18–20 of 20 noise seeds in the hard cases below, against 0–1 with cart forces only.
+  Pendulum torques are not estimated (`bench/bench_observer.py` compares the model that estimates them).
 
 The first estimate is x̂(0|−1) = [y(0); 0] (measured positions, zero velocities, no disturbance).
 Each observer's ``outputs(observation)`` is the y(k) that enters the OfMPC's velocity state x̃.
+`Observer` is the interface; `OBSERVERS` the observers by name; `describe_observer` their options.
 """
 
 from __future__ import annotations
 
+import inspect
+from collections.abc import Callable, Mapping
+from typing import Any, Protocol, runtime_checkable
+
 import numpy as np
+import scipy.linalg
+from numpy.typing import ArrayLike
 
 from pdip_mj.controllers import design
+from pdip_mj.controllers.design import N_OUTPUTS, N_STATES
 from pdip_mj.errors import InputError, real
+
+__all__ = ["OBSERVERS", "DisturbanceKalman", "FullState", "Kalman", "Observer", "describe_observer", "make_observer"]
+
+#: An observation as the task returns it: ``position``, ``velocity`` and ``measured`` arrays.
+Observation = Mapping[str, Any]
+
+
+@runtime_checkable
+class Observer(Protocol):
+    """What a controller needs of a state estimator, built as ``Observer(plant, **options)``.
+
+    name: its ``observer=`` name; label: how plots name it.  options: the covariances in effect (None
+    without).  disturbance: the estimated cart forces d̂ = [d1, d2] in N, or None.
+    """
+
+    name: str
+    label: str
+    options: dict[str, Any] | None
+
+    @property
+    def disturbance(self) -> np.ndarray | None: ...
+
+    def reset(self) -> None: ...
+
+    def make_step(self, observation: Observation, u_prev: np.ndarray) -> np.ndarray: ...
+
+    def outputs(self, observation: Observation) -> np.ndarray: ...
 
 
 class FullState:
@@ -33,54 +67,64 @@ class FullState:
 
     name = "full"
     label = "full state"
-    disturbance = None
-    options = None
+    options: dict[str, Any] | None = None
+    disturbance: np.ndarray | None = None
 
-    def __init__(self, plant: design.Plant | None = None):
+    def __init__(self, plant: design.Plant | None = None) -> None:
         pass
 
     def reset(self) -> None:
         pass
 
-    def make_step(self, observation, u_prev) -> np.ndarray:
+    def make_step(self, observation: Observation, u_prev: np.ndarray) -> np.ndarray:
         return np.concatenate([observation["position"], observation["velocity"]])
 
-    def outputs(self, observation) -> np.ndarray:
+    def outputs(self, observation: Observation) -> np.ndarray:
         return np.asarray(observation["position"], dtype=float)
 
 
 class Kalman:
     """Steady-state Kalman filter (filter form) on the discrete design model; see the module docstring.
 
-    Options: ``Qn`` (8×8 process noise, default I₈) and ``Rn`` (4×4 measurement noise, default I₄).
+    Options: ``Qn`` (8×8 process noise) and ``Rn`` (4×4 measurement noise); a number c stands for c·I, and
+    the defaults are `DEFAULT_QN` I₈ and `DEFAULT_RN` I₄.
     """
 
     name = "kalman"
     label = "Kalman"
-    disturbance = None
+    #: Default process covariance, × I₈ (the paper's).
+    DEFAULT_QN = 1.0
+    #: Default measurement covariance, × I₄ (the paper's).
+    DEFAULT_RN = 1.0
 
-    def __init__(self, plant: design.Plant, Qn=None, Rn=None):
+    def __init__(self, plant: design.Plant, Qn: ArrayLike | None = DEFAULT_QN,
+                 Rn: ArrayLike | None = DEFAULT_RN) -> None:
         self.A, self.B, self.C = plant.A, plant.B, plant.C
-        Qn = np.eye(8) if Qn is None else _covariance("Qn", Qn, 8)
-        Rn = np.eye(4) if Rn is None else _covariance("Rn", Rn, 4)
-        self.options = {"Qn": Qn.tolist(), "Rn": Rn.tolist()}  # the covariances in effect
+        Qn = _covariance("Qn", self.DEFAULT_QN if Qn is None else Qn, N_STATES)
+        Rn = _covariance("Rn", self.DEFAULT_RN if Rn is None else Rn, N_OUTPUTS)
+        self.options: dict[str, Any] | None = {"Qn": Qn.tolist(), "Rn": Rn.tolist()}  # the covariances in effect
         self.L, _, _ = design.kalman_gains(plant, Qn, Rn)
-        self._x = None
+        self._x: np.ndarray | None = None
+
+    @property
+    def disturbance(self) -> np.ndarray | None:
+        """None: this filter has no disturbance state."""
+        return None
 
     def reset(self) -> None:
         self._x = None
 
-    def outputs(self, observation) -> np.ndarray:
+    def outputs(self, observation: Observation) -> np.ndarray:
         return np.asarray(observation["measured"], dtype=float)
 
-    def make_step(self, observation, u_prev) -> np.ndarray:
+    def make_step(self, observation: Observation, u_prev: np.ndarray) -> np.ndarray:
         y = np.asarray(observation["measured"], dtype=float)
         if self._x is None:
-            prior = np.concatenate([y, np.zeros(self.A.shape[0] - 4)])
+            prior = np.concatenate([y, np.zeros(self.A.shape[0] - N_OUTPUTS)])
         else:
             prior = self.A @ self._x + self.B @ u_prev
         self._x = prior + self.L @ (y - self.C @ prior)
-        return self._x[:8].copy()
+        return self._x[:N_STATES].copy()
 
 
 class DisturbanceKalman(Kalman):
@@ -89,54 +133,45 @@ class DisturbanceKalman(Kalman):
     Options: ``Qn`` (8×8, default I₈), ``Rn`` (4×4, default `DEFAULT_RN` I₄) and ``Qd``, the variance of the
     random-walk step of each cart force (default `DEFAULT_QD`: how fast the estimate follows a push).
     ``disturbance`` is the current estimate d̂ = [d1, d2] (N).  The OfMPC's velocity state uses the
-    filtered outputs C x̂ rather than the raw measurements (``outputs``); with the defaults the two differ
-    little (the filter trusts the sensors), and neither changed the falls below.
-
-    Tuning, on the MuJoCo plant at 35 dB over noise seeds 0–19 (x̿, 1 N constant on either cart, and a plant
-    with 1.2× masses with 0.5–0.6 N from t = 1 s on either cart): falls per case were 0 for (Q_d, R_n) =
-    (3e4, 0.01); 1 for (3e4, 1), the paper's R_n; 1–15 for Q_d = 1e4 or 6e4; 2–20 for slower filters
-    (R_n = 10–1000).  Over seeds 0–39 the default still falls on 1–2 of 40 in those x̿ cases (0 from x̄), and
-    no setting tried did better.  The limit is the OfMPC's own margin on the heavier
-    plant: its full-state loop there has spectral radius 0.981 on the linear model (0.929 on the nominal
-    one), a lightly damped mode that noise and saturation can drive.
+    filtered outputs C x̂ rather than the raw measurements (``outputs``).  The defaults are tuned on the
+    MuJoCo plant at 35 dB; `bench/bench_observer.py` measures the settings tried.
     """
 
     name = "disturbance"
     label = "disturbance Kalman"
     #: Default disturbance covariance Q_d (per step, N²-like units relative to Q_n = I₈).
     DEFAULT_QD = 3e4
-    #: Default measurement covariance, × I₄: a filter that trusts the sensors (see the tuning above).
+    #: Default measurement covariance, × I₄: a filter that trusts the sensors.
     DEFAULT_RN = 0.01
 
-    def __init__(self, plant: design.Plant, Qn=None, Rn=None, Qd=None):
+    def __init__(self, plant: design.Plant, Qn: ArrayLike | None = Kalman.DEFAULT_QN,
+                 Rn: ArrayLike | None = DEFAULT_RN, Qd: float | None = DEFAULT_QD) -> None:
         n, m = plant.B.shape
-        qd = self.DEFAULT_QD if Qd is None else real("Qd", Qd, low=0.0, strict_low=True)
+        qd = real("Qd", self.DEFAULT_QD if Qd is None else Qd, low=0.0, strict_low=True)
         A = np.block([[plant.A, plant.B], [np.zeros((m, n)), np.eye(m)]])
         B = np.vstack([plant.B, np.zeros((m, m))])
         C = np.hstack([plant.C, np.zeros((plant.C.shape[0], m))])
         augmented = design.Plant(A, B, C, plant.Ts, plant.params)
-        Qa = np.diag(np.r_[np.ones(n), np.full(m, qd)])
-        if Qn is not None:
-            Qa[:n, :n] = _covariance("Qn", Qn, n)
+        Qa = scipy.linalg.block_diag(_covariance("Qn", self.DEFAULT_QN if Qn is None else Qn, n), qd * np.eye(m))
         self.A, self.B, self.C = A, B, C
         self.C_out = plant.C
-        Rn = self.DEFAULT_RN * np.eye(4) if Rn is None else _covariance("Rn", Rn, 4)
+        Rn = _covariance("Rn", self.DEFAULT_RN if Rn is None else Rn, N_OUTPUTS)
         self.options = {"Qn": Qa[:n, :n].tolist(), "Rn": Rn.tolist(), "Qd": qd}  # the covariances in effect
         self.L, _, _ = design.kalman_gains(augmented, Qa, Rn)
         self._x = None
 
     @property
     def disturbance(self) -> np.ndarray | None:
-        return None if self._x is None else self._x[8:].copy()
+        """d̂(k) = [d1, d2], N (None until the first step)."""
+        return None if self._x is None else self._x[N_STATES:].copy()
 
-    def outputs(self, observation) -> np.ndarray:
-        return self.C_out @ self._x[:8]
+    def outputs(self, observation: Observation) -> np.ndarray:
+        assert self._x is not None, "outputs() follows make_step()"
+        return self.C_out @ self._x[:N_STATES]
 
 
-def _covariance(name: str, value, n: int):
-    """None, or an n×n symmetric positive definite covariance (a scalar means that multiple of I)."""
-    if value is None:
-        return None
+def _covariance(name: str, value: ArrayLike, n: int) -> np.ndarray:
+    """An n×n symmetric positive definite covariance (a number c means c·I), else an `InputError`."""
     if np.ndim(value) == 0:
         value = real(name, value, low=0.0, strict_low=True) * np.eye(n)
     try:
@@ -151,17 +186,32 @@ def _covariance(name: str, value, n: int):
 
 
 #: The observers by name; the first is the default.
-OBSERVERS = {FullState.name: FullState, Kalman.name: Kalman, DisturbanceKalman.name: DisturbanceKalman}
+OBSERVERS: dict[str, Callable[..., Observer]] = {
+    FullState.name: FullState, Kalman.name: Kalman, DisturbanceKalman.name: DisturbanceKalman}
 
 
-def make_observer(observer: str | None, plant: design.Plant, options: dict | None = None):
+def describe_observer(name: str | None) -> dict[str, Any]:
+    """{option: default} of observer ``name`` (None: the default, `FullState`), from its signature.
+
+    A covariance's default c stands for c·I: ``describe_observer("disturbance")`` is
+    ``{"Qn": 1.0, "Rn": 0.01, "Qd": 30000.0}``, ``describe_observer("full")`` is ``{}``.
+
+    Raises:
+      InputError: an unknown name (the message lists the observers).
+    """
+    key = FullState.name if name is None else name
+    if key not in OBSERVERS:
+        raise InputError(f"unknown observer {name!r}; observers: {', '.join(OBSERVERS)} (default {FullState.name})")
+    parameters = list(inspect.signature(OBSERVERS[key]).parameters.values())[1:]  # after the plant
+    return {p.name: p.default for p in parameters}
+
+
+def make_observer(observer: str | None, plant: design.Plant, options: Mapping[str, Any] | None = None) -> Observer:
     """The observer named ``observer`` (None: `FullState`) on ``plant``, with ``options`` (its covariances)."""
     name = FullState.name if observer is None else observer
-    if name not in OBSERVERS:
-        raise InputError(f"unknown observer {observer!r}; observers: {', '.join(OBSERVERS)} (default {FullState.name})")
+    allowed = describe_observer(name)
     options = dict(options or {})
-    allowed = {"kalman": {"Qn", "Rn"}, "disturbance": {"Qn", "Rn", "Qd"}}.get(name, set())
-    unknown = set(options) - allowed
+    unknown = set(options) - set(allowed)
     if unknown:
         raise InputError(f"observer {name!r} takes no option(s) {sorted(unknown)}; "
                          f"its options: {', '.join(sorted(allowed)) or 'none'}")

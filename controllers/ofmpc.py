@@ -31,7 +31,7 @@ out at 0.6 m/s; tested).
 
 **Solvers** (`controllers.qp`): ``"exact"`` (default) answers from the last certified active set, else
 DAQP; ``"osqp"`` is OSQP with its active set certified.  The QP data is one affine map of
-s = [x̃; u(k−1); 1].
+s = [x̃; u(k−1); 1] (`build_qp`, a function of the `controllers.design.Prediction` alone).
 
 **When a solve fails** (any status but ``solved``, or a state beyond the QP's range), the controller never
 applies the non-solution and never folds it into u(k−1).  It falls back, and records which in
@@ -39,20 +39,32 @@ applies the non-solution and never folds it into u(k−1).  It falls back, and r
 
 1. ``"shifted_plan"``: the next move of the last solved plan, while that plan has moves left;
 2. ``"lqr"``: the saturated LQR of `controllers.lqr` on the same model and weights.
+
+**Parts shared with the NMPC** (`controllers.nmpc`): `MPCOptions` checks the options; `VelocityMPC` holds the
+design on the upright model, the parameter s and the fallbacks; `build_qp` makes the QP of any
+`controllers.design.Prediction`.  The OfMPC solves its one QP with a backend; the NMPC builds and solves one
+per step.
 """
 
 from __future__ import annotations
 
 import warnings
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 import scipy.linalg
+from numpy.typing import ArrayLike
 
 from pdip_mj.controllers import design
 from pdip_mj.controllers.base import Controller, Diagnostics
+from pdip_mj.controllers.design import N_INPUTS, N_OUTPUTS, N_S, S_DX, S_U_PREV, S_X_TILDE, S_Y_PREV
 from pdip_mj.controllers.qp import INFINITY, SOLVERS, ParametricQP
 from pdip_mj.errors import InputError, integer, real
-from pdip_mj.params import CART_OUTPUTS
+from pdip_mj.params import CART_OUTPUTS, Params
+
+__all__ = ["MAX_CONDITION", "MAX_PARAMETER", "REFUSED_CONDITION", "TAILS", "TERMINALS", "MPCOptions", "OfMPC",
+           "VelocityMPC", "build_qp", "output_maps"]
 
 #: ``tail=None`` uses the paper's law while its Hessian's condition number is at most this.
 MAX_CONDITION = 1e7
@@ -60,70 +72,129 @@ MAX_CONDITION = 1e7
 REFUSED_CONDITION = 1e12
 #: A state (or u(k−1)) beyond this magnitude is not passed to a solver: the step falls back.
 MAX_PARAMETER = 1e12
+#: The tail laws (module docstring); None chooses by condition number.
+TAILS = ("zero", "lqr")
+#: The terminal weights: the Riccati-recursion weight, or the printed S = Q.
+TERMINALS = ("riccati", "output")
 
 
-class OfMPC(Controller):
-    """Velocity-form offset-free MPC; see the module docstring for the QP.
+class MPCOptions:
+    """The options of the velocity-form MPC that the OfMPC and the NMPC share, checked; see `OfMPC`.
 
-    Args:
-      params: design model `Params` (default: nominal Table I); the plant may differ.
-      Ts: sampling period, s (default 0.05).  N, Nu: prediction and control horizons (10, 3).
-      Q: 4×4 output weight (default diag(1.5, 0.1, 1.5, 0.1)); R: 2×2 move weight (default 0.05 I).
-      terminal: ``"riccati"`` (default) or ``"output"`` (the printed S = Q).
-      tail: ``"zero"`` (the paper's law), ``"lqr"`` (pre-stabilised), or None (default: see the module).
-      soft_penalty: ρ, the exact penalty on the cart-limit slack; slack_weight: w, its small quadratic.
-      solver: ``"exact"`` (default) or ``"osqp"``; solver_settings: that solver's settings.
-      observer: ``"full"`` (default), ``"kalman"`` or ``"disturbance"``; observer_options: its covariances.
+    Raises:
+      InputError: an option out of range (the message names it).
     """
 
-    name = "ofmpc"
-    title = "OfMPC"
-
-    def __init__(self, *, params=None, Ts: float | None = None, N: int = 10, Nu: int = 3, Q=None, R=None,
-                 terminal: str = "riccati", tail: str | None = None, soft_penalty: float = 1e4,
-                 slack_weight: float = 1.0, solver: str = "exact", solver_settings: dict | None = None,
-                 observer: str | None = None, observer_options: dict | None = None):
-        super().__init__(params, Ts, observer, observer_options)
-        N, Nu = integer("N", N, low=1), integer("Nu", Nu, low=1)
-        if Nu > N:
+    def __init__(self, *, N: int, Nu: int, Q: ArrayLike | None, R: ArrayLike | None, terminal: str,
+                 tail: str | None, soft_penalty: float, slack_weight: float) -> None:
+        self.N, self.Nu = integer("N", N, low=1), integer("Nu", Nu, low=1)
+        if self.Nu > self.N:
             raise InputError(f"need horizons 1 <= Nu <= N, got N={N!r}, Nu={Nu!r}")
-        if terminal not in ("riccati", "output"):
+        if terminal not in TERMINALS:
             raise InputError(f"terminal must be 'riccati' or 'output', got {terminal!r}")
-        if tail not in (None, "zero", "lqr"):
+        if tail is not None and tail not in TAILS:
             raise InputError(f"tail must be 'zero', 'lqr' or None, got {tail!r}")
-        if solver not in SOLVERS:
-            raise InputError(f"solver must be one of {sorted(SOLVERS)}, got {solver!r}")
+        self.terminal, self.tail = terminal, tail
         self.soft_penalty = real("soft_penalty", soft_penalty, low=0.0, strict_low=True)
         self.slack_weight = real("slack_weight", slack_weight, low=0.0, strict_low=True)
-        self.N, self.Nu, self.terminal = N, Nu, terminal
         self.Q, self.R = design.weights(Q, R)
+
+
+def output_maps(pred: design.Prediction) -> tuple[np.ndarray, np.ndarray]:
+    """(O_x, O_c) with [Δu(k); y(k+1); …; y(k+N)] = O_x x̃(k) + O_c c: the applied move and the predictions."""
+    return np.vstack([pred.U_x[:N_INPUTS], pred.Y_x]), np.vstack([pred.U_c[:N_INPUTS], pred.Y_c])
+
+
+def build_qp(pred: design.Prediction, tail: str, *, u_max: float, x_max: float, soft_penalty: float,
+             slack_weight: float) -> tuple[ParametricQP, dict[str, slice]]:
+    """The QP of the module docstring on the predictions ``pred``, in v = [c; ε] with s = [x̃; u(k−1); 1]:
+    (H, A and the maps G_q, G_l, G_u of s, with the `output_maps` as its outputs; the ``rows`` of each block of
+    A: ``input``, ``cart_upper``, ``cart_lower``, ``slack``).  ``tail="zero"`` holds the input limits over
+    the N_u free moves, any other tail over the whole horizon."""
+    m, N, ns = N_INPUTS, pred.N, N_S
+    nc = m * pred.Nu
+    J = pred.Nu if tail == "zero" else N  # input rows: where u(k+j) can change
+    sums = np.kron(np.tril(np.ones((J, N))), np.eye(m))  # u(k+j) − u(k−1) = Σ_{i≤j} Δu(k+i)
+    In_x, In_c = sums @ pred.U_x, sums @ pred.U_c
+    tiles = np.kron(np.ones((J, 1)), np.eye(m))
+    cart = [i * N_OUTPUTS + c for i in range(N) for c in CART_OUTPUTS]
+    Y_x, Y_c = pred.Y_x[cart], pred.Y_c[cart]
+    n_in, n_cart = m * J, len(cart)
+    zeros = np.zeros
+    H = scipy.linalg.block_diag(pred.H, slack_weight)
+    A = np.block([[In_c, zeros((n_in, 1))],
+                  [Y_c, -np.ones((n_cart, 1))],
+                  [Y_c, np.ones((n_cart, 1))],
+                  [zeros((1, nc)), np.ones((1, 1))]])
+    Gq = np.block([[pred.F.T, zeros((nc, m + 1))], [zeros((1, ns - 1)), np.full((1, 1), soft_penalty)]])
+    column = np.full  # a constant column: the last entry of s is 1
+    Gl = np.block([[-In_x, -tiles, column((n_in, 1), -u_max)],
+                   [zeros((n_cart, ns - 1)), column((n_cart, 1), -INFINITY)],
+                   [-Y_x, zeros((n_cart, m)), column((n_cart, 1), -x_max)],
+                   [zeros((1, ns))]])
+    Gu = np.block([[-In_x, -tiles, column((n_in, 1), u_max)],
+                   [-Y_x, zeros((n_cart, m)), column((n_cart, 1), x_max)],
+                   [zeros((n_cart, ns - 1)), column((n_cart, 1), INFINITY)],
+                   [zeros((1, ns - 1)), column((1, 1), INFINITY)]])
+    rows = {"input": slice(0, n_in), "cart_upper": slice(n_in, n_in + n_cart),
+            "cart_lower": slice(n_in + n_cart, n_in + 2 * n_cart), "slack": slice(n_in + 2 * n_cart, None)}
+    Ox, Oc = output_maps(pred)
+    O_s = np.hstack([Ox, zeros((len(Ox), m + 1))])  # the outputs, as maps of s and v = [c; ε]
+    O_v = np.hstack([Oc, zeros((len(Oc), 1))])
+    return ParametricQP(H, A, Gq, Gl, Gu, outputs=(O_s, O_v)), rows
+
+
+class VelocityMPC(Controller):
+    """What the OfMPC and the NMPC share: the design on the upright model, the parameter s, the fallbacks.
+
+    The design (never changed after construction): the velocity form ``At, Bt, Ct`` (Ã, B̃, C̃), the terminal
+    weight ``P_N``, the ``tail`` law, its predictions ``pred`` and their Hessian's ``condition_number``, the
+    unconstrained gain ``K_mpc`` and the QP ``qp`` (`build_qp`).  A subclass implements ``_solve``.
+    """
+
+    def __init__(self, options: MPCOptions, *, params: Params | None, Ts: float | None, observer: str | None,
+                 observer_options: Mapping[str, Any] | None) -> None:
+        super().__init__(params, Ts, observer, observer_options)
+        self.N, self.Nu, self.terminal = options.N, options.Nu, options.terminal
+        self.Q, self.R = options.Q, options.R
+        self.soft_penalty, self.slack_weight = options.soft_penalty, options.slack_weight
         self.At, self.Bt, self.Ct = design.velocity_form(self.plant)
         Qx = self.Ct.T @ self.Q @ self.Ct
         P_riccati, K_riccati = design.riccati_terminal_weight(self.At, self.Bt, Qx, self.R)
-        self.P_N = P_riccati if terminal == "riccati" else Qx
-        self.tail, self.pred, self.condition_number = self._choose_tail(tail, K_riccati)
+        self.P_N = P_riccati if self.terminal == "riccati" else Qx
+        self.tail, self.pred, self.condition_number = self._choose_tail(options.tail, K_riccati)
         self.K_mpc = self.pred.unconstrained_gain()
-        # Δu(k) = u(k) − u(k−1) and y(k+1..k+N) of a plan c: [Δu(k); Y] = Ox x̃ + Oc c, with each solution
-        self._Ox = np.vstack([self.pred.U_x[:2], self.pred.Y_x])
-        self._Oc = np.vstack([self.pred.U_c[:2], self.pred.Y_c])
-        self.qp = self._build_qp()
-        self._s = np.zeros(self.At.shape[0] + 3)
+        self._Ox, self._Oc = output_maps(self.pred)
+        self.qp, self.rows = self._build_qp(self.pred)
+        self._s = np.zeros(N_S)
         self._s[-1] = 1.0
-        self.backend = SOLVERS[solver](self.qp, solver_settings)
-        self.reset()
+        self._lqr_K: np.ndarray | None = None
+        self._x_prev: np.ndarray | None = None
+        self._y_prev: np.ndarray | None = None
+        self._plan: np.ndarray | None = None
+        self._shift = 0
 
     # --- offline -------------------------------------------------------------------------------------
     @property
     def lqr_K(self) -> np.ndarray:
         """Gain of the saturated-LQR fallback (`controllers.lqr`), computed on first use."""
-        if getattr(self, "_lqr_K", None) is None:
+        if self._lqr_K is None:
             self._lqr_K, _ = design.output_lqr(self.plant, self.Q, self.R)
         return self._lqr_K
 
+    def _predict(self, At: np.ndarray, Bt: np.ndarray, Ct: np.ndarray, K: np.ndarray | None) -> design.Prediction:
+        """The `controllers.design.Prediction` on (Ã, B̃, C̃) with this controller's weights and horizons."""
+        return design.prediction(At, Bt, Ct, self.Q, self.R, self.P_N, self.N, self.Nu, K)
+
+    def _build_qp(self, pred: design.Prediction) -> tuple[ParametricQP, dict[str, slice]]:
+        """`build_qp` on ``pred`` with this controller's tail, limits and penalties."""
+        return build_qp(pred, self.tail, u_max=self.u_max, x_max=self.params.x_max, soft_penalty=self.soft_penalty,
+                        slack_weight=self.slack_weight)
+
     def _choose_tail(self, tail: str | None, K_riccati: np.ndarray) -> tuple[str, design.Prediction, float]:
         """(law, its prediction, its Hessian's condition number): the paper's unless too ill-conditioned."""
-        def predict(K=None):
-            pred = design.prediction(self.At, self.Bt, self.Ct, self.Q, self.R, self.P_N, self.N, self.Nu, K)
+        def predict(K: np.ndarray | None = None) -> tuple[design.Prediction, float]:
+            pred = self._predict(self.At, self.Bt, self.Ct, K)
             return pred, float(np.linalg.cond(pred.H))
 
         if tail == "lqr":
@@ -136,49 +207,17 @@ class OfMPC(Controller):
             return tail, paper, condition
         if condition <= MAX_CONDITION:
             return "zero", paper, condition
-        warnings.warn(f"OfMPC N={self.N}, Nu={self.Nu}: the paper's law (Δu = 0 after Nu moves) has a QP Hessian "
-                      f"with condition number {condition:.1e}; using pre-stabilised predictions (tail='lqr') "
-                      "instead. Pass tail='lqr' to choose it, or tail='zero' to insist.", stacklevel=4)
+        # stacklevel 5: the line that called controllers.make
+        warnings.warn(f"{self.title} N={self.N}, Nu={self.Nu}: the paper's law (Δu = 0 after Nu moves) has a QP "
+                      f"Hessian with condition number {condition:.1e}; using pre-stabilised predictions "
+                      "(tail='lqr') instead. Pass tail='lqr' to choose it, or tail='zero' to insist.", stacklevel=5)
         return ("lqr", *predict(K_riccati))
 
-    def _build_qp(self) -> ParametricQP:
-        """H, A and the maps G_q, G_l, G_u of s = [x̃; u(k−1); 1] for the QP in v = [c; ε]."""
-        m, N, nx = 2, self.N, self.At.shape[0]
-        nc, ns = m * self.Nu, nx + m + 1
-        J = self.Nu if self.tail == "zero" else N  # input rows: where u(k+j) can change
-        sums = np.kron(np.tril(np.ones((J, N))), np.eye(m))  # u(k+j) − u(k−1) = Σ_{i≤j} Δu(k+i)
-        In_x, In_c = sums @ self.pred.U_x, sums @ self.pred.U_c
-        tiles = np.kron(np.ones((J, 1)), np.eye(m))
-        cart = [i * 4 + c for i in range(N) for c in CART_OUTPUTS]
-        Y_x, Y_c = self.pred.Y_x[cart], self.pred.Y_c[cart]
-        n_in, n_cart = m * J, len(cart)
-        zeros, umax, xmax = np.zeros, self.u_max, self.params.x_max
-        H = scipy.linalg.block_diag(self.pred.H, self.slack_weight)
-        A = np.block([[In_c, zeros((n_in, 1))],
-                      [Y_c, -np.ones((n_cart, 1))],
-                      [Y_c, np.ones((n_cart, 1))],
-                      [zeros((1, nc)), np.ones((1, 1))]])
-        Gq = np.block([[self.pred.F.T, zeros((nc, m + 1))], [zeros((1, ns - 1)), np.full((1, 1), self.soft_penalty)]])
-        column = np.full  # a constant column: the last entry of s is 1
-        Gl = np.block([[-In_x, -tiles, column((n_in, 1), -umax)],
-                       [zeros((n_cart, ns - 1)), column((n_cart, 1), -INFINITY)],
-                       [-Y_x, zeros((n_cart, m)), column((n_cart, 1), -xmax)],
-                       [zeros((1, ns))]])
-        Gu = np.block([[-In_x, -tiles, column((n_in, 1), umax)],
-                       [-Y_x, zeros((n_cart, m)), column((n_cart, 1), xmax)],
-                       [zeros((n_cart, ns - 1)), column((n_cart, 1), INFINITY)],
-                       [zeros((1, ns - 1)), column((1, 1), INFINITY)]])
-        self._rows = {"input": slice(0, n_in), "cart_upper": slice(n_in, n_in + n_cart),
-                      "cart_lower": slice(n_in + n_cart, n_in + 2 * n_cart), "slack": slice(n_in + 2 * n_cart, None)}
-        O_s = np.hstack([self._Ox, zeros((len(self._Ox), m + 1))])  # the outputs, as maps of s and v = [c; ε]
-        O_v = np.hstack([self._Oc, zeros((len(self._Oc), 1))])
-        return ParametricQP(H, A, Gq, Gl, Gu, outputs=(O_s, O_v))
-
-    def qp_data(self, x_tilde, u_prev) -> dict:
-        """The QP for x̃ and u(k−1), for reference solvers: H, q, A, l, u (dense) and the ``rows`` of each block
-        (``input``, ``cart_upper``, ``cart_lower``, ``slack``); the last variable is the slack ε."""
+    def qp_data(self, x_tilde: np.ndarray, u_prev: np.ndarray) -> dict[str, Any]:
+        """The design QP (`qp`) for x̃ and u(k−1), for reference solvers: H, q, A, l, u (dense) and the ``rows``
+        of each block (``input``, ``cart_upper``, ``cart_lower``, ``slack``); the last variable is the slack ε."""
         q, l, u = self.qp.data(np.concatenate([x_tilde, u_prev, [1.0]]))
-        return {"H": self.qp.H, "q": q, "A": self.qp.A, "l": l, "u": u, "rows": dict(self._rows)}
+        return {"H": self.qp.H, "q": q, "A": self.qp.A, "l": l, "u": u, "rows": dict(self.rows)}
 
     # --- online --------------------------------------------------------------------------------------
     def reset(self) -> None:
@@ -187,44 +226,97 @@ class OfMPC(Controller):
         self._y_prev = None
         self._plan = None
         self._shift = 0
-        self.backend.reset()
 
-    def _parameter(self, x_hat, y) -> np.ndarray:
+    def _parameter(self, x_hat: np.ndarray, y: np.ndarray) -> np.ndarray:
         """s = [x̃(k); u(k−1); 1], written in place, with x̃(k) = [x̂(k) − x̂(k−1); y(k−1)]; at the first step
         the plant is taken at rest: x(−1) = x(0)."""
         s = self._s
         if self._x_prev is None:
             self._x_prev, self._y_prev = x_hat, y
-        np.subtract(x_hat, self._x_prev, out=s[:8])
-        s[8:12], s[12:14] = self._y_prev, self.u_prev
+        np.subtract(x_hat, self._x_prev, out=s[S_DX])
+        s[S_Y_PREV], s[S_U_PREV] = self._y_prev, self.u_prev
         self._x_prev, self._y_prev = x_hat, y
         return s
 
-    def _fall_back(self, diag: Diagnostics, x_tilde: np.ndarray, x_hat: np.ndarray):
+    def _prediction_maps(self) -> tuple[np.ndarray, np.ndarray]:
+        """The `output_maps` a shifted plan is predicted with: the design's."""
+        return self._Ox, self._Oc
+
+    def _fall_back(self, diag: Diagnostics, x_tilde: np.ndarray, x_hat: np.ndarray
+                   ) -> tuple[np.ndarray, Diagnostics]:
         """After a failed solve: the shifted last plan while it has moves left, else the saturated LQR."""
         if self._plan is not None and self._shift + 1 < self.Nu:
             self._shift += 1
-            c = np.concatenate([self._plan[2 * self._shift:], np.zeros(2 * self._shift)])
+            m = N_INPUTS * self._shift
+            c = np.concatenate([self._plan[m:], np.zeros(m)])
             diag.fallback = "shifted_plan"
-            out = self._Ox @ x_tilde + self._Oc @ c
-            diag.predicted_outputs = out[2:].reshape(self.N, 4)
-            return self.u_prev + out[:2], diag
+            Ox, Oc = self._prediction_maps()
+            out = Ox @ x_tilde + Oc @ c
+            diag.predicted_outputs = out[N_INPUTS:].reshape(self.N, N_OUTPUTS)
+            return self.u_prev + out[:N_INPUTS], diag
         self._plan = None
         diag.fallback = "lqr"
         return -self.lqr_K @ x_hat, diag
 
-    def _control(self, x_hat, y):
+    def _control(self, x_hat: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, Diagnostics]:
         s = self._parameter(x_hat, y)
-        x_tilde = s[:12]
-        scale = max(s.max(), -s.min())
-        if scale <= MAX_PARAMETER:
-            solution = self.backend.solve(s, scale)
-            diag = Diagnostics(0.0, solution.iterations, solution.status)
-        else:
-            solution, diag = None, Diagnostics(0.0, 0, f"state beyond the QP's range (|x̃| > {MAX_PARAMETER:.0e})")
-        if solution is None or solution.v is None:
+        x_tilde = s[S_X_TILDE]
+        s_scale = max(s.max(), -s.min())
+        if s_scale > MAX_PARAMETER:
+            diag = Diagnostics(0.0, 0, f"state beyond the QP's range (|x̃| > {MAX_PARAMETER:.0e})")
             return self._fall_back(diag, x_tilde, x_hat)
-        self._plan, self._shift = solution.v[:-1], 0
-        out = solution.outputs
-        diag.predicted_outputs = out[2:].reshape(self.N, 4)
-        return self.u_prev + out[:2], diag
+        plan, out, diag = self._solve(s, s_scale, x_hat)
+        if plan is None or out is None:
+            return self._fall_back(diag, x_tilde, x_hat)
+        self._plan, self._shift = plan, 0
+        diag.predicted_outputs = out[N_INPUTS:].reshape(self.N, N_OUTPUTS)
+        return self.u_prev + out[:N_INPUTS], diag
+
+    def _solve(self, s: np.ndarray, s_scale: float, x_hat: np.ndarray
+               ) -> tuple[np.ndarray | None, np.ndarray | None, Diagnostics]:
+        """(plan c, [Δu(k); y(k+1..k+N)] of it, diagnostics) for the parameter s (s_scale = max|s|), or (None,
+        None, diagnostics)."""
+        raise NotImplementedError
+
+
+class OfMPC(VelocityMPC):
+    """Velocity-form offset-free MPC; see the module docstring for the QP.
+
+    Args:
+      params: design model `Params` (default: nominal Table I); the plant may differ.
+      Ts: sampling period, s (default `pdip_mj.params.CONTROL_TIMESTEP`).  N, Nu: prediction and control
+        horizons (10, 3).
+      Q: 4×4 output weight (default diag(1.5, 0.1, 1.5, 0.1)); R: 2×2 move weight (default 0.05 I).
+      terminal: ``"riccati"`` (default) or ``"output"`` (the printed S = Q).
+      tail: ``"zero"`` (the paper's law), ``"lqr"`` (pre-stabilised), or None (default: see the module).
+      soft_penalty: ρ, the exact penalty on the cart-limit slack; slack_weight: w, its small quadratic.
+      solver: ``"exact"`` (default) or ``"osqp"``; solver_settings: that solver's settings.
+      observer: ``"full"`` (default), ``"kalman"`` or ``"disturbance"``; observer_options: its covariances.
+    """
+
+    name = "ofmpc"
+    title = "OfMPC"
+
+    def __init__(self, *, params: Params | None = None, Ts: float | None = None, N: int = 10, Nu: int = 3,
+                 Q: ArrayLike | None = None, R: ArrayLike | None = None, terminal: str = "riccati",
+                 tail: str | None = None, soft_penalty: float = 1e4, slack_weight: float = 1.0,
+                 solver: str = "exact", solver_settings: Mapping[str, Any] | None = None,
+                 observer: str | None = None, observer_options: Mapping[str, Any] | None = None) -> None:
+        options = MPCOptions(N=N, Nu=Nu, Q=Q, R=R, terminal=terminal, tail=tail, soft_penalty=soft_penalty,
+                             slack_weight=slack_weight)
+        if solver not in SOLVERS:
+            raise InputError(f"solver must be one of {sorted(SOLVERS)}, got {solver!r}")
+        super().__init__(options, params=params, Ts=Ts, observer=observer, observer_options=observer_options)
+        self.backend = SOLVERS[solver](self.qp, solver_settings)
+
+    def reset(self) -> None:
+        super().reset()
+        self.backend.reset()
+
+    def _solve(self, s: np.ndarray, s_scale: float, x_hat: np.ndarray
+               ) -> tuple[np.ndarray | None, np.ndarray | None, Diagnostics]:
+        solution = self.backend.solve(s, s_scale)
+        diag = Diagnostics(0.0, solution.iterations, solution.status)
+        if solution.v is None:
+            return None, None, diag
+        return solution.v[:-1], solution.outputs, diag

@@ -23,10 +23,18 @@ used.  Either way, a step that is not solved is reported, never applied.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable, Mapping
+from typing import Any, Protocol, runtime_checkable
 
+import daqp
 import numpy as np
+import osqp
+import scipy.sparse as sparse
+from numpy.typing import ArrayLike
 
 from pdip_mj.errors import InputError
+
+__all__ = ["INFINITY", "KKT_TOL", "SOLVERS", "ExactSolver", "OSQPSolver", "ParametricQP", "QPSolver", "Solution"]
 
 #: Bound magnitude that stands for ±∞ (OSQP's and DAQP's convention).
 INFINITY = 1e30
@@ -53,34 +61,34 @@ class ParametricQP:
     matrix product as v (`certify` returns them as ``Solution.outputs``).
     """
 
-    def __init__(self, H, A, Gq, Gl, Gu, outputs=None):
+    def __init__(self, H: ArrayLike, A: ArrayLike, Gq: ArrayLike, Gl: ArrayLike, Gu: ArrayLike,
+                 outputs: tuple[ArrayLike, ArrayLike] | None = None) -> None:
         self.H, self.A = np.asarray(H, float), np.asarray(A, float)
         self.Gq, self.Gl, self.Gu = (np.asarray(G, float) for G in (Gq, Gl, Gu))
-        self.nv, self.nrows = self.A.shape[1], self.A.shape[0]
-        self.outputs = None if outputs is None else tuple(np.asarray(O, float) for O in outputs)
-        self._maps: dict[bytes, tuple | bool] = {}
+        self.nv = self.A.shape[1]
+        self.outputs = None if outputs is None else (np.asarray(outputs[0], float), np.asarray(outputs[1], float))
+        self._maps: dict[bytes, tuple[np.ndarray, int, int, np.ndarray] | None] = {}
 
-    def data(self, s):
+    def data(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(q, l, u) for parameter s."""
         return self.Gq @ s, self.Gl @ s, self.Gu @ s
 
-    def certify(self, signs: np.ndarray, s: np.ndarray, s_scale: float | None = None):
+    def certify(self, signs: np.ndarray, s: np.ndarray, s_scale: float) -> tuple[np.ndarray, np.ndarray] | None:
         """(v, outputs) for s if the active set ``signs`` (+1 upper, −1 lower, 0 inactive per row) is optimal,
         else None.
 
         Each entry e of the certificate (multipliers with their bound's sign, then the bound slacks) must be
-        ≥ 0 up to round-off: e ≥ −`KKT_TOL` ‖M_e‖₁ max|s|.  ``s_scale`` is max|s| if the caller has it.
+        ≥ 0 up to round-off: e ≥ −`KKT_TOL` ‖M_e‖₁ ``s_scale``, with ``s_scale`` = max|s|.
         """
         key = signs.tobytes()
-        entry = self._maps.get(key)
+        if key not in self._maps:
+            self._maps[key] = self._map(signs)
+        entry = self._maps[key]
         if entry is None:
-            entry = self._maps[key] = self._map(signs)
-        if entry is False:
             return None
         M, nv, no, tolerance = entry
         out = M @ s
-        scale = np.abs(s).max() if s_scale is None else s_scale
-        if (out[nv + no:] < -scale * tolerance).any():
+        if (out[nv + no:] < -s_scale * tolerance).any():
             return None  # a multiplier of the wrong sign, or a bound violated
         return out[:nv], out[nv:nv + no]
 
@@ -88,19 +96,19 @@ class ParametricQP:
         """o = O_s s + O_v v for a solution v not from a map (or an empty array without outputs)."""
         return np.zeros(0) if self.outputs is None else self.outputs[0] @ s + self.outputs[1] @ v
 
-    def _map(self, signs: np.ndarray):
+    def _map(self, signs: np.ndarray) -> tuple[np.ndarray, int, int, np.ndarray] | None:
         """(M, nv, n_outputs, tolerances) with M s = [v; outputs; sign·λ; A v − l (finite rows); u − A v (finite
-        rows)], or False if the KKT matrix is singular."""
+        rows)], or None if the KKT matrix is singular."""
         rows = np.flatnonzero(signs)
         sign = signs[rows].astype(float)
         nv, na = self.nv, len(rows)
         if na > nv:
-            return False
+            return None
         A_W = self.A[rows]
         bound = np.where(sign[:, None] > 0, self.Gu[rows], self.Gl[rows])
         kkt = np.block([[self.H, A_W.T], [A_W, np.zeros((na, na))]])
         if np.linalg.cond(kkt) > 1e12:
-            return False
+            return None
         T = np.linalg.solve(kkt, np.vstack([-self.Gq, bound]))
         Tv, Tl = T[:nv], sign[:, None] * T[nv:]
         AT = self.A @ Tv
@@ -117,15 +125,30 @@ class ParametricQP:
         return np.where(lam > tol, 1, np.where(lam < -tol, -1, 0)).astype(np.int8)
 
 
+@runtime_checkable
+class QPSolver(Protocol):
+    """What the OfMPC needs of a backend (`SOLVERS`), built as ``Backend(qp, settings)`` on a `ParametricQP`.
+
+    name: its ``solver=`` name.  settings: the solver settings in effect (summary.json records them).
+    ``solve(s, s_scale)`` returns the `Solution` for parameter s, given s_scale = max|s| (the caller has it
+    from its range check; the certificate's tolerance scales with it); ``reset()`` forgets every warm start.
+    """
+
+    name: str
+    settings: dict[str, Any]
+
+    def reset(self) -> None: ...
+
+    def solve(self, s: np.ndarray, s_scale: float) -> Solution: ...
+
+
 class ExactSolver:
     """The last certified active set, else DAQP; the answer is the certified map of the active set found."""
 
     name = "exact"
 
-    def __init__(self, qp: ParametricQP, settings: dict | None = None):
-        import daqp
-
-        self.qp, self._daqp = qp, daqp
+    def __init__(self, qp: ParametricQP, settings: Mapping[str, Any] | None = None) -> None:
+        self.qp = qp
         self.settings = dict(settings or {})
         known = set(daqp.Model().settings)
         if set(self.settings) - known:
@@ -134,17 +157,18 @@ class ExactSolver:
         self.reset()
 
     def reset(self) -> None:
-        self._last = None
-        self._model = None  # DAQP's workspace, rebuilt so that no warm start survives a reset
+        """Forget the last active set; DAQP's workspace is rebuilt, so that no warm start survives."""
+        self._last: np.ndarray | None = None
+        self._model: Any = None
 
-    def solve(self, s: np.ndarray, s_scale: float | None = None) -> Solution:
+    def solve(self, s: np.ndarray, s_scale: float) -> Solution:
         if self._last is not None:
             found = self.qp.certify(self._last, s, s_scale)
             if found is not None:
                 return Solution(found[0], "solved", 0, found[1])
         q, l, u = self.qp.data(s)
         if self._model is None:
-            self._model = self._daqp.Model()
+            self._model = daqp.Model()
             self._model.setup(self.qp.H, q, self.qp.A, u, l)
             if self.settings:
                 self._model.settings = self.settings
@@ -155,7 +179,7 @@ class ExactSolver:
             self._model = None
             return Solution(None, f"DAQP exit flag {flag}", int(info.get("iterations", 0)))
         signs = self.qp.signs_from_duals(np.asarray(info["lam"]))
-        found = self.qp.certify(signs, s)
+        found = self.qp.certify(signs, s, s_scale)
         if found is None:  # DAQP's optimum, not certifiable on this active set (degenerate): exact to DAQP's tols
             v = np.asarray(x, float)
             return Solution(v, "solved", int(info["iterations"]), self.qp.outputs_of(v, s))
@@ -173,39 +197,38 @@ class OSQPSolver:
     DEFAULTS = {"eps_abs": 1e-5, "eps_rel": 1e-5, "polishing": False, "check_termination": 5, "max_iter": 4000,
                 "warm_starting": True, "verbose": False}
 
-    def __init__(self, qp: ParametricQP, settings: dict | None = None):
-        import osqp
-        import scipy.sparse as sparse
-
-        self.qp, self._osqp, self._sparse = qp, osqp, sparse
+    def __init__(self, qp: ParametricQP, settings: Mapping[str, Any] | None = None) -> None:
+        self.qp = qp
         self.settings = {**self.DEFAULTS, **(settings or {})}
         self.reset()
 
     def reset(self) -> None:
         """A fresh OSQP workspace, so no warm start or step-size adaptation survives."""
         q, l, u = self.qp.data(np.r_[np.zeros(self.qp.Gq.shape[1] - 1), 1.0])
-        self.solver = self._osqp.OSQP()
+        self.solver = osqp.OSQP()
         try:
-            self.solver.setup(self._sparse.csc_matrix(np.triu(self.qp.H)), q, self._sparse.csc_matrix(self.qp.A),
+            self.solver.setup(sparse.csc_matrix(np.triu(self.qp.H)), q, sparse.csc_matrix(self.qp.A),
                               l, u, **self.settings)
         except ValueError as error:  # OSQP names the unrecognised setting
             raise InputError(f"bad solver_settings: {error}") from None
 
-    def solve(self, s: np.ndarray, s_scale: float | None = None) -> Solution:
+    def solve(self, s: np.ndarray, s_scale: float) -> Solution:
         q, l, u = self.qp.data(s)
         if not (np.abs(q).max() < INFINITY and np.all(l <= u)):  # OSQP would print an error and keep old data
             return Solution(None, "QP data OSQP rejects (|q| >= 1e30 or l > u)")
         self.solver.update(q=q, l=l, u=u)
         result = self.solver.solve(raise_error=False)
         info = result.info
-        if info.status_val != self._osqp.SolverStatus.OSQP_SOLVED or result.x is None or \
+        if info.status_val != osqp.SolverStatus.OSQP_SOLVED or result.x is None or \
                 not np.isfinite(result.x).all():
             return Solution(None, str(info.status), int(info.iter))
-        found = self.qp.certify(self.qp.signs_from_duals(result.y), s)
+        found = self.qp.certify(self.qp.signs_from_duals(result.y), s, s_scale)
         if found is None:
             v = np.asarray(result.x, float)
             return Solution(v, "solved", int(info.iter), self.qp.outputs_of(v, s))
         return Solution(found[0], "solved", int(info.iter), found[1])
 
 
-SOLVERS = {"exact": ExactSolver, "osqp": OSQPSolver}
+#: The backends by ``solver=`` name; each builds a `QPSolver` from (qp, settings).
+SOLVERS: dict[str, Callable[[ParametricQP, Mapping[str, Any] | None], QPSolver]] = {
+    ExactSolver.name: ExactSolver, OSQPSolver.name: OSQPSolver}

@@ -1,4 +1,5 @@
-"""Controllers: design facts on the linear model, QP accuracy and exactness, fallbacks, the registry."""
+"""Controllers: design facts on the linear model, QP accuracy and exactness, fallbacks, the registry, the
+option checks and the interfaces (`Policy`, `QPSolver`, `Observer`)."""
 
 import importlib.metadata
 
@@ -6,10 +7,14 @@ import numpy as np
 import pytest
 
 import pdip_mj
-from pdip_mj import controllers, paper
+from pdip_mj import InputError, controllers, paper
+from pdip_mj.cli import main
 from pdip_mj.controllers import design
 from pdip_mj.controllers.lqr import LQR
+from pdip_mj.controllers.nmpc import NMPC
+from pdip_mj.controllers.observer import OBSERVERS, DisturbanceKalman, Observer, describe_observer, make_observer
 from pdip_mj.controllers.ofmpc import OfMPC
+from pdip_mj.controllers.qp import SOLVERS, QPSolver, Solution
 
 
 def test_printed_terminal_weight_is_unstable_riccati_is_stable():
@@ -58,7 +63,7 @@ def _closed_loop(controller, x0, steps=200):
     ts, x_prev, u_prev = env.reset(), None, np.zeros(2)
     for _ in range(steps):
         x = np.concatenate([ts.observation["position"], ts.observation["velocity"]])
-        x_prev = x if x_prev is None else x_prev  # the plant is taken at rest before the first step
+        x_prev = x if x_prev is None else x_prev  # x(−1) = x(0): the plant is taken at rest
         x_tilde = np.concatenate([x - x_prev, x_prev[:4]])
         u = controller(ts)
         yield x_tilde, u_prev, u, controller.diagnostics
@@ -91,8 +96,7 @@ def test_first_move_equals_unconstrained_gain_when_nothing_is_active():
 
 def test_soft_constraints_are_an_exact_penalty(hard_qp):
     """Carts near +1 m heading out (cart limit active, hard QP feasible): the controller applies the hard QP's
-    move, as the exact penalty promises (ρ > Σ cart multipliers), without a fallback.  (OSQP, before the
-    exact backend, reached its 4000-iteration limit here and fell back.)"""
+    move, as the exact penalty promises (ρ > Σ cart multipliers), without a fallback."""
     c = OfMPC()
     x = np.array([0.9, 0.0, 0.9, 0.0, 0.6, 0.0, 0.6, 0.0])
     x_prev = x - c.Ts * np.r_[x[4:], np.zeros(4)]
@@ -129,9 +133,7 @@ class _FailingAfter:
     def reset(self):
         self.backend.reset()
 
-    def solve(self, s, s_scale=None):
-        from pdip_mj.controllers.qp import Solution
-
+    def solve(self, s, s_scale):
         self.good -= 1
         return self.backend.solve(s, s_scale) if self.good >= 0 else Solution(None, "maximum iterations reached", 4000)
 
@@ -199,23 +201,89 @@ def test_kalman_converges_to_the_true_state_without_noise():
     np.testing.assert_allclose(x_hat, env.physics.state(), atol=2e-3)
 
 
-def test_registry_and_option_errors(monkeypatch):
-    assert {"ofmpc", "lqr"} <= set(controllers.available())
-    assert isinstance(controllers.make("ofmpc", N=12, Nu=2, observer="kalman"), OfMPC)
-    for options, match in [({"name": "mpc"}, "unknown controller 'mpc'; available: .*lqr.*ofmpc"),
-                           ({"name": "ofmpc", "horizon": 3}, r"takes no option\(s\) \['horizon'\]; its options: .*Nu"),
-                           ({"name": "lqr", "observer": "luenberger"}, "unknown observer 'luenberger'"),
-                           ({"name": "ofmpc", "solver_settings": {"eps": 1e-3}}, "bad solver_settings"),
-                           ({"name": "ofmpc", "N": 3, "Nu": 5}, "1 <= Nu <= N"),
-                           ({"name": "ofmpc", "N": 2.5}, "N must be an integer"),
-                           ({"name": "ofmpc", "Ts": "abc"}, "Ts must be a number"),
-                           ({"name": "lqr", "Q": np.eye(3)}, "Q must be 4x4"),
-                           ({"name": "lqr", "R": np.zeros((2, 2))}, "R must be positive definite"),
-                           ({"name": "ofmpc", "Q": [[1, 1, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]},
-                            "Q must be symmetric"),
-                           ({"name": "ofmpc", "soft_penalty": np.inf}, "soft_penalty must be finite")]:
-        with pytest.raises(pdip_mj.InputError, match=match):
-            controllers.make(**options)
+@pytest.mark.parametrize("name, options, match", [
+    ("mpc", {}, "unknown controller 'mpc'; available: .*lqr.*nmpc.*ofmpc"),
+    ("ofmpc", {"horizon": 3}, r"takes no option\(s\) \['horizon'\]; its options: .*Nu"),
+    ("nmpc", {"solver": "exact"}, r"takes no option\(s\) \['solver'\]"),
+    ("lqr", {"observer": "luenberger"}, "unknown observer 'luenberger'"),
+])
+def test_registry_errors(name, options, match):
+    with pytest.raises(InputError, match=match):
+        controllers.make(name, **options)
+
+
+@pytest.mark.parametrize("name, options, match", [
+    ("lqr", {"Q": np.eye(3)}, "Q must be 4x4"),
+    ("ofmpc", {"Q": np.diag([1, 1, 1, np.nan])}, "Q must be finite"),
+    ("ofmpc", {"Q": np.diag([1, 1, 1, -1])}, "Q must be positive semi-definite"),
+    ("ofmpc", {"Q": [[1, 1, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]}, "Q must be symmetric"),
+    ("lqr", {"R": np.zeros((2, 2))}, "R must be positive definite"),
+    ("ofmpc", {"R": 0.05}, "R must be 2x2"),
+    ("ofmpc", {"soft_penalty": np.inf}, "soft_penalty must be finite"),
+    ("nmpc", {"slack_weight": np.inf}, "slack_weight must be finite"),
+    ("ofmpc", {"N": 0}, "N must be an integer >= 1"),
+    ("ofmpc", {"N": 10.0}, "N must be an integer"),
+    ("nmpc", {"Nu": "3"}, "Nu must be an integer"),
+    ("ofmpc", {"N": 3, "Nu": 5}, "1 <= Nu <= N"),
+    ("ofmpc", {"terminal": "S"}, "terminal must be"),
+    ("nmpc", {"tail": "mpc"}, "tail must be"),
+    ("ofmpc", {"solver": "gurobi"}, "solver must be one of"),
+    ("ofmpc", {"solver_settings": {"eps": 1e-3}}, "bad solver_settings"),
+    ("ofmpc", {"observer": "disturbance", "observer_options": {"Qd": -1}}, "Qd must be > 0"),
+    ("ofmpc", {"observer": "kalman", "observer_options": {"Qd": 1.0}}, r"takes no option.*its options: Qn, Rn"),
+])
+def test_options_are_checked(name, options, match):
+    with pytest.raises(InputError, match=match):
+        controllers.make(name, **options)
+
+
+@pytest.mark.parametrize("name", ["ofmpc", "nmpc", "lqr"])
+def test_a_period_off_the_physics_step_is_refused(name):
+    """The loop holds u(k) over whole physics steps of 2.5 ms: Ts = 0.051 s is refused, naming both."""
+    with pytest.raises(InputError, match=r"Ts = 0\.051 s .* 0\.0025 s"):
+        controllers.make(name, Ts=0.051)
+
+
+def test_describe_lists_each_controllers_own_defaults():
+    """``pdip-mj controllers`` prints these: the NMPC's defaults are its own, and it has no solver option."""
+    _, ofmpc = controllers.describe("ofmpc")
+    summary, nmpc = controllers.describe("nmpc")
+    assert summary.startswith("Successive-linearisation")
+    assert (ofmpc["N"], ofmpc["Nu"], ofmpc["tail"]) == (10, 3, None)
+    assert (nmpc["N"], nmpc["Nu"], nmpc["tail"]) == (30, 8, "lqr")
+    assert set(ofmpc) - set(nmpc) == {"solver", "solver_settings"} and set(nmpc) <= set(ofmpc)
+
+
+def test_observer_options_come_from_the_signatures():
+    """`describe_observer` gives each observer's options with their defaults (c stands for c·I); building with
+    them spelled out gives the default observer."""
+    assert describe_observer(None) == describe_observer("full") == {}
+    assert describe_observer("kalman") == {"Qn": 1.0, "Rn": 1.0}
+    assert describe_observer("disturbance") == {"Qn": 1.0, "Rn": DisturbanceKalman.DEFAULT_RN,
+                                                "Qd": DisturbanceKalman.DEFAULT_QD}
+    plant = design.Plant.from_params()
+    for name in ("kalman", "disturbance"):
+        default, spelled = make_observer(name, plant), make_observer(name, plant, describe_observer(name))
+        assert default.options == spelled.options
+        np.testing.assert_array_equal(default.L, spelled.L)
+    np.testing.assert_array_equal(make_observer("kalman", plant, {"Qn": 2.0}).options["Qn"], 2.0 * np.eye(8))
+    with pytest.raises(InputError, match="unknown observer 'luenberger'; observers: full, kalman, disturbance"):
+        describe_observer("luenberger")
+
+
+def test_backends_and_observers_satisfy_their_protocols():
+    qp = OfMPC().qp
+    for name, backend in SOLVERS.items():
+        solver = backend(qp, None)
+        assert isinstance(solver, QPSolver) and solver.name == name
+        assert solver.solve(np.r_[np.zeros(14), 1.0], 1.0).status == "solved"
+    plant = design.Plant.from_params()
+    for name in OBSERVERS:
+        observer = make_observer(name, plant)
+        assert isinstance(observer, Observer) and observer.name == name
+    for name in ("ofmpc", "nmpc", "lqr"):
+        assert isinstance(controllers.make(name), controllers.Policy)
+    assert isinstance(controllers.make("nmpc"), NMPC) and not isinstance(controllers.make("nmpc"), OfMPC)
 
 
 def test_third_party_entry_point(monkeypatch, tmp_path):
@@ -227,8 +295,6 @@ def test_third_party_entry_point(monkeypatch, tmp_path):
     tr = pdip_mj.simulate(controllers.make("zero"), paper.X_BAR, duration=0.5)
     assert np.all(tr.u == 0) and tr.label == "zero"
     # from the CLI too, where a plug-in without an observer option gets none
-    from pdip_mj.cli import main
-
     assert main(["simulate", "--controller", "zero", "--duration", "0.5", "--out", str(tmp_path), "--quiet"]) == 0
     assert (tmp_path / "summary.json").exists()
 

@@ -1,8 +1,8 @@
-"""Issue 9 §1: the observer-based OfMPC is offset-free under constant pushes with observer="disturbance".
+"""The observer-based OfMPC is offset-free under constant pushes with observer="disturbance".
 
 Floors, on the MuJoCo plant at 35 dB: no fall, and the mean of every output over the last 2 s of a 15 s run
 ≤ 3e-3, from x̄ and x̿ under a constant 0.5 N and 1 N push on either cart, and with every mass +20 % under a
-0.5 N push from t = 1 s; the paper's Figs 6–9 still settle within 2 cm / 0.02 rad before 5 s.
+0.5 N push from t = 1 s; the paper's Figs 6–9 settle within 2 cm / 0.02 rad within 5 s as well.
 """
 
 import numpy as np
@@ -66,10 +66,9 @@ def test_the_estimates_are_recorded_and_unbiased_under_a_push():
 
 
 @pytest.mark.parametrize("name", ["fig6-7", "fig8-9"])
-def test_paper_figures_still_settle_with_the_disturbance_observer(name):
+def test_paper_figures_settle_with_the_disturbance_observer(name):
     """Measured over seeds 0–39: within 2 cm / 0.02 rad by 2.75 s at worst."""
-    kwargs = scenarios.get(name).run_kwargs()
     for seed in range(10):
-        tr = pdip_mj.simulate(controllers.make("ofmpc", observer="disturbance"), seed=seed, **kwargs)
+        tr = pdip_mj.simulate(scenarios.get(name).replace(controller="ofmpc", observer="disturbance", seed=seed))
         t = tr.settling_time(np.full(4, 0.02))
         assert t is not None and t < 5.0, (seed, t)

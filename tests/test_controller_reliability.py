@@ -1,4 +1,5 @@
-"""The controllers hold where they can: reset, solver reliability and agreement, long horizons, options."""
+"""The controllers hold where they can: reset repeats a fresh run, the exact QP backend never falls back and
+agrees with OSQP, long horizons and other sampling periods stay well posed, out-of-range estimates fall back."""
 
 import warnings
 
@@ -7,6 +8,8 @@ import pytest
 
 import pdip_mj
 from pdip_mj import Disturbance, InputError, Params, controllers, paper
+from pdip_mj.controllers import design
+from pdip_mj.scenarios import stress_starts
 
 HARD_START = [0.99, 0.05, -0.99, -0.05, 2.0, 0.0, -2.0, 0.0]
 HARD_PLANT = Params(Fc1=0.3, Fc2=0.2, Tc1=1e-3, Tc2=2e-3).scaled_masses(1.5)
@@ -19,8 +22,8 @@ HARD_GUST = Disturbance((3.0, 0.05, -2.0, 0.0), "gust", start=0.5, duration=1.0)
     ("lqr", {"observer": "disturbance"}),
 ])
 def test_reset_behaves_like_a_fresh_controller(name, options):
-    """The issue's snippet: after reset (time_step.first()), every controller, observer and backend repeats a
-    fresh one's run bit for bit, on a hard case (rail start, dry friction, 1.5x masses, a gust, noise)."""
+    """After reset (time_step.first()), every controller, observer and backend repeats a fresh one's run bit for
+    bit, on a hard case (rail start, dry friction, 1.5x masses, a gust, noise)."""
     kwargs = dict(initial_state=HARD_START, duration=5, params=HARD_PLANT, disturbance=HARD_GUST, seed=7,
                   noise_snr_db=40 if options.get("observer") else None)
     c = controllers.make(name, **options)
@@ -31,12 +34,6 @@ def test_reset_behaves_like_a_fresh_controller(name, options):
     np.testing.assert_array_equal(fresh.u, a.u)
 
 
-def _stress_starts(n_random: int, n_rails: int, seed: int = 2026) -> np.ndarray:
-    from pdip_mj.scenarios import stress_starts
-
-    return stress_starts(n_random, n_rails, seed)
-
-
 def _fallbacks_and_agreement(starts, duration=3.0):
     """Closed loop with the exact backend; at every step the OSQP backend solves the same QP (same x̃ and
     u(k−1)).  Returns (exact fallbacks, steps, worst |Δu_exact − Δu_osqp| over balanced steps both solved)."""
@@ -45,7 +42,7 @@ def _fallbacks_and_agreement(starts, duration=3.0):
     for x0 in starts:
         tight = {"eps_abs": 1e-8, "eps_rel": 1e-8, "max_iter": 20000}
         exact, reference = controllers.make("ofmpc"), controllers.make("ofmpc", solver="osqp", solver_settings=tight)
-        env = pdip_mj.runner.environment(x0, duration)
+        env = pdip_mj.load(task_kwargs={"initial_state": x0, "time_limit": duration})
         ts = env.reset()
         while not ts.last():
             u_prev = exact.u_prev.copy()
@@ -65,17 +62,17 @@ def _fallbacks_and_agreement(starts, duration=3.0):
 
 def test_exact_backend_never_falls_back_and_agrees_with_osqp():
     """A quick version of the slow floor below: 40 random and 20 rail starts."""
-    fallbacks, steps, worst = _fallbacks_and_agreement(_stress_starts(40, 20, seed=1))
+    fallbacks, steps, worst = _fallbacks_and_agreement(stress_starts(40, 20, seed=1))
     assert fallbacks == 0 and steps == 60 * 60
     assert worst <= 1e-6, worst  # measured ~8e-7 at OSQP's tight tolerances 1e-8
 
 
 @pytest.mark.slow
 def test_exact_backend_never_falls_back_over_500_random_and_120_rail_starts():
-    """Issue 9's floor: 0 fallbacks; Δu within 1e-6 of OSQP (tight) at every balanced step both solved.
+    """The floor: 0 fallbacks; Δu within 1e-6 of OSQP (tight) at every balanced step both solved.
     OSQP itself, at its defaults, falls back on 7078 of these 30000 random-start steps and 1515 of 7200
     rail steps (`bench/bench_solvers.py`)."""
-    fallbacks, steps, worst = _fallbacks_and_agreement(_stress_starts(500, 120))
+    fallbacks, steps, worst = _fallbacks_and_agreement(stress_starts(500, 120))
     assert fallbacks == 0 and steps == 620 * 60
     assert worst <= 1e-6, worst
 
@@ -85,7 +82,7 @@ def test_backends_agree_along_the_paper_runs(x0):
     """Δu of the exact and the OSQP backend agree to 1e-9 at every step of the paper's runs (OSQP's active
     set is certified there on every step)."""
     exact, reference = controllers.make("ofmpc"), controllers.make("ofmpc", solver="osqp")
-    env = pdip_mj.runner.environment(x0, 10.0)
+    env = pdip_mj.load(task_kwargs={"initial_state": x0, "time_limit": 10.0})
     ts, worst = env.reset(), 0.0
     while not ts.last():
         u_prev = exact.u_prev.copy()
@@ -100,7 +97,7 @@ def test_backends_agree_along_the_paper_runs(x0):
 
 @pytest.mark.parametrize("N, Nu", [(50, 10), (100, 20)])
 def test_long_horizons_settle_with_the_default_backend(N, Nu):
-    """N = 50 and 100 settle from x̿ before 5 s with 0 fallbacks; the paper's law would be ill-conditioned
+    """N = 50 and 100 settle from x̿ within 5 s with 0 fallbacks; the paper's law would be ill-conditioned
     there (condition 4.8e10 at N = 50, refused at N = 100), so the default switches to the LQR tail and says so."""
     with pytest.warns(UserWarning, match="pre-stabilised"):
         c = controllers.make("ofmpc", N=N, Nu=Nu)
@@ -119,9 +116,7 @@ def test_the_paper_horizons_keep_the_paper_law():
 
 @pytest.mark.parametrize("Ts", [0.005, 0.01, 0.1, 0.2])
 def test_a_reasonable_sampling_period_gives_a_stable_design(Ts):
-    """Ts = 0.01 used to fail ("Riccati recursion gain did not converge in 500 iterations")."""
-    from pdip_mj.controllers import design
-
+    """The Riccati recursion converges at short periods as at long ones (Ts = 0.005 s takes ~1500 steps)."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         c = controllers.make("ofmpc", Ts=Ts)
@@ -130,32 +125,10 @@ def test_a_reasonable_sampling_period_gives_a_stable_design(Ts):
     assert design.spectral_radius(design.velocity_closed_loop(c.plant, c.K_mpc)) < 1
 
 
-@pytest.mark.parametrize("options, match", [
-    ({"Q": np.eye(3)}, "Q must be 4x4"),
-    ({"Q": np.diag([1, 1, 1, np.nan])}, "Q must be finite"),
-    ({"Q": np.diag([1, 1, 1, -1])}, "Q must be positive semi-definite"),
-    ({"Q": [[1, 1, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]}, "Q must be symmetric"),
-    ({"R": np.zeros((2, 2))}, "R must be positive definite"),
-    ({"R": 0.05}, "R must be 2x2"),
-    ({"soft_penalty": np.inf}, "soft_penalty must be finite"),
-    ({"slack_weight": np.inf}, "slack_weight must be finite"),
-    ({"N": 0}, "N must be an integer >= 1"),
-    ({"N": 10.0}, "N must be an integer"),
-    ({"Nu": "3"}, "Nu must be an integer"),
-    ({"solver": "gurobi"}, "solver must be one of"),
-    ({"tail": "mpc"}, "tail must be"),
-    ({"observer": "disturbance", "observer_options": {"Qd": -1}}, "Qd must be > 0"),
-    ({"observer": "kalman", "observer_options": {"Qd": 1.0}}, "takes no option"),
-])
-def test_options_are_checked(options, match):
-    with pytest.raises(InputError, match=match):
-        controllers.make("ofmpc", **options)
-
-
 @pytest.mark.parametrize("solver", ["exact", "osqp"])
 def test_an_estimate_beyond_the_solvers_range_is_a_fallback_not_a_stale_plan(solver):
-    """A state estimate of ~1e30 made OSQP reject its update (it prints an error and keeps its old data) while
-    the controller reported "solved" and applied the previous plan; now it is a recorded fallback."""
+    """A state estimate of ~1e30 is a recorded fallback, not a solve: OSQP would reject the update (it prints an
+    error and keeps its old data), and a controller that reported "solved" would apply the previous plan."""
 
     class Step:
         def __init__(self, x, first=False):
