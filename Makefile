@@ -33,8 +33,11 @@ test: $(STAMP)
 test-slow: $(STAMP)
 	$(PY) -m pytest -m slow
 
+# ruff, and mypy on the package as it installs: .ci/typecheck.py checks controllers/ as pdip_mj.controllers and
+# models/ as pdip_mj.models (pyproject's package-dir), which plain `mypy -p pdip_mj` cannot see.  Both always
+# run, so one `make lint` lists every finding; it fails if either does.
 lint: $(STAMP)
-	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff check .; ruff=$$?; $(PY) .ci/typecheck.py && exit $$ruff
 
 clean:
 	rm -rf $(VENV) build dist *.egg-info

@@ -13,12 +13,14 @@ import numbers
 
 import numpy as np
 
+__all__ = ["InputError", "integer", "real", "vector"]
+
 
 class InputError(ValueError):
     """An input the package cannot accept; the message names the input and says what it takes."""
 
 
-def real(name: str, value, *, low: float | None = None, high: float | None = None, strict_low: bool = False,
+def real(name: str, value: object, *, low: float | None = None, high: float | None = None, strict_low: bool = False,
          unit: str = "") -> float:
     """``value`` as a finite float in [low, high] (``strict_low``: > low), else an `InputError`.
 
@@ -36,7 +38,7 @@ def real(name: str, value, *, low: float | None = None, high: float | None = Non
     return result
 
 
-def integer(name: str, value, *, low: int | None = None) -> int:
+def integer(name: str, value: object, *, low: int | None = None) -> int:
     """``value`` as an int (an integral number, not a bool or string) >= low, else an `InputError`."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
         raise InputError(f"{name} must be an integer, got {value!r}")
@@ -45,7 +47,7 @@ def integer(name: str, value, *, low: int | None = None) -> int:
     return int(value)
 
 
-def vector(name: str, value, size: int, what: str) -> np.ndarray:
+def vector(name: str, value: object, size: int, what: str) -> np.ndarray:
     """``value`` as a flat float array of ``size`` finite numbers, else an `InputError` saying ``what`` it holds."""
     try:
         array = np.array(value, dtype=float)

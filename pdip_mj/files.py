@@ -1,14 +1,17 @@
-"""Output folders: checked writable before any work starts, so a run never ends unable to save."""
+"""Output folders: checked writable as the first step of any work, so a run never ends unable to save."""
 
 from __future__ import annotations
 
+import os
 import pathlib
 import tempfile
 
 from pdip_mj.errors import InputError
 
+__all__ = ["check_writable_dir", "writable_dir"]
 
-def check_writable_dir(path) -> pathlib.Path:
+
+def check_writable_dir(path: str | os.PathLike[str]) -> pathlib.Path:
     """``path`` as a folder that exists and is writable, or could be created; nothing is created here."""
     out = pathlib.Path(path)
     existing = next((p for p in (out, *out.parents) if p.exists()), pathlib.Path("."))
@@ -22,7 +25,7 @@ def check_writable_dir(path) -> pathlib.Path:
     return out
 
 
-def writable_dir(path) -> pathlib.Path:
+def writable_dir(path: str | os.PathLike[str]) -> pathlib.Path:
     """``path`` as a folder, created if needed and checked writable."""
     out = check_writable_dir(path)
     try:

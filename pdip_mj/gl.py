@@ -1,4 +1,4 @@
-"""Off-screen OpenGL for rendering, chosen before ``mujoco`` or ``dm_control`` is imported.
+"""Off-screen OpenGL for rendering, chosen ahead of the first import of ``mujoco`` or ``dm_control``.
 
 The choice never overrides the user's and never disturbs another GL user in the process:
 
@@ -25,6 +25,8 @@ import importlib
 import os
 import sys
 
+__all__ = ["PACKAGES", "RenderingUnavailable", "configure", "problem", "requested", "unavailable"]
+
 #: Debian/Ubuntu packages that provide each backend.
 PACKAGES = {"egl": "libegl1 libgl1-mesa-dri", "osmesa": "libosmesa6"}
 
@@ -37,7 +39,7 @@ class RenderingUnavailable(RuntimeError):
 
 #: Why no backend is usable in this process (None: not known to be broken).
 problem: str | None = None
-#: What the user set ``MUJOCO_GL`` to before the package chose (None: unset).
+#: What the user set ``MUJOCO_GL`` to, as `configure` found it (None: unset).
 requested: str | None = None
 
 
@@ -83,9 +85,11 @@ def _rebind_mujoco(backend: str) -> None:
     try:
         context = importlib.import_module(f"mujoco.{backend}").GLContext
     except ImportError as error:  # PyOpenGL already bound to another platform
-        problem = (f"mujoco was imported before pdip_mj with MUJOCO_GL unset, and {backend} cannot be bound now "
-                   f"({error}); set MUJOCO_GL={backend} in the environment")
+        problem = (f"mujoco was imported ahead of pdip_mj with MUJOCO_GL unset, and {backend} cannot be bound in "
+                   f"this process ({error}); set MUJOCO_GL={backend} in the environment")
         return
+    # Imported here, never at the top: this module must run ahead of mujoco's import, which fixes its GL backend
+    # (configure calls this only with mujoco already imported).
     import mujoco
     from mujoco.rendering.classic import gl_context
 

@@ -28,17 +28,19 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.linalg
+from numpy.typing import ArrayLike
 
-from pdip_mj.params import Params
+from pdip_mj.params import Params, as_params
 
+__all__ = ["GEOMETRIES", "H", "coriolis_matrix", "discretize", "dynamics", "energy", "friction_matrix", "jacobian",
+           "linearize", "mass_matrix", "potential", "qacc", "spring_length", "stiffness_jacobian",
+           "stiffness_vector"]
+
+#: The ``geometry`` names: ``exact``, the 3-D length MuJoCo's tendon measures, and ``paper``, the paper's planar form.
 GEOMETRIES = ("exact", "paper")
 
 #: H of eq. (17): u1 pushes cart 1, u2 pushes cart 2.
 H = np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 1.0], [0.0, 0.0]])
-
-
-def _params(params: Params | None) -> Params:
-    return Params() if params is None else params
 
 
 def _check_geometry(geometry: str) -> bool:
@@ -48,20 +50,21 @@ def _check_geometry(geometry: str) -> bool:
     return geometry == "exact"
 
 
-def _vec(name: str, value, n: int) -> np.ndarray:
+def _vec(name: str, value: ArrayLike, n: int) -> np.ndarray:
     array = np.asarray(value, dtype=float)
     if array.shape != (n,):
         raise ValueError(f"{name} must have shape ({n},), got {array.shape}")
     return array
 
 
-def mass_matrix(q, params: Params | None = None) -> np.ndarray:
+def mass_matrix(q: ArrayLike, params: Params | None = None) -> np.ndarray:
     """M(q) of eq. (17), 4×4, kg and kg·m."""
-    p = _params(params)
+    p = as_params(params)
     x1, t1, x2, t2 = _vec("q", q, 4)
     M = np.zeros((4, 4))
     for i, (Mc, m, l, J, t) in enumerate(((p.M1, p.m1, p.l1, p.J1, t1), (p.M2, p.m2, p.l2, p.J2, t2))):
         k = 2 * i
+        assert J is not None  # Params fills in J1, J2
         M[k, k] = Mc + m
         M[k, k + 1] = M[k + 1, k] = -m * l * np.cos(t)
         M[k + 1, k + 1] = J + m * l**2
@@ -70,13 +73,13 @@ def mass_matrix(q, params: Params | None = None) -> np.ndarray:
 
 def friction_matrix(params: Params | None = None) -> np.ndarray:
     """D = diag(μ1, v1, μ2, v2): the viscous friction of eq. (10), the constant part of C."""
-    p = _params(params)
+    p = as_params(params)
     return np.diag([p.mu1, p.v1, p.mu2, p.v2])
 
 
-def coriolis_matrix(q, qdot, params: Params | None = None) -> np.ndarray:
+def coriolis_matrix(q: ArrayLike, qdot: ArrayLike, params: Params | None = None) -> np.ndarray:
     """C(q, q̇) of eq. (17): friction on the diagonal, ``m_j l_j θ̇_j sin θ_j`` coupling θ̇_j into cart j."""
-    p = _params(params)
+    p = as_params(params)
     _, t1, _, t2 = _vec("q", q, 4)
     _, w1, _, w2 = _vec("qdot", qdot, 4)
     C = friction_matrix(p)
@@ -85,7 +88,7 @@ def coriolis_matrix(q, qdot, params: Params | None = None) -> np.ndarray:
     return C
 
 
-def _spring(q, p: Params, exact: bool):
+def _spring(q: np.ndarray, p: Params, exact: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The spring vector r = B − A, its Jacobian ∂r/∂q (3×4) and second derivatives ∂²r_i/∂q² (3×4×4)."""
     x1, t1, x2, t2 = q
     s1, c1, s2, c2 = np.sin(t1), np.cos(t1), np.sin(t2), np.cos(t2)
@@ -101,23 +104,23 @@ def _spring(q, p: Params, exact: bool):
     return r, Jr, Hr
 
 
-def spring_length(q, params: Params | None = None, geometry: str = "exact") -> float:
+def spring_length(q: ArrayLike, params: Params | None = None, geometry: str = "exact") -> float:
     """l_d, the distance from A to B, m."""
-    r, _, _ = _spring(_vec("q", q, 4), _params(params), _check_geometry(geometry))
+    r, _, _ = _spring(_vec("q", q, 4), as_params(params), _check_geometry(geometry))
     return float(np.linalg.norm(r))
 
 
-def potential(q, params: Params | None = None, geometry: str = "exact") -> float:
+def potential(q: ArrayLike, params: Params | None = None, geometry: str = "exact") -> float:
     """V(q) = Σ m_j g l_j cos θ_j + ½ k_s (l_d − l_o)², J (zero height at the pivots)."""
-    p = _params(params)
+    p = as_params(params)
     q = _vec("q", q, 4)
     stretch = spring_length(q, p, geometry) - p.lo
     return p.m1 * p.g * p.l1 * np.cos(q[1]) + p.m2 * p.g * p.l2 * np.cos(q[3]) + 0.5 * p.ks * stretch**2
 
 
-def stiffness_vector(q, params: Params | None = None, geometry: str = "exact") -> np.ndarray:
+def stiffness_vector(q: ArrayLike, params: Params | None = None, geometry: str = "exact") -> np.ndarray:
     """K(q) = ∂V/∂q of eq. (17): ``k_s (1 − l_o/l_d) (∂r/∂q)ᵀ r`` plus gravity ``−m_j g l_j sin θ_j``."""
-    p = _params(params)
+    p = as_params(params)
     q = _vec("q", q, 4)
     r, Jr, _ = _spring(q, p, _check_geometry(geometry))
     K = p.ks * (1.0 - p.lo / np.linalg.norm(r)) * (Jr.T @ r)
@@ -126,9 +129,9 @@ def stiffness_vector(q, params: Params | None = None, geometry: str = "exact") -
     return K
 
 
-def stiffness_jacobian(q, params: Params | None = None, geometry: str = "exact") -> np.ndarray:
+def stiffness_jacobian(q: ArrayLike, params: Params | None = None, geometry: str = "exact") -> np.ndarray:
     r"""∂K/∂q = ∂²V/∂q², analytic:  ``k_s[(1 − l_o/l_d)(JᵀJ + Σ r_i ∇²r_i) + l_o/l_d³ (Jᵀr)(Jᵀr)ᵀ]`` + gravity."""
-    p = _params(params)
+    p = as_params(params)
     q = _vec("q", q, 4)
     r, Jr, Hr = _spring(q, p, _check_geometry(geometry))
     L = np.linalg.norm(r)
@@ -139,22 +142,23 @@ def stiffness_jacobian(q, params: Params | None = None, geometry: str = "exact")
     return dK
 
 
-def qacc(q, qdot, u, params: Params | None = None, geometry: str = "exact") -> np.ndarray:
+def qacc(q: ArrayLike, qdot: ArrayLike, u: ArrayLike, params: Params | None = None,
+         geometry: str = "exact") -> np.ndarray:
     """q̈ = M(q)⁻¹ (H u − C(q, q̇) q̇ − K(q)) for cart forces ``u`` (N): eq. (18)."""
-    p = _params(params)
+    p = as_params(params)
     q, qdot, u = _vec("q", q, 4), _vec("qdot", qdot, 4), _vec("u", u, 2)
     rhs = H @ u - coriolis_matrix(q, qdot, p) @ qdot - stiffness_vector(q, p, geometry)
     return np.linalg.solve(mass_matrix(q, p), rhs)
 
 
-def energy(q, qdot, params: Params | None = None, geometry: str = "exact") -> float:
+def energy(q: ArrayLike, qdot: ArrayLike, params: Params | None = None, geometry: str = "exact") -> float:
     """Total energy T + V = ½ q̇ᵀ M(q) q̇ + V(q), J."""
-    p = _params(params)
+    p = as_params(params)
     qdot = _vec("qdot", qdot, 4)
     return 0.5 * qdot @ mass_matrix(q, p) @ qdot + potential(q, p, geometry)
 
 
-def dynamics(x, u, params: Params | None = None, geometry: str = "exact") -> np.ndarray:
+def dynamics(x: ArrayLike, u: ArrayLike, params: Params | None = None, geometry: str = "exact") -> np.ndarray:
     """ẋ = g(x, u) for the state x = [q, q̇] (eq. 18)."""
     x = _vec("x", x, 8)
     return np.concatenate([x[4:], qacc(x[:4], x[4:], u, params, geometry)])
@@ -169,7 +173,7 @@ def linearize(params: Params | None = None, geometry: str = "exact") -> tuple[np
     with the analytic ∂K/∂q; the centripetal terms are quadratic in q̇ and vanish.  (The paper prints
     ``−M(0)⁻¹H`` but its numbers are ``+M(0)⁻¹H``, ERRATA 7.)
     """
-    p = _params(params)
+    p = as_params(params)
     q0 = np.zeros(4)
     Minv = np.linalg.inv(mass_matrix(q0, p))
     A = np.zeros((8, 8))
@@ -180,7 +184,8 @@ def linearize(params: Params | None = None, geometry: str = "exact") -> tuple[np
     return A, B
 
 
-def jacobian(x, u, params: Params | None = None, geometry: str = "exact") -> tuple[np.ndarray, np.ndarray]:
+def jacobian(x: ArrayLike, u: ArrayLike, params: Params | None = None,
+             geometry: str = "exact") -> tuple[np.ndarray, np.ndarray]:
     r"""Continuous-time (A, B) = (∂g/∂x, ∂g/∂u) of ẋ = g(x, u) at any state x = [q, q̇] and input u, analytic.
 
     With q̈ = M(q)⁻¹ r, r = H u − C(q, q̇) q̇ − K(q):
@@ -193,7 +198,7 @@ def jacobian(x, u, params: Params | None = None, geometry: str = "exact") -> tup
     where M depends on θ_j only (∂M_{x_j θ_j}/∂θ_j = m_j l_j sin θ_j) and C q̇ adds
     m_j l_j θ̇_j² sin θ_j to cart j's row.  At x = 0, u = 0 it is `linearize`.
     """
-    p = _params(params)
+    p = as_params(params)
     x, u = _vec("x", x, 8), _vec("u", u, 2)
     q, qdot = x[:4], x[4:]
     M = mass_matrix(q, p)
@@ -215,7 +220,7 @@ def jacobian(x, u, params: Params | None = None, geometry: str = "exact") -> tup
     return A, B
 
 
-def discretize(A, B, Ts: float) -> tuple[np.ndarray, np.ndarray]:
+def discretize(A: ArrayLike, B: ArrayLike, Ts: float) -> tuple[np.ndarray, np.ndarray]:
     r"""Zero-order-hold discretisation: ``A_d = e^{A T_s}``, ``B_d = ∫₀^{T_s} e^{A τ} dτ B``."""
     A, B = np.asarray(A, dtype=float), np.asarray(B, dtype=float)
     n, m = B.shape

@@ -16,17 +16,20 @@ from __future__ import annotations
 import copy
 import functools
 import importlib.resources
+import os
 import pathlib
 import xml.etree.ElementTree as ET
 
 import mujoco
 import numpy as np
+from numpy.typing import ArrayLike
 
 from pdip_mj.errors import InputError
-from pdip_mj.params import ACTUATORS, CONTROL_TIMESTEP, OUTPUTS, Params, as_params
+from pdip_mj.params import ACTUATORS, OUTPUTS, PHYSICS_TIMESTEP, Params, as_params
 
-#: Physics step, s: 20 steps per control period.  See the README ("Integrator and timestep").
-PHYSICS_TIMESTEP = 0.0025
+__all__ = ["CAMERA_AIM_DROP", "CAMERA_TARGET", "CAMERAS", "COLOURS", "INTEGRATOR", "PIVOT_HEIGHT", "build_model",
+           "build_spec", "export", "model_path", "source_model_path", "to_xml"]
+
 #: Runge-Kutta 4: ~1e-9 from the exact trajectory at this step, where Euler/implicitfast at 1 ms are ~6e-3 off.
 INTEGRATOR = mujoco.mjtIntegrator.mjINT_RK4
 #: Height of the pivots above the floor, m (room for a pendulum hanging down).
@@ -46,6 +49,7 @@ CAMERA_AIM_DROP = {"fixed": -0.12, "track": 0.0}
 
 _CART_SIZE = (0.08, 0.045, 0.03)  # half-extents of a cart box, m
 _ROD_RADIUS = 0.012
+#: RGBA of each part of the scene.
 COLOURS = {
     "floor": (0.82, 0.84, 0.86, 1),
     "backdrop": (0.93, 0.94, 0.96, 1),
@@ -57,11 +61,6 @@ COLOURS = {
     "pole2": (0.98, 0.70, 0.20, 1),
     "spring": (0.15, 0.65, 0.30, 1),
 }
-
-#: Physics steps per control step T_s.
-SUBSTEPS = int(round(CONTROL_TIMESTEP / PHYSICS_TIMESTEP))
-if SUBSTEPS * PHYSICS_TIMESTEP != CONTROL_TIMESTEP:
-    raise AssertionError("CONTROL_TIMESTEP must be an integer multiple of PHYSICS_TIMESTEP")
 
 
 def model_path() -> pathlib.Path:
@@ -143,7 +142,9 @@ def to_xml(params: Params | None = None) -> str:
     spec = build_spec(params)
     model = _compile(spec)
     root = ET.fromstring(spec.to_xml(), ET.XMLParser(target=ET.TreeBuilder(insert_comments=True)))
-    _full_precision(root.find("option"), {"timestep": [model.opt.timestep], "gravity": model.opt.gravity})
+    option = root.find("option")
+    if option is not None:  # absent only if every option were MuJoCo's default, and so not printed
+        _full_precision(option, {"timestep": [model.opt.timestep], "gravity": model.opt.gravity})
     parents = {child: parent for parent in root.iter() for child in parent}
     for element in root.iter():
         if element.tag not in _XML_FIELDS:
@@ -160,7 +161,7 @@ def to_xml(params: Params | None = None) -> str:
     return ET.tostring(root, encoding="unicode") + "\n"
 
 
-def _full_precision(element: ET.Element, values: dict) -> None:
+def _full_precision(element: ET.Element, values: dict[str, ArrayLike]) -> None:
     """Rewrite each attribute of ``values`` that ``element`` has, keeping as many numbers as it printed."""
     for attribute, value in values.items():
         printed = element.get(attribute)
@@ -181,7 +182,7 @@ def source_model_path() -> pathlib.Path | None:
     return path if (path.parents[1] / "pyproject.toml").is_file() and path.parent.name == "models" else None
 
 
-def export(path=None) -> pathlib.Path:
+def export(path: str | os.PathLike[str] | None = None) -> pathlib.Path:
     """Write the default model's MJCF to ``path`` and return its path.
 
     Without ``path``, it regenerates ``models/pdip.xml`` of a source checkout; an installed package is never
@@ -260,13 +261,13 @@ def _add_cart_and_pendulum(spec: mujoco.MjSpec, p: Params, j: int, y: float) -> 
     pole.add_site(name="AB"[j - 1], pos=[0, 0, p.h], size=[0.018, 0.005, 0.005], rgba=COLOURS["spring"])
 
 
-def _orbit(target, distance: float, azimuth: float, elevation: float) -> np.ndarray:
+def _orbit(target: ArrayLike, distance: float, azimuth: float, elevation: float) -> np.ndarray:
     """Eye position ``distance`` from ``target`` at ``azimuth``, ``elevation`` (degrees, see `CAMERAS`)."""
     az, el = np.radians(azimuth), np.radians(elevation)
     return np.add(target, distance * np.array([np.sin(az) * np.cos(el), -np.cos(az) * np.cos(el), np.sin(el)]))
 
 
-def _look_at(eye, target) -> np.ndarray:
+def _look_at(eye: ArrayLike, target: ArrayLike) -> np.ndarray:
     """Orientation quaternion of a camera at ``eye`` looking at ``target``, +z up in the image."""
     forward = np.subtract(target, eye, dtype=float)
     forward /= np.linalg.norm(forward)

@@ -1,4 +1,4 @@
-"""Numbers as printed in the paper, kept only to compare against (never used to build anything).
+"""Numbers as printed in the paper, to compare against: the model and the controllers are never built from them.
 
 Rows of the printed A that multiply q̈ = [ẍ1, θ̈1, ẍ2, θ̈2], columns [x1 θ1 x2 θ2 ẋ1 θ̇1 ẋ2 θ̇2] (the
 printed A has 7 rows, lacking the θ̇2 identity row: ERRATA 7); the printed B's lower block; the printed
@@ -6,6 +6,8 @@ Kalman gain L of eq. (25), 8×4; and the Section IV initial states x̄ and x̿.
 """
 
 import numpy as np
+
+__all__ = ["A_ACCEL", "B_ACCEL", "L_KALMAN", "X_BAR", "X_BARBAR"]
 
 A_ACCEL = np.array([
     [-0.21, 0.48, 0.21, -0.085, -0.0013, -0.0013, 0, 0],

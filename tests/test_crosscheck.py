@@ -1,4 +1,4 @@
-"""MuJoCo against the analytic Lagrangian and the paper's printed numbers (issue: cross-check tests 1–6)."""
+"""MuJoCo against the analytic Lagrangian and the paper's printed numbers: cross-checks 1–6, numbered below."""
 
 import mujoco
 import numpy as np
@@ -113,15 +113,13 @@ def test_paper_geometry_against_exact():
 
 
 def test_jacobian_at_any_state_matches_mujoco_finite_differences():
-    """lagrangian.jacobian(x, u), analytic, against central differences of MuJoCo's q̈ at 20 states far from
-    the upright (|x| ≤ 0.8 m, |θ| ≤ 0.5 rad, |q̇| ≤ 2, |u| ≤ 5 N).  Measured: 4.7e-10 relative (A), 2e-8 (B),
-    the differences' truncation and round-off; bound 1e-7.  The upright linearisation is far off there."""
-    rng = np.random.default_rng(0)
+    """lagrangian.jacobian(x, u), analytic, against central differences of MuJoCo's q̈ at 20 states and inputs
+    far from the upright, in `checks.CHECK_BOX`.  Measured: 2.1e-10 relative (A), 2.7e-8 (B), the differences'
+    truncation and round-off; bound 1e-7.  The upright linearisation is far off there."""
     A0, _ = lagrangian.linearize()
     far = 0.0
-    for _ in range(20):
-        x = rng.uniform(-1, 1, 8) * [0.8, 0.5, 0.8, 0.5, 2, 2, 2, 2]
-        u = rng.uniform(-5, 5, 2)
+    for q, qdot, u in zip(*checks.sample(np.random.default_rng(0), 20, **checks.CHECK_BOX)):
+        x = np.concatenate([q, qdot])
         A, B = lagrangian.jacobian(x, u)
         A_fd, B_fd = checks.mujoco_linearization(x0=x, u0=u)
         scale = max(1.0, np.abs(A_fd).max())
@@ -130,3 +128,11 @@ def test_jacobian_at_any_state_matches_mujoco_finite_differences():
         far = max(far, np.abs(A0 - A_fd).max() / scale)
     assert far > 1e-2  # the check can tell a wrong Jacobian from the right one
     np.testing.assert_allclose(lagrangian.jacobian(np.zeros(8), np.zeros(2))[0], A0, atol=1e-14)
+
+
+def test_describe_box_is_the_text_of_the_box():
+    """`checks.describe_box` renders the boxes the checks sample, as ``pdip-mj check-model`` prints them."""
+    assert checks.describe_box() == "|x| <= 0.8 m, |theta| <= 0.5 rad, |qdot| <= 2, |u| <= 5 N"
+    assert checks.describe_box(checks.CHECK_BOX) == checks.describe_box()
+    assert checks.describe_box(checks.NEAR_UPRIGHT) == "|x| <= 0.05 m, |theta| <= 0.05 rad, qdot = 0, u = 0 N"
+    assert checks.describe_box({"x": 0.3, "theta": 0.2}) == "|x| <= 0.3 m, |theta| <= 0.2 rad"

@@ -32,7 +32,7 @@ def _python(code: str, **env_changes) -> subprocess.CompletedProcess:
 def test_backend_choice(monkeypatch, requested, egl, osmesa, chosen):
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
-    monkeypatch.delitem(sys.modules, "dm_control.mujoco")  # as before dm_control is imported
+    monkeypatch.delitem(sys.modules, "dm_control.mujoco")  # as if dm_control were not imported yet
     monkeypatch.setattr(gl, "_PROBES", {"egl": lambda: egl, "osmesa": lambda: osmesa})
     monkeypatch.setattr(gl, "_rebind_mujoco", lambda backend: None)  # this process's mujoco stays as it is
     for name in ("problem", "requested"):
@@ -61,7 +61,7 @@ def test_a_failed_probe_leaves_an_imported_dm_control_alone(monkeypatch):
 
 
 def test_importing_mujoco_first_still_renders_headless():
-    """``import mujoco`` before ``pdip_mj`` (isort order) binds mujoco to GLFW; the package re-binds it."""
+    """``import mujoco`` ahead of ``pdip_mj`` (isort order) binds mujoco to GLFW; the package re-binds it."""
     code = ("import mujoco, pdip_mj; r = mujoco.Renderer(pdip_mj.build_model(), 48, 64); d = mujoco.MjData(r.model); "
             "mujoco.mj_forward(r.model, d); r.update_scene(d, 'fixed'); print(r.render().mean())")
     env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}

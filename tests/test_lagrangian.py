@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import scipy.integrate
 
-from pdip_mj import Params, lagrangian
+from pdip_mj import InputError, Params, lagrangian
 from pdip_mj.checks import CHECK_BOX, sample
 
 STATES = list(zip(*sample(np.random.default_rng(3), 20, **CHECK_BOX)))
@@ -85,3 +85,17 @@ def test_bad_arguments():
         lagrangian.qacc(np.zeros(4), np.zeros(4), np.zeros(2), geometry="planar")
     with pytest.raises(ValueError, match=r"u must have shape \(2,\)"):
         lagrangian.qacc(np.zeros(4), np.zeros(4), np.zeros(3))
+
+
+def test_params_are_normalised_by_as_params():
+    """Every function takes its plant as `pdip_mj.params.as_params` does: None is Table I, a `Params` is used as
+    given, anything else is an `InputError` naming ``params``."""
+    q = np.array([0.1, 0.2, -0.1, -0.3])
+    np.testing.assert_array_equal(lagrangian.mass_matrix(q, None), lagrangian.mass_matrix(q, Params()))
+    np.testing.assert_array_equal(lagrangian.linearize(None)[0], lagrangian.linearize(Params())[0])
+    heavy = Params(M1=2.0, ks=30.0)
+    assert lagrangian.mass_matrix(q, heavy)[0, 0] == pytest.approx(2.0 + heavy.m1)
+    for call in (lambda p: lagrangian.mass_matrix(q, p), lambda p: lagrangian.friction_matrix(p),
+                 lambda p: lagrangian.linearize(p), lambda p: lagrangian.energy(q, np.zeros(4), p)):
+        with pytest.raises(InputError, match="params must be a pdip_mj.Params, got str"):
+            call("table1")

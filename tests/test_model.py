@@ -127,7 +127,7 @@ def test_xml_loads_the_same_model_as_build_model(model):
             mujoco.mj_forward(m, d)
             qacc.append(d.qacc.copy())
         worst = max(worst, np.linalg.norm(qacc[1] - qacc[0]) / np.linalg.norm(qacc[0]))
-    assert worst <= 1e-12  # measured: 0 (bit-equal); the 6-digit file of before was 2.2e-7 off
+    assert worst <= 1e-12  # measured: 0 (bit-equal); MuJoCo's own 6-digit XML is 2.2e-7 off
 
 
 def test_pendulum_inertia_stays_valid_for_a_tiny_mass():

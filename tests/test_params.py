@@ -6,6 +6,7 @@ import re
 import pytest
 
 from pdip_mj import InputError, Params
+from pdip_mj.params import as_params
 
 
 def test_defaults_are_table_one():
@@ -64,3 +65,12 @@ def test_scaled_masses():
     p = Params().scaled_masses(1.2)
     assert (p.M1, p.m2) == pytest.approx((1.2 * 1.096, 1.2 * 0.109))
     assert p.J1 == pytest.approx(1.2 * Params().J1)
+
+
+def test_as_params_is_the_one_normaliser():
+    """None is Table I, a `Params` is itself, anything else an `InputError` with the name given."""
+    assert as_params(None) == Params()
+    p = Params(M1=2.0)
+    assert as_params(p) is p
+    with pytest.raises(InputError, match=r"plant must be a pdip_mj.Params, got list"):
+        as_params([1.096], name="plant")
