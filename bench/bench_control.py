@@ -1,13 +1,13 @@
 """Speed of the control loop, each number beside a reference measured in the same run (the machines are
 shared and noisy), variants interleaved.  Run: ``make bench`` or ``.venv/bin/python bench/bench_control.py``.
 
-Reference: the bare physics loop, ``mujoco.mj_step(model, data, nstep=20)`` once per control step for 10 s,
-the same model and integrator, which no closed loop can beat.  Floors (issue 9):
+Reference: the bare physics loop, ``mujoco.mj_step(model, data, nstep=T_s / 2.5 ms)`` once per control step
+for 10 s, the same model and integrator, which no closed loop can beat.  Floors:
 
 * ``pdip_mj.simulate``, 10 s OfMPC (exact backend) from x̿: ≤ 1.2× the reference;
 * stepping the dm_control environment by hand with the same controller: ≤ 1.5×;
 * a step or a gust disturbance: ≤ 1.1× the same run without one;
-* the whole OfMPC step: median ≤ 25 µs (exact), ≤ 60 µs (OSQP); p99 ≤ 5× the median; NMPC ≤ 1 ms (issue 11);
+* the whole OfMPC step: median ≤ 25 µs (exact), ≤ 60 µs (OSQP); p99 ≤ 5× the median; NMPC ≤ 1 ms;
 * ``controllers.make("ofmpc")`` ≤ 3 ms, ``pdip_mj.load()`` ≤ 4 ms.
 """
 
@@ -21,6 +21,7 @@ import numpy as np
 
 import pdip_mj
 from pdip_mj import Disturbance, controllers, paper
+from pdip_mj.params import control_substeps
 
 DURATION, REPEATS = 10.0, 7
 
@@ -30,8 +31,9 @@ def bare_physics() -> float:
     data = mujoco.MjData(model)
     data.qpos[:] = paper.X_BARBAR[:4]
     start = time.perf_counter()
+    substeps = control_substeps(pdip_mj.CONTROL_TIMESTEP)
     for _ in range(int(round(DURATION / pdip_mj.CONTROL_TIMESTEP))):
-        mujoco.mj_step(model, data, 20)
+        mujoco.mj_step(model, data, substeps)
     return time.perf_counter() - start
 
 

@@ -1,4 +1,4 @@
-"""Speed of headless video (issue floor: >= 40 frames/s end to end at 640x480 with the default settings).
+"""Speed of headless video (floor: >= 40 frames/s end to end at 640x480 with the default settings).
 
 Run: ``.venv/bin/python bench/bench_render.py``.  End to end = replay, render, overlay and H.264 encode of a
 10 s run (300 frames at 30 fps) by `pdip_mj.render.write_video`.  Beside it, measured in the same run on

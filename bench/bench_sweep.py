@@ -1,4 +1,4 @@
-"""Sweep throughput (issue 10 floors): runs per second with 1 and 2 workers, and one worker's cost per run
+"""Sweep throughput: runs per second with 1 and 2 workers, and one worker's cost per run
 against calling `pdip_mj.simulate` for the same runs.  Run: ``.venv/bin/python bench/bench_sweep.py``.
 
 The grid is θ1 × θ2 in ±0.3 rad, 15 × 15 = 225 runs of 8 s per controller (fallen runs stop early).
@@ -11,7 +11,6 @@ import time
 
 import pdip_mj
 from pdip_mj import controllers
-from pdip_mj.params import STATES
 from pdip_mj.sweep import Sweep
 
 AXES = ["theta1=-0.3:0.3:15", "theta2=-0.3:0.3:15"]
@@ -29,10 +28,11 @@ def sweep_seconds(name: str, jobs: int) -> float:
 
 def simulate_seconds(name: str) -> float:
     """The same runs as a user would write them: one simulate per run, a controller made for each."""
-    runs = Sweep.build(name, AXES, duration=8.0).runs()
+    rows = Sweep.build(name, AXES, duration=8.0).runs()
     start = time.perf_counter()
-    for run in runs:
-        pdip_mj.simulate(controllers.make(name), [run["state"][s] for s in STATES], 8.0, stop_on_fall=True)
+    for row in rows:
+        run = row["run"]
+        pdip_mj.simulate(controllers.make(name), run.initial_state, run.duration, stop_on_fall=True)
     return time.perf_counter() - start
 
 

@@ -14,10 +14,11 @@ from pdip_mj.disturbance import Disturbance  # noqa: E402
 from pdip_mj.errors import InputError  # noqa: E402
 from pdip_mj.model import build_model, build_spec, model_path  # noqa: E402
 from pdip_mj.params import CONTROL_TIMESTEP, Params  # noqa: E402
+from pdip_mj.run import Run  # noqa: E402
 from pdip_mj.runner import simulate  # noqa: E402
 from pdip_mj.task import SUITE, Physics, load  # noqa: E402
 from pdip_mj.trajectory import Trajectory  # noqa: E402
 
 __all__ = ["__version__", "CONTROL_TIMESTEP", "Disturbance", "InputError", "Params", "Physics", "SUITE",
-           "Trajectory", "build_model", "build_spec", "controllers", "lagrangian", "load", "model_path", "paper",
+           "Run", "Trajectory", "build_model", "build_spec", "controllers", "lagrangian", "load", "model_path", "paper",
            "render", "simulate"]

@@ -8,28 +8,44 @@ Anything else is a bug and keeps its traceback.
 from __future__ import annotations
 
 import argparse
+import ast
+import dataclasses
+import inspect
 import os
 import signal
 import sys
+from collections.abc import Iterable
+from types import FrameType
+from typing import Any, NoReturn
 
 import numpy as np
 
+from pdip_mj import checks, controllers, files, gl, lagrangian, paper, plots, render, scenarios
+from pdip_mj.controllers import design
+from pdip_mj.controllers import observer as observers
+from pdip_mj.controllers.observer import OBSERVERS
 from pdip_mj.errors import InputError
-from pdip_mj.params import DEFAULT_DURATION, STATES
+from pdip_mj.model import export
+from pdip_mj.params import STATES, Params
+from pdip_mj.run import Run
+from pdip_mj.runner import simulate
+from pdip_mj.sweep import BASE_RUN, Sweep
+from pdip_mj.task import SUITE
+from pdip_mj.trajectory import Trajectory
+from pdip_mj.version import __version__
+
+__all__ = ["build_parser", "main"]
 
 
-def _check_model(args) -> int:
-    from pdip_mj import checks, lagrangian
-    from pdip_mj.params import Params
-
+def _check_model(args: argparse.Namespace) -> int:
     heavy = Params().replace(M1=2.0, M2=1.5, ks=60.0)
     print("MuJoCo against the analytic Lagrangian (exact 3-D spring geometry), 200 random states")
-    print("  |x| <= 0.8 m, |theta| <= 0.5 rad, |qdot| <= 2, |u| <= 5 N")
+    print(f"  {checks.describe_box()}")
     print(f"  max relative qacc error, Table I params:          {checks.max_relative_qacc_error():.2e}")
     print(f"  max relative qacc error, heavy carts, ks = 60:    {checks.max_relative_qacc_error(heavy):.2e}")
     print("Paper spring geometry l_d = sqrt(d^2 + w^2) against the exact one (ERRATA 6), max relative qacc:")
-    print(f"  |x| <= 0.05 m, |theta| <= 0.05 rad:  {checks.paper_geometry_deviation(checks.NEAR_UPRIGHT):.2%}")
-    print(f"  |x| <= 0.3 m,  |theta| <= 0.2 rad:   {checks.paper_geometry_deviation(checks.FAR_FROM_UPRIGHT):.2%}")
+    for box in (checks.NEAR_UPRIGHT, checks.FAR_FROM_UPRIGHT):
+        print(f"  {checks.describe_box(box)}:  {checks.paper_geometry_deviation(box):.2%}")
     A, B = lagrangian.linearize()
     A_fd, B_fd = checks.mujoco_linearization()
     Ap, _ = lagrangian.linearize(geometry="paper")
@@ -53,8 +69,6 @@ def _check_model(args) -> int:
 
 def _print_kalman() -> None:
     """The steady-state Kalman gain (Q_n = I8, R_n = I4, T_s = 0.05 s) in both forms beside the printed L (25)."""
-    from pdip_mj import paper
-    from pdip_mj.controllers import design
 
     L_f, L_p, _ = design.kalman_gains(design.Plant.from_params())
     print("Kalman gain L (ERRATA 12), columns: filter form (used) | predictor form | printed (25), first column:")
@@ -79,7 +93,7 @@ def _size(text: str) -> tuple[int, int]:
     return width, height
 
 
-def _initial_state(values):
+def _initial_state(values: list[float] | None) -> np.ndarray | None:
     """4 positions (velocities zero) or the full 8-state."""
     if values is None:
         return None
@@ -90,11 +104,9 @@ def _initial_state(values):
     raise InputError(f"--initial-state takes 4 positions x1,θ1,x2,θ2 or 8 states, got {len(values)} values")
 
 
-def _options(pairs, flag: str) -> dict:
+def _options(pairs: Iterable[str] | None, flag: str) -> dict:
     """``["N=20", "terminal=output", "Q=[[...]]"]`` → {"N": 20, "terminal": "output", ...}: Python literals
     where the value is one (numbers, lists, None, True), else the text."""
-    import ast
-
     options = {}
     for pair in pairs or ():
         key, sep, text = pair.partition("=")
@@ -108,60 +120,54 @@ def _options(pairs, flag: str) -> dict:
     return options
 
 
-def _runs(args) -> tuple[list, str]:
-    """The (controller, simulate-kwargs) runs a `simulate` command asks for, each checked, and the plots' title."""
-    from pdip_mj import controllers, paper, runner, scenarios
-
+def _runs(args: argparse.Namespace) -> tuple[list[Run], str]:
+    """The runs a ``simulate`` or ``compare`` command asks for, each a checked `Run`, and the plots' title."""
     if args.scenario:
-        sc = scenarios.get(args.scenario)
-        kwargs = sc.run_kwargs()
-        name, observer, title = args.controller or sc.controller, args.observer or sc.observer, sc.description
-        if args.noise_snr is not None:
-            kwargs["noise_snr_db"] = args.noise_snr
+        base, title = scenarios.get(args.scenario), scenarios.DESCRIPTIONS[args.scenario]
     else:
-        kwargs = {"initial_state": paper.X_BARBAR, "duration": DEFAULT_DURATION, "noise_snr_db": args.noise_snr}
-        name, observer, title = args.controller or "ofmpc", args.observer, ""
-    if args.initial_state is not None:
-        kwargs["initial_state"] = _initial_state(args.initial_state)
-    if args.duration is not None:
-        kwargs["duration"] = args.duration
+        task = args.task or Run().task
+        base, title = Run(task=task, initial_state=tuple(paper.X_BARBAR) if task == "balance" else None), ""
+    changes: dict = {"seed": args.seed}
+    if args.task is not None:
+        changes["task"] = args.task
+    if args.observer is not None:
+        changes["observer"] = args.observer
+    if args.observer_option:
+        changes["observer_options"] = _options(args.observer_option, "--observer-option")
+    if args.noise_snr_db is not None:
+        changes.update(noise_snr_db=args.noise_snr_db, noise_std=None)
     if args.noise_std is not None:
-        kwargs["noise_std"] = args.noise_std
-    kwargs["seed"] = args.seed
-    runner.environment(**kwargs)  # every argument checked now, before any output exists
+        changes.update(noise_std=args.noise_std, noise_snr_db=None)
+    if args.initial_state is not None:
+        changes["initial_state"] = _initial_state(args.initial_state)
+    if args.duration is not None:
+        changes["duration"] = args.duration
+    name = args.controller or base.controller
     names = [name] + [c for c in (args.compare.split(",") if args.compare else []) if c != name]
-    options = _options(args.option, "--option")  # a plug-in need not take an observer
-    if observer is not None:
-        options["observer"] = observer
-    observer_options = _options(args.observer_option, "--observer-option")
-    if observer_options:
-        options["observer_options"] = observer_options
-    runs = [(controllers.make(n, **options), kwargs) for n in names]
-    return runs, title or f"{', '.join(names)} from x0 = {np.round(kwargs['initial_state'], 4).tolist()}"
+    options = _options(args.option, "--option")
+    runs = [base.replace(controller=n, options={**(base.options or {}), **options}, **changes) for n in names]
+    x0 = runs[0].initial_state
+    return runs, title or f"{', '.join(names)} from x0 = " + ("random" if x0 is None else str(np.round(x0, 4).tolist()))
 
 
-def _simulate(args) -> int:
-    from pdip_mj import files, plots
-    from pdip_mj.runner import simulate
-
+def _simulate(args: argparse.Namespace) -> int:
     runs, title = _runs(args)
-    out = files.check_writable_dir(args.out or f"out/{args.command}/{args.scenario or runs[0][0].name}")
+    policies = [run.make_controller() for run in runs]  # every option checked before any output exists
+    out = files.check_writable_dir(args.out or f"out/{args.command}/{args.scenario or runs[0].controller}")
     if args.video:  # settings and path checked before anything runs
-        from pdip_mj import render
-
         render.check_video_args(args.video, args.fps, args.size, args.camera, args.quality, args.poster,
-                                runs[0][1]["duration"])
+                                runs[0].duration)
     files.writable_dir(out)
     trajectories = []
-    for k, (controller, kwargs) in enumerate(runs):
-        tr = simulate(controller, progress=not args.quiet, info={"scenario": args.scenario}, **kwargs)
+    for k, (run, policy) in enumerate(zip(runs, policies)):
+        tr = simulate(run, progress=not args.quiet, policy=policy)
         paths = tr.save(out, "" if k == 0 else f"{tr.controller}_")
         trajectories.append(tr)
         print(f"{tr.label}: {_summary_line(tr.summary())}")
         print(f"  wrote {paths['trajectory']} and {paths['summary']}")
     if args.plot:
         figures = {"outputs.png": plots.plot_outputs, "control.png": plots.plot_controls}
-        if any(np.isfinite(tr.x_hat).all() and tr.info.get("observer") not in (None, "full") for tr in trajectories):
+        if any(np.isfinite(tr.x_hat).all() and tr.run.observer not in (None, "full") for tr in trajectories):
             figures["estimation.png"] = plots.plot_estimation_error
         for name, plot in figures.items():
             plot(trajectories, out / name, title)
@@ -171,9 +177,7 @@ def _simulate(args) -> int:
     return 0
 
 
-def _video(trajectories, args) -> int:
-    from pdip_mj import gl, render
-
+def _video(trajectories: list[Trajectory], args: argparse.Namespace) -> int:
     try:
         path = render.write_video(trajectories, args.video, args.fps, args.size, args.camera, args.quality,
                                   poster=args.poster, progress=not args.quiet)
@@ -198,7 +202,7 @@ def _summary_line(s: dict) -> str:
             f"fallbacks {s['fallback_count']}{diverged}")
 
 
-def _compare(args) -> int:
+def _compare(args: argparse.Namespace) -> int:
     names = [n for n in args.controllers.split(",") if n]
     if len(names) < 2:
         raise InputError(f"--controllers needs at least two comma-separated names, got {args.controllers!r}")
@@ -206,29 +210,22 @@ def _compare(args) -> int:
     return _simulate(args)
 
 
-def _scenarios(args) -> int:
-    from pdip_mj.scenarios import SCENARIOS
-
-    width = max(map(len, SCENARIOS))
+def _scenarios(args: argparse.Namespace) -> int:
+    width = max(map(len, scenarios.SCENARIOS))
     if not args.run_all:
-        for name, sc in SCENARIOS.items():
-            print(f"{name:<{width}}  {sc.description}")
+        for name in scenarios.SCENARIOS:
+            print(f"{name:<{width}}  {scenarios.DESCRIPTIONS[name]}")
         return 0
-    from pdip_mj import controllers
-    from pdip_mj.runner import simulate
-
-    for name, sc in SCENARIOS.items():
-        s = simulate(controllers.make(sc.controller, observer=sc.observer), **sc.run_kwargs()).summary()
-        print(f"{name:<{width}}  {_summary_line(s)}")
+    for name, run in scenarios.SCENARIOS.items():
+        print(f"{name:<{width}}  {_summary_line(simulate(run).summary())}")
     return 0
 
 
-def _sweep(args) -> int:
-    from pdip_mj.sweep import Sweep
-
-    sweep = Sweep.build(args.controllers, args.axis or (), args.param or (), args.duration,
-                        _initial_state(args.initial_state), args.observer, args.noise_snr, args.seed, args.samples,
-                        args.vary, args.spread)
+def _sweep(args: argparse.Namespace) -> int:
+    facts = {"task": args.task, "duration": args.duration, "initial_state": _initial_state(args.initial_state),
+             "observer": args.observer, "noise_snr_db": args.noise_snr_db, "seed": args.seed}
+    sweep = Sweep.build(args.controllers, args.axis or (), args.param or (), samples=args.samples, vary=args.vary,
+                        spread=args.spread, **facts)
     summary = sweep.run(args.out, jobs=args.jobs, scheduler=args.scheduler, progress=not args.quiet)
     for name, entry in summary["controllers"].items():
         area = f", area {entry['area_stabilised']:.4g} {entry['area_units']}" if "area_stabilised" in entry else ""
@@ -241,13 +238,8 @@ def _sweep(args) -> int:
 _OWN_FLAGS = ("params", "observer", "observer_options")
 
 
-def _controllers(args) -> int:
+def _controllers(args: argparse.Namespace) -> int:
     """Every registered controller with its options and defaults, and the observers with theirs."""
-    import inspect
-
-    from pdip_mj import controllers
-    from pdip_mj.controllers import observer as observers
-
     for name in controllers.available():
         summary, options = controllers.describe(name)
         print(f"{name}: {summary}")
@@ -256,24 +248,19 @@ def _controllers(args) -> int:
                 text = ("required" if default is inspect.Parameter.empty else
                         "built in" if default is None else repr(default))
                 print(f"    --option {option}=…  (default {text})")
-    print("observers (--observer NAME, --observer-option KEY=VALUE):")
-    defaults = {"kalman": "Qn=I8, Rn=I4", "disturbance": f"Qn=I8, Rn={observers.DisturbanceKalman.DEFAULT_RN}*I4, "
-                                                          f"Qd={observers.DisturbanceKalman.DEFAULT_QD:g}"}
+    print("observers (--observer NAME, --observer-option KEY=VALUE; a covariance c means c*I):")
     for name in observers.OBSERVERS:
-        print(f"    {name}: {defaults.get(name, 'no options')}")
+        options = observers.describe_observer(name)
+        print(f"    {name}: {', '.join(f'{k}={v:g}' for k, v in options.items()) or 'no options'}")
     return 0
 
 
-def _export_model(args) -> int:
-    from pdip_mj.model import export
-
+def _export_model(args: argparse.Namespace) -> int:
     print(f"wrote {export(args.out)}")
     return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from pdip_mj.version import __version__
-
     parser = argparse.ArgumentParser(prog="pdip-mj", description=__doc__.split("\n\n")[0],
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"pdip-mj {__version__}")
@@ -293,9 +280,6 @@ def build_parser() -> argparse.ArgumentParser:
     comp.add_argument("--controllers", required=True, help="comma-separated, e.g. ofmpc,lqr")
     _add_run_options(comp)
     comp.set_defaults(run=_compare)
-    from pdip_mj.controllers.observer import OBSERVERS
-    from pdip_mj.sweep import DEFAULT_VARY
-
     sw = sub.add_parser("sweep", help="map where each controller stabilises, over starts, parameters or samples",
                         description="Runs each controller over the grid of --axis (starts) and --param (plant), "
                                     "or --samples Monte-Carlo draws; writes results.csv, timings.csv, summary.json "
@@ -305,15 +289,21 @@ def build_parser() -> argparse.ArgumentParser:
                     help="a state axis, e.g. theta1=-0.3:0.3:13, or linked: x1,-x2=-0.1:0.1:21 (repeatable)")
     sw.add_argument("--param", action="append", metavar="NAME=START:STOP:COUNT",
                     help="a Params axis, e.g. M1=0.8:1.6:9 (repeatable)")
-    sw.add_argument("--samples", type=int, default=0, help="Monte-Carlo draws per grid point (default 0: none)")
-    sw.add_argument("--vary", default=",".join(DEFAULT_VARY),
+    defaults: dict[str, Any] = {f.name: f.default for f in dataclasses.fields(Sweep)}
+    sw.add_argument("--samples", type=int, default=defaults["samples"],
+                    help="Monte-Carlo draws per grid point (default %(default)s: none)")
+    sw.add_argument("--vary", default=",".join(defaults["vary"]),
                     help="parameters each sample scales by 1 + U(-spread, spread) (default %(default)s)")
-    sw.add_argument("--spread", type=float, default=0.2, help="relative spread of the draws (default 0.2)")
+    sw.add_argument("--spread", type=float, default=defaults["spread"],
+                    help="relative spread of the draws (default %(default)s)")
+    sw.add_argument("--task", choices=list(SUITE), help=f"the task (default {BASE_RUN.task})")
     sw.add_argument("--initial-state", type=_floats, help="the states no axis sets (default: at rest, upright)")
-    sw.add_argument("--duration", type=float, default=8.0, help="seconds per run (default 8)")
+    sw.add_argument("--duration", type=float, help=f"seconds per run (default {BASE_RUN.duration:g})")
     sw.add_argument("--observer", choices=list(OBSERVERS), help="state estimate (default: full state)")
-    sw.add_argument("--noise-snr", type=float, help="measurement noise SNR in dB")
-    sw.add_argument("--seed", type=int, default=0, help="noise seed (and Monte-Carlo seed) (default 0)")
+    sw.add_argument("--noise-snr-db", "--noise-snr", dest="noise_snr_db", type=float,
+                    help="measurement noise SNR in dB")
+    sw.add_argument("--seed", type=int, default=BASE_RUN.seed,
+                    help="noise seed (and Monte-Carlo seed) (default %(default)s)")
     sw.add_argument("--jobs", type=int, default=1, help="local worker processes (default 1)")
     sw.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler, e.g. tcp://host:8786, instead of --jobs")
     sw.add_argument("--out", required=True, help="results folder (reused: only missing runs are computed)")
@@ -329,12 +319,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _add_run_options(sim: argparse.ArgumentParser) -> None:
     """Options shared by `simulate` and `compare`."""
-    from pdip_mj import render
-    from pdip_mj.controllers.observer import OBSERVERS
-
+    sim.add_argument("--task", choices=list(SUITE), help=f"the task (default {Run().task}, or the scenario's)")
     sim.add_argument("--observer", choices=list(OBSERVERS), help="state estimate (default: full state)")
     noise = sim.add_mutually_exclusive_group()
-    noise.add_argument("--noise-snr", type=float, help="measurement noise SNR in dB (e.g. 35)")
+    noise.add_argument("--noise-snr-db", "--noise-snr", dest="noise_snr_db", type=float,
+                       help="measurement noise SNR in dB (e.g. 35)")
     noise.add_argument("--noise-std", type=float, help="measurement noise standard deviation (m and rad)")
     sim.add_argument("--option", action="append", metavar="NAME=VALUE",
                      help="a controller option, e.g. N=20 or terminal=output (repeatable; see `pdip-mj controllers`)")
@@ -343,21 +332,23 @@ def _add_run_options(sim: argparse.ArgumentParser) -> None:
     sim.add_argument("--initial-state", type=_floats, help="x1,θ1,x2,θ2 (m, rad) or all 8 states (default x̿)")
     sim.add_argument("--scenario", help="a named scenario (see `pdip-mj scenarios`)")
     sim.add_argument("--duration", type=float,
-                     help=f"simulated time, s, a multiple of T_s = 0.05 (default {DEFAULT_DURATION:g})")
+                     help=f"simulated time, s, a whole number of control periods Ts (default {Run().duration:g})")
     sim.add_argument("--plot", action="store_true", help="draw outputs.png and control.png (paper style)")
-    sim.add_argument("--seed", type=int, default=0, help="seed of the measurement noise (default 0)")
+    sim.add_argument("--seed", type=int, default=Run().seed,
+                     help="seed of the random start and the measurement noise (default %(default)s)")
     sim.add_argument("--out", help="output folder (default out/<command>/<scenario or controller>)")
     sim.add_argument("--quiet", action="store_true", help="no progress bars")
     video = sim.add_argument_group("video (off-screen EGL, else OSMesa)")
     video.add_argument("--video", metavar="PATH.mp4", help="render the run(s) to this MP4, side by side")
     video.add_argument("--fps", type=float, default=render.DEFAULT_FPS, help="frames per second (default %(default)g)")
     video.add_argument("--size", type=_size, default=render.DEFAULT_SIZE, metavar="WxH",
-                       help="pixels per panel (default 640x480)")
+                       help="pixels per panel (default {}x{})".format(*render.DEFAULT_SIZE))
     video.add_argument("--camera", choices=sorted(render.VIDEO_CAMERAS), default=render.DEFAULT_CAMERA,
                        help="follow: follows the rig slowly; track: moves with the centre of mass; "
                             "fixed: both rails end to end (default %(default)s)")
-    video.add_argument("--quality", choices=sorted(render.QUALITY), default="fast",
-                       help="fast: no anti-aliasing, x264 ultrafast; high: 4x MSAA, x264 medium (default fast)")
+    video.add_argument("--quality", choices=sorted(render.QUALITY), default=render.DEFAULT_QUALITY,
+                       help="fast: no anti-aliasing, x264 ultrafast; high: 4x MSAA, x264 medium "
+                            "(default %(default)s)")
     video.add_argument("--poster", type=float, metavar="SECONDS", help="also save the frame at this time as PNG")
 
 
@@ -368,7 +359,7 @@ class _Signalled(KeyboardInterrupt):
 _signalled: list[int] = []
 
 
-def _on_signal(signum, frame):
+def _on_signal(signum: int, frame: FrameType | None) -> NoReturn:
     _signalled.append(signum)
     raise _Signalled(signum)
 

@@ -21,7 +21,12 @@ import dataclasses
 
 from pdip_mj.errors import InputError, real
 
-#: Control period T_s of the paper's experiments (Section IV), s.
+__all__ = ["ACTUATORS", "CART_OUTPUTS", "CONTROL_TIMESTEP", "DEFAULT_DURATION", "OUTPUTS", "PHYSICS_TIMESTEP",
+           "POLE_OUTPUTS", "STATES", "Params", "as_params", "control_substeps"]
+
+#: Physics step of the MuJoCo plant, s (RK4; see the README, "Integrator and timestep").
+PHYSICS_TIMESTEP = 0.0025
+#: Control period T_s of the paper's experiments (Section IV), s: the tasks' default, and the controllers'.
 CONTROL_TIMESTEP = 0.05
 #: Length of a run (and of a task's episode) unless one is given, s.
 DEFAULT_DURATION = 10.0
@@ -77,7 +82,7 @@ class Params:
 
     _POSITIVE = ("M1", "M2", "m1", "m2", "l1", "l2", "h", "d", "ks", "lo", "g", "J1", "J2", "u_max", "x_max")
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for field in dataclasses.fields(self):
             value = getattr(self, field.name)
             if value is None and field.name in ("J1", "J2"):
@@ -88,7 +93,7 @@ class Params:
             if getattr(self, "J" + j) is None:
                 object.__setattr__(self, "J" + j, 4.0 / 3.0 * getattr(self, "m" + j) * getattr(self, "l" + j) ** 2)
 
-    def replace(self, **changes) -> Params:
+    def replace(self, **changes: float | None) -> Params:
         """A copy with some fields changed (``J1``/``J2`` are recomputed unless given)."""
         values = dataclasses.asdict(self)
         for j in "12":
@@ -106,10 +111,22 @@ class Params:
 
 
 
-def as_params(params, name: str = "params") -> Params:
-    """``params`` if it is a `Params`, the default Table I `Params` if None, else an `InputError`."""
+def as_params(params: Params | None, name: str = "params") -> Params:
+    """The one normaliser of plant parameters: ``params`` if it is a `Params`, the default Table I `Params` if
+    None, else an `InputError` (a dict is refused: ``Params(**fields)`` says which fields are wrong)."""
     if params is None:
         return Params()
-    if not isinstance(params, Params):
-        raise InputError(f"{name} must be a pdip_mj.Params, got {type(params).__name__}")
-    return params
+    if isinstance(params, Params):
+        return params
+    raise InputError(f"{name} must be a pdip_mj.Params, got {type(params).__name__}")
+
+
+def control_substeps(Ts: float, name: str = "Ts") -> int:
+    """The physics steps in one control period ``Ts`` (s), a whole number ≥ 1, else an `InputError` naming both
+    ``Ts`` and `PHYSICS_TIMESTEP`: the loop holds each input over exactly this many physics steps."""
+    Ts = real(name, Ts, low=0.0, strict_low=True, unit="s")
+    steps = round(Ts / PHYSICS_TIMESTEP)
+    if steps < 1 or abs(steps * PHYSICS_TIMESTEP - Ts) > 1e-9 * Ts:
+        raise InputError(f"{name} = {Ts!r} s is not a whole number of physics steps of {PHYSICS_TIMESTEP:g} s "
+                         f"(nearest: {max(1, steps) * PHYSICS_TIMESTEP:g} s)")
+    return steps

@@ -21,24 +21,30 @@ from __future__ import annotations
 import dataclasses
 import os
 import pathlib
+from collections.abc import Iterable, Sequence
+from typing import Any
 
 import mujoco
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
 from pdip_mj import gl
-from pdip_mj.disturbance import Disturbance
 from pdip_mj.errors import InputError, real
 from pdip_mj.files import check_writable_dir, writable_dir
-from pdip_mj.model import CAMERA_TARGET, CAMERAS, COLOURS, PHYSICS_TIMESTEP, SUBSTEPS, build_model
-from pdip_mj.params import CART_OUTPUTS, CONTROL_TIMESTEP
+from pdip_mj.model import CAMERA_TARGET, CAMERAS, COLOURS, build_model
+from pdip_mj.params import CART_OUTPUTS, OUTPUTS, control_substeps
 from pdip_mj.progress import progress_bar
 from pdip_mj.task import Physics
 from pdip_mj.trajectory import Trajectory
 
+__all__ = ["DEFAULT_CAMERA", "DEFAULT_FPS", "DEFAULT_QUALITY", "DEFAULT_SIZE", "FOLLOW", "QUALITY", "VIDEO_CAMERAS",
+           "Overlay", "Quality", "check_video_args", "frame_positions", "frame_times", "frames", "show", "write_video"]
+
 DEFAULT_FPS = 30.0
 DEFAULT_SIZE = (640, 480)  # width, height of one panel, pixels
 DEFAULT_CAMERA = "follow"
+#: The `QUALITY` videos get unless told otherwise.
+DEFAULT_QUALITY = "fast"
 #: The renderer's own camera: (distance m, azimuth and elevation in degrees as in `pdip_mj.model.CAMERAS`,
 #: time constant s).  It looks at the system's centre of mass through a first-order lag, so the rig moves
 #: on screen when the carts travel and the view catches up within about a second.
@@ -63,8 +69,9 @@ QUALITY = {"fast": Quality(offsamples=0, shadows=False, preset="ultrafast", crf=
            "high": Quality(offsamples=4, shadows=True, preset="medium", crf=18)}
 
 
-def check_video_args(path, fps: float = DEFAULT_FPS, size=DEFAULT_SIZE, camera: str = DEFAULT_CAMERA,
-                     quality: str = "fast", poster: float | None = None, duration: float | None = None) -> pathlib.Path:
+def check_video_args(path: str | os.PathLike[str], fps: float = DEFAULT_FPS, size: Sequence[int] = DEFAULT_SIZE,
+                     camera: str = DEFAULT_CAMERA, quality: str = DEFAULT_QUALITY, poster: float | None = None,
+                     duration: float | None = None) -> pathlib.Path:
     """Validate the video settings and that ``path`` can be written, before anything is simulated.
 
     poster: a time in s within the run (``duration`` s long, when known), or None.
@@ -81,7 +88,7 @@ def check_video_args(path, fps: float = DEFAULT_FPS, size=DEFAULT_SIZE, camera: 
     return path
 
 
-def _check_settings(fps, size, camera: str, quality: str) -> None:
+def _check_settings(fps: float, size: Sequence[int], camera: str, quality: str) -> None:
     """The frame rate, panel size, camera and quality, each named if wrong."""
     real("fps", fps, low=0.0, strict_low=True, high=240.0)
     if not (len(size) == 2 and all(isinstance(n, (int, np.integer)) and 16 <= n <= 4096 and n % 2 == 0
@@ -105,18 +112,20 @@ def frame_positions(trajectory: Trajectory, fps: float = DEFAULT_FPS) -> tuple[n
     return t, np.column_stack([np.interp(t, t_phys, q_phys[:, j]) for j in range(4)])
 
 
-def write_video(trajectories, path, fps: float = DEFAULT_FPS, size=DEFAULT_SIZE, camera: str = DEFAULT_CAMERA,
-                quality: str = "fast", poster: float | None = None, progress: bool = True) -> pathlib.Path:
+def write_video(trajectories: Trajectory | Iterable[Trajectory], path: str | os.PathLike[str],
+                fps: float = DEFAULT_FPS, size: Sequence[int] = DEFAULT_SIZE, camera: str = DEFAULT_CAMERA,
+                quality: str = DEFAULT_QUALITY, poster: float | None = None, progress: bool = True) -> pathlib.Path:
     """Render one `Trajectory` (or several, side by side) to the MP4 ``path`` and return its path.
 
-    size: (width, height) of one panel in pixels.  camera: ``"track"`` (follows the centre of mass) or
+    size: (width, height) of one panel in pixels.  camera: one of `VIDEO_CAMERAS`: ``"follow"`` (the
+    default, `FOLLOW`: the centre of mass through a lag), ``"track"`` (moves with the centre of mass) or
     ``"fixed"`` (both rails end to end).  quality: a key of `QUALITY`.  poster: if a time in s, also
     save that frame as a PNG beside the video (same name, ``.png``).  Side by side, the longest run
     sets the length, and a shorter one holds its last frame.  The video is written to a temporary file
     and moved into place only when complete.
     Raises `pdip_mj.gl.RenderingUnavailable` if no off-screen OpenGL context can be created.
     """
-    import imageio_ffmpeg
+    import imageio_ffmpeg  # loaded only to write a video
     import mediapy
 
     runs = [trajectories] if isinstance(trajectories, Trajectory) else list(trajectories)
@@ -130,7 +139,8 @@ def write_video(trajectories, path, fps: float = DEFAULT_FPS, size=DEFAULT_SIZE,
     mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
     partial = path.with_name(f".{path.stem}.partial.mp4")
     poster_frame = None if poster is None else min(int(round(poster * fps)), frames - 1)
-    settings, painters, poster_image = QUALITY[quality], [], None
+    settings, poster_image = QUALITY[quality], None
+    painters: list[_Panel] = []
     try:  # interrupted anywhere (Ctrl-C, or SIGTERM under the CLI), no partial file is left and `path` is untouched
         painters.extend(_Panel(tr, fps, size, camera, settings) for tr in runs)
         with mediapy.VideoWriter(partial, shape=(size[1], size[0] * len(runs)), fps=fps, codec="h264",
@@ -153,15 +163,16 @@ def write_video(trajectories, path, fps: float = DEFAULT_FPS, size=DEFAULT_SIZE,
     return path
 
 
-def frames(trajectories, fps: float = DEFAULT_FPS, size=DEFAULT_SIZE, camera: str = DEFAULT_CAMERA,
-           quality: str = "fast") -> np.ndarray:
+def frames(trajectories: Trajectory | Iterable[Trajectory], fps: float = DEFAULT_FPS,
+           size: Sequence[int] = DEFAULT_SIZE, camera: str = DEFAULT_CAMERA,
+           quality: str = DEFAULT_QUALITY) -> np.ndarray:
     """The frames `write_video` would encode, as an array (N, height, width × runs, 3) of uint8."""
     runs = [trajectories] if isinstance(trajectories, Trajectory) else list(trajectories)
     if not runs or not all(isinstance(tr, Trajectory) for tr in runs):
         raise InputError("frames takes a pdip_mj.Trajectory or a list of them")
     _check_settings(fps, tuple(size), camera, quality)
     count = max(len(frame_times(tr, fps)) for tr in runs)
-    painters = []
+    painters: list[_Panel] = []
     try:
         painters.extend(_Panel(tr, fps, size, camera, QUALITY[quality]) for tr in runs)
         return np.stack([np.concatenate([p.frame(i) for p in painters], axis=1) for i in range(count)])
@@ -170,9 +181,10 @@ def frames(trajectories, fps: float = DEFAULT_FPS, size=DEFAULT_SIZE, camera: st
             p.close()
 
 
-def show(trajectories, fps: float = DEFAULT_FPS, size=DEFAULT_SIZE, camera: str = DEFAULT_CAMERA, **kwargs):
+def show(trajectories: Trajectory | Iterable[Trajectory], fps: float = DEFAULT_FPS, size: Sequence[int] = DEFAULT_SIZE,
+         camera: str = DEFAULT_CAMERA, **kwargs: Any) -> str | None:
     """Show the run(s) as a video inline in a notebook (`mediapy.show_video` of `frames`)."""
-    import imageio_ffmpeg
+    import imageio_ffmpeg  # loaded only to write a video
     import mediapy
 
     mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
@@ -182,7 +194,7 @@ def show(trajectories, fps: float = DEFAULT_FPS, size=DEFAULT_SIZE, camera: str 
 class _Panel:
     """One run's frames: the MuJoCo scene at the frame times and the overlay on top."""
 
-    def __init__(self, trajectory: Trajectory, fps: float, size, camera: str, quality: Quality):
+    def __init__(self, trajectory: Trajectory, fps: float, size: Sequence[int], camera: str, quality: Quality) -> None:
         if gl.problem:
             raise gl.unavailable()
         self.trajectory = trajectory
@@ -196,14 +208,16 @@ class _Panel:
             self.renderer = mujoco.Renderer(model, height=size[1], width=size[0])
         except Exception as error:  # no display, library or device: whatever the backend raises
             raise gl.unavailable(f"{type(error).__name__}: {error}") from error
-        self.model, self.data, self.camera = model, mujoco.MjData(model), camera
+        self.model, self.data = model, mujoco.MjData(model)
+        self.camera: str | mujoco.MjvCamera = camera
         self.overlay = Overlay(size, trajectory)
         if camera == "follow":
-            self.camera, self.lookat = mujoco.MjvCamera(), self._follow_lookat(fps)
+            free, self.lookat = mujoco.MjvCamera(), self._follow_lookat(fps)
             distance, azimuth, elevation, _ = FOLLOW
-            self.camera.type = mujoco.mjtCamera.mjCAMERA_FREE
+            free.type = mujoco.mjtCamera.mjCAMERA_FREE
             # MuJoCo's free camera: azimuth of the viewing direction (90: along +y), elevation negative looks down
-            self.camera.distance, self.camera.azimuth, self.camera.elevation = distance, 90.0 + azimuth, -elevation
+            free.distance, free.azimuth, free.elevation = distance, 90.0 + azimuth, -elevation
+            self.camera = free
 
     def _follow_lookat(self, fps: float) -> np.ndarray:
         """The look-at point of each frame: the centre of mass through a first-order lag of time constant τ."""
@@ -242,7 +256,7 @@ class Overlay:
     #: Gauge rows: (name, unit); the value's scale is u_max for N and x_max for m.
     ROWS = (("u1", "N"), ("u2", "N"), ("x1, x2", "m"))
 
-    def __init__(self, size, trajectory: Trajectory):
+    def __init__(self, size: Sequence[int], trajectory: Trajectory) -> None:
         self.width, self.height = size
         s = self.height / 480
         self.s, self.trajectory = s, trajectory
@@ -265,7 +279,7 @@ class Overlay:
         """``frame`` with the overlay for time ``t`` and positions ``q`` drawn on it."""
         tr, s, w, h = self.trajectory, self.s, self.width, self.height
         p = tr.params
-        u = tr.u[min(int(t / CONTROL_TIMESTEP + 1e-9), self.k_max)]
+        u = tr.u[min(int(t / tr.Ts + 1e-9), self.k_max)]
         image = Image.fromarray(frame)
         d = ImageDraw.Draw(image, "RGBA")
         d.rounded_rectangle([8 * s, 8 * s, 8 * s + max(d.textlength(tr.label, self.big), 120 * s) + 16 * s, 62 * s],
@@ -302,19 +316,25 @@ class Overlay:
 
 
 def _replay(tr: Trajectory) -> tuple[np.ndarray, np.ndarray]:
-    """Times and positions q at every physics step of the run, re-simulated from x(0) with the recorded u."""
+    """Times and positions q at every physics step of the run, re-simulated from x(0) with the recorded u and
+    the run's disturbance, stretch by stretch as `pdip_mj.task.Physics.advance` steps it."""
     physics = Physics.from_params(tr.params)
-    disturbance = tr.info.get("disturbance")
-    physics.disturbance = Disturbance(**disturbance) if disturbance else None
     physics.set_state_vector(tr.x[0])
-    q = [physics.data.qpos.copy()]
+    model, data = physics.model.ptr, physics.data.ptr
+    qpos, dofs = physics.indices()
+    substeps, profile = control_substeps(tr.Ts), tr.run.disturbance
+    q = [data.qpos[qpos].copy()]
     for k, u in enumerate(tr.u):
-        physics.set_control(u)
-        for _ in range(SUBSTEPS):
-            physics.step()
-            q.append(physics.data.qpos.copy())
+        data.ctrl[:] = u
+        stretches = [(substeps, None)] if profile is None else profile.stretches(data.time, model.opt.timestep,
+                                                                                 substeps)
+        for count, force in stretches:
+            if force is not None:
+                data.qfrc_applied[dofs] = force
+            for _ in range(count):
+                mujoco.mj_step(model, data)
+                q.append(data.qpos[qpos].copy())
         if not np.allclose(physics.state(), tr.x[k + 1], rtol=0, atol=1e-9):
             raise InputError(f"the trajectory does not replay at t = {tr.t[k + 1]:.2f} s: it must come from "
-                             "pdip_mj.simulate, unmodified, with its plant params and disturbance")
-    return np.arange(len(q)) * PHYSICS_TIMESTEP, np.array(q)
-
+                             "pdip_mj.simulate, unmodified")
+    return np.arange(len(q)) * model.opt.timestep, np.array(q).reshape(-1, len(OUTPUTS))

@@ -1,100 +1,132 @@
-"""The closed-loop runner: ``pdip_mj.simulate(controller, ...) -> Trajectory``.
+"""The closed-loop runner: ``pdip_mj.simulate(run) -> Trajectory``, or ``simulate(controller, x0, ...)``.
 
-The controller is called once per control step T_s with a dm_control ``TimeStep``; its action is held
-(zero-order) over the 20 physics steps of the MuJoCo plant that follow.
+The controller is called once per control period T_s with a dm_control ``TimeStep``; its action is held
+(zero-order) over the T_s / 2.5 ms physics steps of the MuJoCo plant that follow.  T_s is the controller's own
+``Ts``; a controller that has none (a plug-in, a plain function) runs at the task's default.
 
-The loop is the dm_control environment's, minus what a closed-loop run never reads: the task's
-``before_step``, the 20 physics steps (`pdip_mj.task.Physics.advance`, one MuJoCo call per stretch of
-constant force), its ``after_step`` (the next noise draw) and ``get_observation``, in the environment's
-order.  The reward is not computed (the time steps carry ``reward=None``), nor the derived MuJoCo fields
-between steps.  The trajectory equals stepping the environment, bit for bit (tested).
+The loop is the dm_control environment's (`pdip_mj.load` of the run's task, at that period), minus what a
+closed-loop run never reads: the task's ``before_step`` (the action is checked here), the physics steps
+(`pdip_mj.task.Physics.advance`, one MuJoCo call per stretch of constant force), its ``after_step`` (the
+next noise draw) and ``get_observation``, in the environment's order.  The reward is not computed (the time
+steps carry ``reward=None``), nor the derived MuJoCo fields between steps.  The trajectory equals stepping
+the environment, bit for bit (tested for every task).
 """
 
 from __future__ import annotations
 
-import dataclasses
 import functools
+import importlib.metadata
+import json
 import math
-import threading
+import pathlib
+from collections.abc import Callable, Mapping
+from typing import TYPE_CHECKING, Any
 
 import dm_env
 import mujoco
 import numpy as np
-from dm_control.rl import control
+from numpy.typing import ArrayLike
 
-from pdip_mj.controllers.base import as_policy
+from pdip_mj.controllers.base import Policy, as_policy
 from pdip_mj.disturbance import Disturbance
-from pdip_mj.errors import InputError, integer, real
-from pdip_mj.params import CART_OUTPUTS, CONTROL_TIMESTEP, DEFAULT_DURATION, POLE_OUTPUTS, Params, as_params
+from pdip_mj.errors import InputError
+from pdip_mj.params import ACTUATORS, CART_OUTPUTS, POLE_OUTPUTS, STATES, Params, control_substeps
 from pdip_mj.progress import progress_bar
-from pdip_mj.task import Balance, Physics, check_action
+from pdip_mj.run import Run, check_duration
+from pdip_mj.task import check_action, check_period, load, reusing_physics
 from pdip_mj.trajectory import FALL_ANGLE, Trajectory
+from pdip_mj.version import __version__
+
+if TYPE_CHECKING:  # for the annotations only
+    from dm_control.rl import control
+
+__all__ = ["environment", "rerun", "simulate", "versions"]
+
+#: A fact `simulate`'s short form was not given: the `Run` default holds.
+_UNSET: Any = object()
 
 
-def check_duration(duration) -> float:
-    """A positive whole number of control periods T_s, in s; else an `InputError` (never silently rounded)."""
-    duration = real("duration", duration, low=0.0, strict_low=True, unit="s")
-    steps = round(duration / CONTROL_TIMESTEP)
-    if steps < 1 or abs(steps * CONTROL_TIMESTEP - duration) > 1e-9 * max(1.0, duration):
-        raise InputError(f"duration must be a whole number of control periods T_s = {CONTROL_TIMESTEP:g} s, "
-                         f"got {duration!r} (nearest: {max(1, steps) * CONTROL_TIMESTEP:g} s)")
-    return duration
+def environment(run: Run, Ts: float | None = None) -> control.Environment:
+    """The dm_control environment of ``run``: its task at the period ``Ts`` (default ``run.Ts``, else the
+    task's own), what `simulate` steps."""
+    Ts = run.Ts if Ts is None else Ts
+    return load(run.task, task_kwargs=run.task_kwargs(),
+                environment_kwargs=None if Ts is None else {"control_timestep": Ts})
 
 
-def environment(initial_state=None, duration: float = DEFAULT_DURATION, params: Params | None = None,
-                noise_snr_db: float | None = None, noise_std: float | None = None,
-                disturbance: Disturbance | None = None, seed: int = 0, physics: Physics | None = None):
-    """The dm_control environment of one run, every argument checked (`simulate` takes the same ones).
+def _environment(run: Run, Ts: float | None) -> control.Environment:
+    """`environment` on this thread's reused `Physics` of the run's plant (`pdip_mj.task.reusing_physics`)."""
+    with reusing_physics():
+        return environment(run, Ts)
 
-    physics: reuse this `Physics` (of the same ``params``; the environment's reset restores its state).
+
+def simulate(controller: Run | Policy | Callable, initial_state: ArrayLike | None = _UNSET,
+             duration: float = _UNSET, params: Params = _UNSET, noise_snr_db: float | None = _UNSET,
+             noise_std: float | None = _UNSET, disturbance: Disturbance | None = _UNSET, seed: int = _UNSET,
+             task: str = _UNSET, stop_on_fall: bool = _UNSET, progress: bool = False,
+             policy: Policy | None = None) -> Trajectory:
+    """Simulate a `Run` on the MuJoCo plant and return its `Trajectory`.
+
+    ``simulate(run)`` builds the run's controller by name; ``simulate(run, policy=c)`` runs the controller
+    object ``c`` instead (a sweep builds each once and reuses it; its ``Ts`` must be the run's).  The short
+    form ``simulate(controller, x0, duration, params=..., ...)`` takes a `pdip_mj.controllers.Policy` (or any
+    callable ``u = f(time_step)``) and the run's facts under the names of `Run` (the defaults of `Run` for
+    those not given: 10 s, Table I, no noise, seed 0, the balance task), and runs that `Run`.
+
+    If MuJoCo finds the physics diverged (e.g. a velocity of 1e6), the run ends there: the trajectory holds
+    every step computed, and ``diverged_at_s`` says when.  With ``stop_on_fall``, the run also ends at the first
+    control step where a pendulum has fallen (|θ_j| ≥ π/2) or a cart is past the rail end (|x_j| > x_max),
+    and ``stopped_at_s`` says when (a sweep's runs then cost about their time to fall).
     """
-    task = Balance(params=params, initial_state=initial_state, random=integer("seed", seed, low=0),
-                   noise_snr_db=noise_snr_db, noise_std=noise_std, disturbance=disturbance)
-    return control.Environment(Physics.from_params(task.params) if physics is None else physics, task,
-                               time_limit=check_duration(duration), control_timestep=CONTROL_TIMESTEP)
+    facts = {"initial_state": initial_state, "duration": duration, "params": params,
+             "noise_snr_db": noise_snr_db, "noise_std": noise_std, "disturbance": disturbance, "seed": seed,
+             "task": task, "stop_on_fall": stop_on_fall}
+    given = {k: v for k, v in facts.items() if v is not _UNSET}
+    if isinstance(controller, Run):
+        if given:
+            raise InputError(f"simulate(run) takes the run's facts from the Run; got {sorted(given)} as well "
+                             "(use run.replace(...))")
+        run = controller
+        policy = run.make_controller() if policy is None else as_policy(policy)
+    else:
+        if policy is not None:
+            raise InputError("give the controller once: simulate(controller, ...) or simulate(run, policy=...)")
+        policy = as_policy(controller)
+        settings = getattr(policy, "settings", None)
+        settings = settings if isinstance(settings, Mapping) else {}
+        observer = settings.get("observer")
+        facts_given: dict[str, Any] = given
+        run = Run(controller=policy.name, options=_options(policy), observer=observer,
+                  observer_options=settings.get("observer_options") if observer is not None else None, **facts_given)
+    return _simulate(run, policy, progress)
 
 
-_reused = threading.local()
+def _options(policy: Policy) -> dict | None:
+    """The options a controller made by `pdip_mj.controllers.make` was built with, as in effect (its
+    ``settings``, less its name and observer); None for an object that cannot be rebuilt by name."""
+    settings = getattr(policy, "settings", None)
+    if not isinstance(settings, Mapping):
+        return None
+    options = {k: v for k, v in settings.items() if k not in ("name", "observer", "observer_options")}
+    if "Ts" in options and getattr(policy, "Ts", None) is not None:
+        options["Ts"] = policy.Ts  # type: ignore[attr-defined]  # optional in the Policy protocol: checked above
+    return options
 
 
-def _physics(params: Params | None) -> Physics:
-    """One `Physics` per `Params` and thread, reused by `simulate` (building one costs ~2 ms, a run ~30 ms)."""
-    cache = _reused.__dict__.setdefault("physics", {})
-    key = as_params(params)
-    if key not in cache:
-        if len(cache) >= 8:
-            cache.pop(next(iter(cache)))
-        cache[key] = Physics.from_params(key)
-    return cache[key]
-
-
-def simulate(controller, initial_state=None, duration: float = DEFAULT_DURATION, params: Params | None = None,
-             noise_snr_db: float | None = None, noise_std: float | None = None,
-             disturbance: Disturbance | None = None, seed: int = 0, progress: bool = False,
-             info: dict | None = None, stop_on_fall: bool = False) -> Trajectory:
-    """Run ``controller`` on the MuJoCo plant for ``duration`` s and return the `Trajectory`.
-
-    controller: a `pdip_mj.controllers.Policy`, or any callable ``u = f(time_step)``.
-    initial_state: x0 = [x1, θ1, x2, θ2, ẋ1, θ̇1, ẋ2, θ̇2] (default: the task's small random start).
-    duration: s, a whole number of control periods T_s.  params: the *plant* (default Table I), which may
-    differ from the controller's design model.  noise_snr_db / noise_std: sensor noise (`pdip_mj.task`).
-    seed: seeds the random start and the measurement noise.
-
-    If MuJoCo finds the physics diverged (e.g. a velocity of 1e6), the run ends there: the trajectory
-    holds every step computed, and ``info["diverged_at_s"]`` says when.  With ``stop_on_fall``, the run
-    also ends at the first control step where a pendulum has fallen (|θ_j| ≥ π/2) or a cart is past the
-    rail end (|x_j| > x_max), and ``info["stopped_at_s"]`` says when (a sweep's runs then cost about their
-    time to fall).
-    """
-    env = environment(initial_state, duration, params, noise_snr_db, noise_std, disturbance, seed, _physics(params))
-    policy = as_policy(controller)
-    steps = int(round(duration / env.control_timestep()))
-    substeps = int(round(env.control_timestep() / env.physics.timestep()))
+def _simulate(run: Run, policy: Policy, progress: bool) -> Trajectory:
+    Ts = getattr(policy, "Ts", None)
+    if Ts is not None and run.Ts is not None and abs(Ts - run.Ts) > 1e-12:
+        raise InputError(f"the controller runs at Ts = {Ts:g} s but the run says Ts = {run.Ts:g} s")
+    env = _environment(run, Ts)
+    Ts = env.control_timestep()
+    check_duration(run.duration, Ts)
+    steps = int(round(run.duration / Ts))
+    substeps = control_substeps(Ts)
     physics, task = env.physics, env.task
     data = physics.data.ptr
     t, x, measured, u, diags = [], [], [], [], []
     diverged = stopped = None
-    x_max = task.params.x_max
+    x_max = run.params.x_max
     bar = progress_bar(steps, progress, f"simulating {policy.name}", "step") if progress else None
     warnings = data.warning.number  # a view; reset to 0 with the episode, so any count is a new warning
     ts = env.reset()
@@ -105,11 +137,14 @@ def simulate(controller, initial_state=None, duration: float = DEFAULT_DURATION,
         measured.append(observation["measured"])
         if k == steps:
             break
-        if stop_on_fall and k and _lost(x[-1], x_max):
+        if run.stop_on_fall and k and _lost(x[-1], x_max):
             stopped = t[-1]
             break
-        action = np.asarray(policy(ts), dtype=float)
-        if action.shape != (2,) or not (math.isfinite(action[0]) and math.isfinite(action[1])):
+        action = policy(ts)
+        if k == 0:
+            check_period(action, Ts)
+        action = np.asarray(action, dtype=float)
+        if action.shape != (len(ACTUATORS),) or not (math.isfinite(action[0]) and math.isfinite(action[1])):
             check_action(action)  # raises, naming the problem
         data.ctrl[:] = action  # the task's before_step, without re-validating
         physics.advance(substeps)
@@ -126,30 +161,18 @@ def simulate(controller, initial_state=None, duration: float = DEFAULT_DURATION,
             bar.update(1)
     if bar is not None:
         bar.close()
-    observer = getattr(policy, "observer", None)
-    plant = env.task.params
-    meta = {"label": policy.label, "controller_settings": getattr(policy, "settings", None),
-            "plant": dataclasses.asdict(plant), "duration_request_s": duration, "versions": versions(),
-            "observer": getattr(observer, "name", None), "noise_snr_db": noise_snr_db,
-            "noise_std": env.task.noise_std, "seed": seed, "initial_state": np.asarray(x[0]).tolist(),
-            "disturbance": disturbance.as_dict() if disturbance else None,
-            "diverged_at_s": None if diverged is None else round(float(diverged[0]), 9), **(info or {})}
-    if stop_on_fall:
-        meta["stopped_at_s"] = None if stopped is None else round(float(stopped), 9)
-    if diverged is not None:
-        meta["divergence"] = diverged[1]
-    return Trajectory(policy.name, np.array(t), np.array(x), np.array(measured), np.array(u).reshape(-1, 2),
-                      params=plant, info=meta, **_per_step(diags))
+    return Trajectory(run, policy.label, Ts, np.array(t), np.array(x), np.array(measured),
+                      np.array(u).reshape(-1, len(ACTUATORS)), **_per_step(diags),
+                      diverged_at_s=None if diverged is None else round(float(diverged[0]), 9),
+                      divergence=None if diverged is None else diverged[1],
+                      stopped_at_s=None if stopped is None else round(float(stopped), 9), versions=versions(),
+                      controller_settings=getattr(policy, "settings", None))
 
 
 @functools.lru_cache(maxsize=1)
 def _versions() -> tuple:
     """Read once per process: the package metadata look-ups cost ~3.4 ms, a tenth of a 10 s run."""
-    import importlib.metadata
-
-    from pdip_mj.version import __version__
-
-    found = {"pdip-mj": __version__}
+    found: dict[str, str | None] = {"pdip-mj": __version__}
     for package in ("mujoco", "dm-control", "numpy", "scipy", "daqp", "osqp"):
         try:
             found[package] = importlib.metadata.version(package)
@@ -163,28 +186,14 @@ def versions() -> dict:
     return dict(_versions())
 
 
-def rerun(summary) -> Trajectory:
-    """Run again what a `Trajectory.summary()` (or the path of a summary.json) recorded: the same controller
-    and settings, plant, start, duration, noise, seed and disturbance; its trajectory is the same."""
-    import json
-    import pathlib
-
-    from pdip_mj import controllers
-
+def rerun(summary: Mapping[str, Any] | str | pathlib.Path) -> Trajectory:
+    """Simulate again the `Run` a `Trajectory.summary()` (or the path of a summary.json) holds; its
+    trajectory is the same."""
     if isinstance(summary, (str, pathlib.Path)):
         summary = json.loads(pathlib.Path(summary).read_text())
-    settings = dict(summary.get("controller_settings") or {})
-    if not settings:
-        raise InputError("this summary records no controller settings (a plain-callable controller?); "
-                         "it cannot be re-run by name")
-    name = settings.pop("name")
-    if isinstance(settings.get("params"), dict):
-        settings["params"] = Params(**settings["params"])
-    disturbance = summary.get("disturbance")
-    return simulate(controllers.make(name, **settings), summary["initial_state"], summary["duration_request_s"],
-                    params=Params(**summary["plant"]), noise_snr_db=summary.get("noise_snr_db"),
-                    noise_std=None if summary.get("noise_snr_db") is not None else (summary.get("noise_std") or None),
-                    disturbance=Disturbance(**disturbance) if disturbance else None, seed=summary["seed"])
+    if not isinstance(summary, Mapping) or "run" not in summary:
+        raise InputError("this is not a run's summary: it holds no 'run'")
+    return simulate(Run.from_dict(summary["run"]))
 
 
 def _lost(x: np.ndarray, x_max: float) -> bool:
@@ -194,11 +203,12 @@ def _lost(x: np.ndarray, x_max: float) -> bool:
 
 def _per_step(diags: list) -> dict:
     """The `Trajectory` fields read from each step's diagnostics (a policy without them gives NaN or empty)."""
-    def field(name, missing):
+    def field(name: str, missing: Any) -> list[Any]:
         return [missing if getattr(d, name, None) is None else getattr(d, name) for d in diags]
 
+    n, m = len(STATES), len(ACTUATORS)
     return {"solve_time": np.array(field("solve_time", np.nan), dtype=float),
             "iterations": np.array(field("iterations", 0), dtype=int),
             "status": field("status", ""), "fallback": [getattr(d, "fallback", None) for d in diags],
-            "x_hat": np.array(field("state_estimate", np.full(8, np.nan)), dtype=float).reshape(-1, 8),
-            "d_hat": np.array(field("disturbance_estimate", np.full(2, np.nan)), dtype=float).reshape(-1, 2)}
+            "x_hat": np.array(field("state_estimate", np.full(n, np.nan)), dtype=float).reshape(-1, n),
+            "d_hat": np.array(field("disturbance_estimate", np.full(m, np.nan)), dtype=float).reshape(-1, m)}

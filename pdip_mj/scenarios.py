@@ -1,12 +1,11 @@
 """Named scenarios: the paper's Section IV experiments (each with its LQR counterpart) and beyond-paper tests.
 
-``pdip-mj scenarios`` lists them; ``pdip-mj simulate --scenario NAME`` runs one.  A scenario fixes the start,
-the plant, noise and disturbance; the controller is the scenario's own unless one is given.
+``pdip-mj scenarios`` lists them; ``pdip-mj simulate --scenario NAME`` runs one.  A scenario is a named
+`pdip_mj.Run`: ``pdip_mj.simulate(scenarios.get("fig4-5"))`` runs it, and
+``scenarios.get("fig4-5").replace(controller="lqr")`` runs it with another controller.
 """
 
 from __future__ import annotations
-
-import dataclasses
 
 import numpy as np
 
@@ -14,42 +13,28 @@ from pdip_mj import paper
 from pdip_mj.disturbance import Disturbance
 from pdip_mj.errors import InputError
 from pdip_mj.params import DEFAULT_DURATION, Params
+from pdip_mj.run import Run
+
+__all__ = ["DESCRIPTIONS", "DRY_FRICTION", "SCENARIOS", "STRESS_BOX", "get", "stress_starts"]
 
 #: Dry friction used by the ``dry-friction`` scenarios: 0.05 N on each cart, 5e-4 N·m at each pivot.
 DRY_FRICTION = {"Fc1": 0.05, "Fc2": 0.05, "Tc1": 5e-4, "Tc2": 5e-4}
 
 
-@dataclasses.dataclass(frozen=True)
-class Scenario:
-    name: str
-    description: str
-    controller: str
-    initial_state: tuple
-    observer: str | None = None
-    noise_snr_db: float | None = None
-    disturbance: Disturbance | None = None
-    plant: Params = dataclasses.field(default_factory=Params)
-    duration: float = DEFAULT_DURATION
-
-    def run_kwargs(self) -> dict:
-        """Keyword arguments of `pdip_mj.simulate` for this scenario (all but the controller)."""
-        return {"initial_state": np.array(self.initial_state), "duration": self.duration, "params": self.plant,
-                "noise_snr_db": self.noise_snr_db, "disturbance": self.disturbance}
-
-
-def _paper_and_lqr() -> list[Scenario]:
+def _paper_and_lqr() -> list[tuple[Run, str]]:
     cases = [("fig2-3", "Figs. 2-3: full-state OfMPC from x̄", paper.X_BAR, None, None),
              ("fig4-5", "Figs. 4-5: full-state OfMPC from x̿ (input saturates)", paper.X_BARBAR, None, None),
              ("fig6-7", "Figs. 6-7: Kalman-observer OfMPC from x̄, 35 dB noise", paper.X_BAR, "kalman", 35.0),
              ("fig8-9", "Figs. 8-9: Kalman-observer OfMPC from x̿, 35 dB noise", paper.X_BARBAR, "kalman", 35.0)]
     out = []
     for name, text, x0, observer, snr in cases:
-        out.append(Scenario(name, text, "ofmpc", tuple(x0), observer, snr))
-        out.append(Scenario(f"{name}-lqr", text.replace("OfMPC", "saturated LQR"), "lqr", tuple(x0), observer, snr))
+        for controller, suffix, title in (("ofmpc", "", "OfMPC"), ("lqr", "-lqr", "saturated LQR")):
+            out.append((Run(controller, name=name + suffix, observer=observer, initial_state=tuple(x0),
+                            noise_snr_db=snr), text.replace("OfMPC", title)))
     return out
 
 
-def _beyond_paper() -> list[Scenario]:
+def _beyond_paper() -> list[tuple[Run, str]]:
     push = Disturbance((0.5, 0.0, 0.0, 0.0))
     gust = Disturbance((1.0, 0.02, 1.0, 0.02), kind="gust", start=1.0, duration=1.0)
     heavy = Params().scaled_masses(1.2)
@@ -65,12 +50,16 @@ def _beyond_paper() -> list[Scenario]:
     for name, text, dist, plant, x0, duration in cases:
         for controller in ("ofmpc", "lqr"):
             suffix = "" if controller == "ofmpc" else "-lqr"
-            out.append(Scenario(f"{name}{suffix}", f"{text} ({controller})", controller, tuple(x0),
-                                disturbance=dist, plant=plant, duration=duration))
+            out.append((Run(controller, name=name + suffix, initial_state=tuple(x0), disturbance=dist, params=plant,
+                            duration=duration), f"{text} ({controller})"))
     return out
 
 
-SCENARIOS = {s.name: s for s in _paper_and_lqr() + _beyond_paper()}
+_ALL = _paper_and_lqr() + _beyond_paper()
+#: The named scenarios: each a `Run` whose ``name`` is its key.
+SCENARIOS: dict[str, Run] = {run.name: run for run, _ in _ALL if run.name}
+#: What each scenario shows, as ``pdip-mj scenarios`` lists it.
+DESCRIPTIONS: dict[str, str] = {run.name: text for run, text in _ALL if run.name}
 
 
 #: The box of `stress_starts`' random starts: |x_j| ≤ 0.9 m, |θ_j| ≤ 0.15 rad, |ẋ_j| ≤ 0.6 m/s, |θ̇_j| ≤ 0.5 rad/s.
@@ -89,7 +78,8 @@ def stress_starts(n_random: int, n_rails: int, seed: int = 2026) -> np.ndarray:
     return np.vstack([rng.uniform(-STRESS_BOX, STRESS_BOX, (n_random, 8)), np.array(rails).reshape(-1, 8)])
 
 
-def get(name: str) -> Scenario:
+def get(name: str) -> Run:
+    """The scenario ``name``, a `Run`; an `InputError` lists the scenarios if there is none."""
     if name not in SCENARIOS:
         raise InputError(f"unknown scenario {name!r}; scenarios: {', '.join(SCENARIOS)}")
     return SCENARIOS[name]

@@ -12,8 +12,9 @@ r"""Sweeps: where each controller works, over a grid of starts or plant paramete
 nominal × (1 + U(−spread, spread)), independently, and the noise seed ``seed + i``, from
 ``numpy.random.default_rng([seed, i])``; so sample i is the same whatever else the sweep holds.
 
-**Success** (`SUCCESS_DOC`): the pendulums never fall (|θ_j| < π/2), no cart passes the rail end
-(|x_j| ≤ x_max), and every output stays within 1 cm / 0.01 rad over the last second.
+**Success** (`SUCCESS_DOC`, `pdip_mj.Trajectory.stabilised`): the run lasts its whole duration, the pendulums
+never fall, no cart passes the rail end, and every output stays within the settling band over the last
+`pdip_mj.trajectory.STEADY_WINDOW`.
 
 **Results in the sweep's folder:**
 
@@ -36,15 +37,30 @@ import dataclasses
 import itertools
 import json
 import math
+import os
 import pathlib
 import threading
 import time
+from collections.abc import Iterable, Iterator
+from typing import TYPE_CHECKING, Any
 
+import joblib
 import numpy as np
+from threadpoolctl import threadpool_limits
 
+from pdip_mj import controllers, plots
 from pdip_mj.errors import InputError, integer, real
+from pdip_mj.files import writable_dir
 from pdip_mj.params import STATES, Params
-from pdip_mj.trajectory import SETTLING_BAND
+from pdip_mj.progress import progress_bar
+from pdip_mj.run import Run
+from pdip_mj.runner import simulate
+from pdip_mj.trajectory import SUCCESS_DOC
+
+if TYPE_CHECKING:  # for the annotations only: dask is optional (pdip-mj[cluster])
+    from dask.distributed import Client
+
+__all__ = ["Axis", "BASE_RUN", "DEFAULT_VARY", "OUTCOMES", "PARAMETERS", "SUCCESS_DOC", "Sweep", "run_one"]
 
 #: Fields of `Params` a parameter axis or a Monte-Carlo draw may set (J1, J2 follow m and l).
 PARAMETERS = tuple(f.name for f in dataclasses.fields(Params) if f.name not in ("J1", "J2"))
@@ -52,9 +68,7 @@ PARAMETERS = tuple(f.name for f in dataclasses.fields(Params) if f.name not in (
 DEFAULT_VARY = ("M1", "M2", "m1", "m2", "ks")
 #: Outcome columns of results.csv, after the inputs.
 OUTCOMES = ("success", "settling_time_s", "fell", "fell_at_s", "fallbacks", "max_abs_u_N", "max_abs_x_m")
-SUCCESS_DOC = (f"never fell (|theta_j| < pi/2), no cart past the rail end (|x_j| <= x_max), and every output "
-               f"within {SETTLING_BAND[0]:g} m / {SETTLING_BAND[1]:g} rad over the last 1 s")
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 
 
 @dataclasses.dataclass(frozen=True)
@@ -85,8 +99,8 @@ class Axis:
             names.append(name)
             signs.append(sign)
         try:
-            start, stop, count = right.split(":")
-            start, stop, count = float(start), float(stop), int(count)
+            first, last, number = right.split(":")
+            start, stop, count = float(first), float(last), int(number)
         except ValueError:
             raise InputError(f"{what} axis {text!r}: after '=' give START:STOP:COUNT, e.g. -0.3:0.3:13") from None
         if not (math.isfinite(start) and math.isfinite(stop)) or count < 1 or (count > 1 and start == stop):
@@ -106,74 +120,84 @@ class Axis:
         return f"{self.label}={self.start!r}:{self.stop!r}:{self.count}"
 
 
+#: The facts every run of a sweep shares unless told otherwise: 8 s from rest, upright and centred, stopped
+#: once lost.
+BASE_RUN = Run(duration=8.0, initial_state=(0.0,) * len(STATES), stop_on_fall=True)
+
+
 @dataclasses.dataclass(frozen=True)
 class Sweep:
-    """A sweep: controllers × the grid of ``axes`` (states) × ``params`` (plant) × ``samples``; see the module."""
+    """A sweep: controllers × the grid of ``axes`` (states) × ``params`` (plant) × ``samples``; see the module.
 
-    controllers: tuple
-    axes: tuple = ()
-    params: tuple = ()
-    duration: float = 8.0
-    initial_state: tuple = (0.0,) * 8
-    observer: str | None = None
-    noise_snr_db: float | None = None
-    seed: int = 0
+    base: the facts every row shares (duration, start, plant, observer, noise, seed, task); each row is this
+    `Run` with its controller, the states and parameters its axes set, and, for sample i, the draws and the
+    seed ``base.seed + i``.  Every field is checked here; `build` takes the text forms the CLI gives.
+    """
+
+    controllers: tuple[str, ...]
+    axes: tuple[Axis, ...] = ()
+    params: tuple[Axis, ...] = ()
     samples: int = 0
-    vary: tuple = DEFAULT_VARY
+    vary: tuple[str, ...] = DEFAULT_VARY
     spread: float = 0.2
+    base: Run = BASE_RUN
 
-    @classmethod
-    def build(cls, controllers, axes=(), params=(), duration=8.0, initial_state=None, observer=None,
-              noise_snr_db=None, seed=0, samples=0, vary=DEFAULT_VARY, spread=0.2) -> Sweep:
-        """Check every input (with a message naming it) and make the sweep; axes may be `Axis` or text."""
-        from pdip_mj import controllers as registry
-        from pdip_mj.controllers.observer import OBSERVERS
-        from pdip_mj.runner import check_duration
-        from pdip_mj.task import NOISE_SNR_RANGE_DB, check_state
-
-        names = tuple(controllers.split(",")) if isinstance(controllers, str) else tuple(controllers)
-        names = tuple(n.strip() for n in names if n.strip())
-        if not names:
+    def __post_init__(self) -> None:
+        for name in ("controllers", "axes", "params", "vary"):
+            object.__setattr__(self, name, tuple(getattr(self, name)))
+        if not self.controllers:
             raise InputError("a sweep needs at least one controller")
-        known = registry.available()
-        for name in names:
+        known = controllers.available()
+        for name in self.controllers:
             if name not in known:
                 raise InputError(f"unknown controller {name!r}; available: {', '.join(known)}")
-        if observer is not None and observer not in OBSERVERS:
-            raise InputError(f"unknown observer {observer!r}; observers: {', '.join(OBSERVERS)}")
-        axes = tuple(a if isinstance(a, Axis) else Axis.parse(a, STATES, "state") for a in axes)
-        params = tuple(a if isinstance(a, Axis) else Axis.parse(a, PARAMETERS, "parameter") for a in params)
-        for kind, group in (("state", axes), ("parameter", params)):
+        for kind, group in (("state", self.axes), ("parameter", self.params)):
             seen = [n for a in group for n in a.names]
             if len(seen) != len(set(seen)):
                 raise InputError(f"two {kind} axes set the same name: {', '.join(seen)}")
-        if any(s < 0 for a in params for s in a.signs):
+        if any(s < 0 for a in self.params for s in a.signs):
             raise InputError("a parameter axis takes no signs")
-        vary = tuple(vary.split(",")) if isinstance(vary, str) else tuple(vary)
-        for name in vary:
+        for name in self.vary:
             if name not in PARAMETERS:
-                raise InputError(f"--vary: unknown parameter {name!r}; known: {', '.join(PARAMETERS)}")
-        x0 = check_state(np.zeros(8) if initial_state is None else initial_state, Params())
-        low, high = NOISE_SNR_RANGE_DB
-        sweep = cls(names, axes, params, check_duration(duration), tuple(float(v) for v in x0), observer,
-                    None if noise_snr_db is None else real("noise_snr_db", noise_snr_db, low=low, high=high,
-                                                           unit="dB"),
-                    integer("seed", seed, low=0), integer("samples", samples, low=0), vary,
-                    real("spread", spread, low=0.0, high=0.9))
-        if not sweep.axes and not sweep.params and not sweep.samples:
+                raise InputError(f"vary: unknown parameter {name!r}; known: {', '.join(PARAMETERS)}")
+        object.__setattr__(self, "samples", integer("samples", self.samples, low=0))
+        object.__setattr__(self, "spread", real("spread", self.spread, low=0.0, high=0.9))
+        if not isinstance(self.base, Run):
+            raise InputError(f"base must be a pdip_mj.Run, got {type(self.base).__name__}")
+        if self.base.initial_state is None:
+            raise InputError("a sweep's base run needs an initial_state: the states no axis sets")
+        if not self.axes and not self.params and not self.samples:
             raise InputError("a sweep needs an --axis, a --param or --samples")
-        for run in sweep.runs():  # every start on the rails and every plant buildable, before anything runs
-            check_state([run["state"][s] for s in STATES], Params().replace(**run["plant"]))
-        return sweep
+        self.runs()  # every row's Run checked (starts on the rails, plants buildable) before anything runs
+
+    # axes, params: `| tuple[Axis, ...]` adds no type, but gives mypy the type of their parsed tuples below
+    @classmethod
+    def build(cls, controllers: str | Iterable[str], axes: Iterable[str | Axis] | tuple[Axis, ...] = (),
+              params: Iterable[str | Axis] | tuple[Axis, ...] = (), **fields: Any) -> Sweep:
+        """The sweep of the text forms: controllers and ``vary`` as comma-separated names, axes as
+        ``NAME=START:STOP:COUNT`` (or `Axis`); the other keywords are `Sweep` fields (``samples``, ``vary``,
+        ``spread``, each defaulting to the field's default) or the facts of `BASE_RUN` to change, under
+        the names of `Run` (``duration``, ``initial_state``, ``observer``, ``noise_snr_db``, ``seed``, ...;
+        None keeps the base's)."""
+        names = tuple(controllers.split(",")) if isinstance(controllers, str) else tuple(controllers)
+        names = tuple(n.strip() for n in names if n.strip())
+        axes = tuple(a if isinstance(a, Axis) else Axis.parse(a, STATES, "state") for a in axes)
+        params = tuple(a if isinstance(a, Axis) else Axis.parse(a, PARAMETERS, "parameter") for a in params)
+        own = {f.name for f in dataclasses.fields(cls)} - {"controllers", "axes", "params", "base"}
+        kwargs = {k: v for k, v in fields.items() if k in own}
+        if isinstance(kwargs.get("vary"), str):
+            kwargs["vary"] = tuple(kwargs["vary"].split(","))
+        facts = {k: v for k, v in fields.items() if k not in own and v is not None}
+        if not names:
+            raise InputError("a sweep needs at least one controller")
+        return cls(names, axes, params, base=BASE_RUN.replace(controller=names[0], **facts), **kwargs)
 
     def spec(self) -> dict:
         """What the sweep is, as saved in sweep.json (and compared when a folder is reused)."""
         return {"format": FORMAT_VERSION, "controllers": list(self.controllers),
                 "axes": [a.text() for a in self.axes], "params": [a.text() for a in self.params],
-                "duration_s": self.duration, "initial_state": list(self.initial_state), "observer": self.observer,
-                "noise_snr_db": self.noise_snr_db, "seed": self.seed, "samples": self.samples,
-                "vary": list(self.vary) if self.samples else [], "spread": self.spread if self.samples else None,
-                "success": SUCCESS_DOC}
+                "samples": self.samples, "vary": list(self.vary) if self.samples else [],
+                "spread": self.spread if self.samples else None, "base": self.base.to_dict(), "success": SUCCESS_DOC}
 
     def columns(self) -> list:
         """Input columns of results.csv: every state or parameter an axis sets, then controller and seed."""
@@ -183,12 +207,13 @@ class Sweep:
         return states + params + (["sample"] if self.samples else []) + ["controller", "seed"]
 
     def runs(self) -> list[dict]:
-        """Every run's inputs, in the order of results.csv."""
+        """Every row, in the order of results.csv: its ``run`` (a `Run`), its ``inputs`` (the values of
+        `columns`) and ``key`` (the inputs as JSON text, its identity in runs.jsonl)."""
         grid = list(itertools.product(*(range(a.count) for a in self.axes + self.params)))
         samples = range(self.samples) if self.samples else [None]
-        out = []
+        base, out = self.base, []
         for controller, index, sample in itertools.product(self.controllers, grid, samples):
-            state = dict(zip(STATES, self.initial_state))
+            state = dict(zip(STATES, base.initial_state or ()))
             plant = {}
             for axis, i in zip(self.axes, index):
                 for name, sign in zip(axis.names, axis.signs):
@@ -196,61 +221,51 @@ class Sweep:
             for axis, i in zip(self.params, index[len(self.axes):]):
                 for name in axis.names:
                     plant[name] = float(axis.values[i])
-            seed = self.seed
+            seed = base.seed
             if sample is not None:
-                rng = np.random.default_rng([self.seed, sample])
+                rng = np.random.default_rng([base.seed, sample])
                 draws = rng.uniform(-self.spread, self.spread, len(self.vary))
-                nominal = Params()
                 for name, draw in zip(self.vary, draws):
-                    plant[name] = plant.get(name, getattr(nominal, name)) * (1.0 + float(draw))
-                seed = self.seed + sample
-            run = {"controller": controller, "state": state, "plant": plant, "sample": sample, "seed": seed}
-            run["inputs"] = self._inputs(run)
-            run["key"] = json.dumps(run["inputs"])
-            out.append(run)
+                    plant[name] = plant.get(name, getattr(base.params, name)) * (1.0 + float(draw))
+                seed = base.seed + sample
+            run = base.replace(controller=controller, initial_state=tuple(state[s] for s in STATES),
+                               params=base.params.replace(**plant), seed=seed)
+            values = {**state, **plant, "sample": sample, "controller": controller, "seed": seed}
+            inputs = [values[c] for c in self.columns()]
+            out.append({"run": run, "inputs": inputs, "key": json.dumps(inputs)})
         return out
 
-    def _inputs(self, run: dict) -> list:
-        """The run's input columns (`columns`); as JSON text, its identity in runs.jsonl."""
-        values = {**run["state"], **run["plant"], "sample": run["sample"], "controller": run["controller"],
-                  "seed": run["seed"]}
-        return [values[c] for c in self.columns()]
-
-    def run(self, out_dir, jobs: int = 1, scheduler: str | None = None, progress: bool = True) -> dict:
+    def run(self, out_dir: str | os.PathLike[str], jobs: int = 1, scheduler: str | None = None,
+            progress: bool = True) -> dict:
         """Run what is missing in ``out_dir``, then write results.csv, timings.csv, summary.json, roa.png.
 
         Returns the summary.  Rows reach runs.jsonl as runs finish (see the module docstring).
         """
-        from pdip_mj.files import writable_dir
-
         jobs = integer("jobs", jobs, low=1)
         out = pathlib.Path(out_dir)
-        _check_folder(out, self.spec())
+        spec = self.spec()
+        _check_folder(out, spec)
         client = _dask_client(scheduler) if scheduler else None  # unreachable: refused before anything is written
         out = writable_dir(out)
-        (out / "sweep.json").write_text(json.dumps(self.spec(), indent=2) + "\n")
-        done = _read_log(out / "runs.jsonl")
-        runs = self.runs()
-        todo = [r for r in runs if r["key"] not in done]
-        spec = self.spec()
+        (out / "sweep.json").write_text(json.dumps(spec, indent=2) + "\n")
         log_path = out / "runs.jsonl"
+        done = _read_log(log_path)
+        rows = self.runs()
+        todo = [r for r in rows if r["key"] not in done]
         try:
             with log_path.open("a") as log:
                 if log_path.stat().st_size and not log_path.read_bytes().endswith(b"\n"):
                     log.write("\n")  # a line cut short by a kill: the next row starts on its own line
-                for row in _execute(spec, todo, jobs, client, progress, len(runs) - len(todo)):
+                for row in _execute(todo, jobs, client, progress, len(rows) - len(todo)):
                     log.write(json.dumps(row) + "\n")
                     log.flush()
         finally:
             if client is not None:
                 client.close()
-        rows = _read_log(log_path)
-        return self._write_results(out, rows)
+        return self._write_results(out, _read_log(log_path))
 
-    def _write_results(self, out: pathlib.Path, rows: dict) -> dict:
-        from pdip_mj import plots
-
-        ordered = [rows[r["key"]] for r in self.runs()]
+    def _write_results(self, out: pathlib.Path, done: dict) -> dict:
+        ordered = [done[r["key"]] for r in self.runs()]
         columns = self.columns()
         lines = [",".join(columns + list(OUTCOMES))]
         timings = [",".join(columns + ["wall_s", "solve_median_us"])]
@@ -269,7 +284,7 @@ class Sweep:
     def _summary(self, ordered: list) -> dict:
         per = {}
         for name in self.controllers:
-            mine = [r for r in ordered if r["inputs"][-2] == name]
+            mine = [r for r in ordered if r["controller"] == name]
             fraction = sum(r["success"] for r in mine) / len(mine)
             entry = {"runs": len(mine), "stabilised": sum(r["success"] for r in mine), "fraction_stabilised": fraction,
                      "fell": sum(r["fell"] for r in mine)}
@@ -282,7 +297,7 @@ class Sweep:
         return {"sweep": self.spec(), "controllers": per, "success": SUCCESS_DOC}
 
 
-def _text(value) -> str:
+def _text(value: Any) -> str:
     """Deterministic CSV text: shortest round-trip floats, true/false, empty for None."""
     if value is None:
         return ""
@@ -318,7 +333,7 @@ def _read_log(path: pathlib.Path) -> dict:
     return rows
 
 
-def _dask_client(address: str):
+def _dask_client(address: str) -> Client:
     try:
         from dask.distributed import Client
     except ImportError:
@@ -329,25 +344,21 @@ def _dask_client(address: str):
         raise InputError(f"cannot reach the Dask scheduler {address!r}: {error}") from None
 
 
-def _execute(spec: dict, todo: list, jobs: int, client, progress: bool, already: int):
+def _execute(todo: list, jobs: int, client: Client | None, progress: bool, already: int) -> Iterator[dict]:
     """Yield each run's row as it finishes: in this process, in joblib workers, or on a Dask cluster."""
-    from pdip_mj.progress import progress_bar
-
     bar = progress_bar(len(todo) + already, progress, "sweep", "run")
     bar.update(already)
     try:
         if client is not None:
-            from dask.distributed import as_completed
+            from dask.distributed import as_completed  # optional: pdip-mj[cluster]
 
-            results = (f.result() for f in as_completed(client.map(run_one, [spec] * len(todo), todo, pure=False)))
+            results = (f.result() for f in as_completed(client.map(run_one, todo, pure=False)))
         elif jobs == 1:
-            results = (run_one(spec, r) for r in todo)
+            results = (run_one(r) for r in todo)
         else:
-            import joblib
-
             with joblib.parallel_config(backend="loky", inner_max_num_threads=1):
                 results = joblib.Parallel(n_jobs=jobs, return_as="generator_unordered")(
-                    joblib.delayed(run_one)(spec, r) for r in todo)
+                    joblib.delayed(run_one)(r) for r in todo)
                 for row in results:
                     bar.update(1)
                     yield row
@@ -362,31 +373,22 @@ def _execute(spec: dict, todo: list, jobs: int, client, progress: bool, already:
 _worker = threading.local()  # each worker thread's controllers (a Dask worker may run several threads)
 
 
-def run_one(spec: dict, run: dict) -> dict:
-    """One run of a sweep, as a row of runs.jsonl (a pure function of ``spec`` and ``run``)."""
-    from threadpoolctl import threadpool_limits
-
-    from pdip_mj import controllers
-    from pdip_mj.runner import simulate
-
+def run_one(row: dict) -> dict:
+    """One row of a sweep (`Sweep.runs`) simulated, as a line of runs.jsonl (a pure function of the row)."""
+    run: Run = row["run"]
     with threadpool_limits(1):
         built = _worker.__dict__.setdefault("controllers", {})
-        key = (run["controller"], spec["observer"])
+        key = json.dumps([run.controller, run.to_dict()["options"], run.observer, run.to_dict()["observer_options"]])
         if key not in built:  # built once per worker thread, reset by every run's first step
-            options = {} if spec["observer"] is None else {"observer": spec["observer"]}
-            built[key] = controllers.make(run["controller"], **options)
+            built[key] = run.make_controller()
         start = time.perf_counter()
-        tr = simulate(built[key], [run["state"][s] for s in STATES], spec["duration_s"],
-                      params=Params().replace(**run["plant"]) if run["plant"] else None,
-                      noise_snr_db=spec["noise_snr_db"], seed=run["seed"], stop_on_fall=True)
+        tr = simulate(run, policy=built[key])
         wall = time.perf_counter() - start
     summary = tr.summary()
     fell = summary["fell"] or tr.diverged
-    complete = abs(tr.t[-1] - spec["duration_s"]) < 1e-9
-    inside = bool(np.all(np.abs(tr.y[tr.t >= tr.t[-1] - 1.0]) <= SETTLING_BAND))  # over the last second
-    return {"key": run["key"], "inputs": run["inputs"],
-            "success": bool(complete and not fell and summary["cart_limit_violations"] == 0 and inside),
-            "settling_time_s": summary["settling_time_s"] if complete and not fell else None,
-            "fell": fell, "fell_at_s": summary["fell_at_s"], "fallbacks": summary["fallback_count"],
+    complete = abs(tr.t[-1] - run.duration) < 1e-9
+    return {"key": row["key"], "inputs": row["inputs"], "controller": run.controller,
+            "success": summary["stabilised"], "settling_time_s": summary["settling_time_s"] if complete and not fell
+            else None, "fell": fell, "fell_at_s": summary["fell_at_s"], "fallbacks": summary["fallback_count"],
             "max_abs_u_N": summary["max_abs_u_N"], "max_abs_x_m": summary["max_abs_x_m"], "wall_s": wall,
             "solve_median_us": summary["solve_time_us"]["median"]}

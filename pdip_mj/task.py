@@ -2,6 +2,10 @@
 
 In the style of ``dm_control.suite``: a `Physics` subclass with named accessors, a `Balance` task, and
 task factories registered in `SUITE`; `load` builds a viewer-less `dm_control.rl.control.Environment`.
+Adding a task is one factory decorated with ``@SUITE.add(...)`` here: `load`, `pdip_mj.simulate`, sweeps,
+the CLI's ``--task`` and Gymnasium take its name.  Every factory takes the run's facts as keywords
+(``time_limit``, ``params``, ``initial_state``, ``random``, ``noise_snr_db``, ``noise_std``,
+``disturbance``; `pdip_mj.Run.task_kwargs`) and ``environment_kwargs``.
 
 Observations (float64): ``position`` = [x1, θ1, x2, θ2] (m, rad), ``velocity`` = [ẋ1, θ̇1, ẋ2, θ̇2], and
 ``measured``: the positions as a sensor reads them, with white Gaussian noise when asked for.
@@ -11,12 +15,18 @@ Measurement noise (ERRATA 13): ``noise_snr_db`` sets one standard deviation for 
 vector: the power MATLAB's ``awgn(y0, SNR, 'measured')`` would measure.  (From x̿ at 35 dB, σ ≈ 1.7 mm or
 mrad.)  ``noise_std`` sets σ directly instead.  The noise is drawn from the task's ``random`` seed.
 Action: the cart forces [u1, u2] in N, bounds ±u_max (MuJoCo clamps to the actuators' ``ctrlrange``).
-One control step is T_s = `CONTROL_TIMESTEP` = 0.05 s of physics.
+One control step is T_s of physics: the task's default `CONTROL_TIMESTEP` = 0.05 s, or
+``environment_kwargs={"control_timestep": Ts}``, a whole number of physics steps.  An action that carries
+the period its controller was designed for (`pdip_mj.controllers.base.Action`) is refused at another one.
 """
 
 from __future__ import annotations
 
 import collections
+import contextlib
+import inspect
+import threading
+from collections.abc import Iterator
 
 import mujoco
 import numpy as np
@@ -26,17 +36,29 @@ from dm_control.rl import control
 from dm_control.suite import base
 from dm_control.utils import containers
 from dm_env import specs
+from numpy.typing import ArrayLike
 
 from pdip_mj.disturbance import Disturbance
 from pdip_mj.errors import InputError, integer, real, vector
 from pdip_mj.model import build_model
-from pdip_mj.params import CART_OUTPUTS, CONTROL_TIMESTEP, DEFAULT_DURATION, OUTPUTS, POLE_OUTPUTS, Params, as_params
+from pdip_mj.params import (
+    ACTUATORS,
+    CART_OUTPUTS,
+    CONTROL_TIMESTEP,
+    DEFAULT_DURATION,
+    OUTPUTS,
+    POLE_OUTPUTS,
+    STATES,
+    Params,
+    as_params,
+    control_substeps,
+)
+
+__all__ = ["JOINTS", "NOISE_SNR_RANGE_DB", "SUITE", "Balance", "Physics", "balance", "check_action", "check_period",
+           "check_state", "check_time_limit", "environment", "load", "reusing_physics"]
 
 #: Joint names in ``qpos`` order: the generalised coordinates q of the paper.
 JOINTS = OUTPUTS
-CARTS, POLES = tuple(JOINTS[i] for i in CART_OUTPUTS), tuple(JOINTS[i] for i in POLE_OUTPUTS)
-#: A gust is held over this many physics steps (10 ms) at a time, at its midpoint value (`Physics.advance`).
-GUST_SUBSTEPS = 4
 #: dm_control's ``rewards.tolerance`` default: a Gaussian worth 0.1 at the margin.
 _GAUSSIAN_AT_MARGIN = 0.1
 #: The measurement noise's SNR must lie in this range, dB (outside it σ over- or underflows).
@@ -63,83 +85,64 @@ class Physics(dm_mujoco.Physics):
                 mujoco.mj_step1(self.model.ptr, self.data.ptr)
 
     def advance(self, nstep: int) -> None:
-        """``nstep`` physics steps with the disturbance applied at each (no checks, derived fields stale).
-
-        A constant force is set once; a step is set at the physics step where t ≥ start first holds; a gust
-        is held over stretches of `GUST_SUBSTEPS` physics steps at its value at each stretch's midpoint (the
-        midpoint rule: its impulse over a stretch is off by ~Δt³ f''/24, 8e-7 of the peak for a 1 s gust at
-        Δt = 10 ms, less than holding it from the start of every 2.5 ms step, ~Δt² f'/2 = 1e-5).  MuJoCo is
-        called once per stretch of constant force.
-        """
+        """``nstep`` physics steps with the disturbance applied (no checks, derived fields stale): one MuJoCo
+        call per stretch of constant force of `Disturbance.stretches`."""
         model, data, profile = self.model.ptr, self.data.ptr, self.disturbance
         if profile is None:
             return mujoco.mj_step(model, data, nstep)
-        forces = self.data.qfrc_applied
-        dofs = self._indices()[2]
-        if profile.kind == "constant":
-            forces[dofs] = profile.magnitude
-            return mujoco.mj_step(model, data, nstep)
-        t, dt, times = data.time, model.opt.timestep, []
-        for _ in range(nstep):  # the physics steps' start times, accumulated as MuJoCo does
-            times.append(t)
-            t += dt
-        if profile.kind == "step":
-            before = sum(1 for t in times if t < profile.start)
-            for count, on in ((before, 0.0), (nstep - before, 1.0)):
-                if count:
-                    forces[dofs] = np.multiply(on, profile.magnitude)
-                    mujoco.mj_step(model, data, count)
-            return None
-        if t <= profile.start or times[0] >= profile.start + profile.duration:  # wholly outside: no force
-            forces[dofs] = 0.0
-            return mujoco.mj_step(model, data, nstep)
-        firsts = range(0, nstep, GUST_SUBSTEPS)
-        counts = [min(GUST_SUBSTEPS, nstep - first) for first in firsts]
-        values = profile.forces([times[first] + 0.5 * count * dt for first, count in zip(firsts, counts)])
-        for force, count in zip(values, counts):
+        forces, dofs = self.data.qfrc_applied, self.indices()[1]
+        for count, force in profile.stretches(data.time, model.opt.timestep, nstep):
             forces[dofs] = force
             mujoco.mj_step(model, data, count)
         return None
 
     @classmethod
     def from_params(cls, params: Params | None = None) -> Physics:
-        """A `Physics` of the MJCF compiled for ``params`` (default Table I)."""
-        return cls.from_model(wrapper.MjModel(build_model(params)))
+        """A `Physics` of the MJCF compiled for ``params`` (default Table I); inside `reusing_physics`, the one
+        this thread built last for those ``params``."""
+        params = as_params(params)
+        cache = _reused.__dict__.get("physics") if getattr(_reused, "active", False) else None
+        if cache is None:
+            return cls.from_model(wrapper.MjModel(build_model(params)))
+        if params not in cache:
+            if len(cache) >= _REUSED_MAX:
+                cache.pop(next(iter(cache)))
+            cache[params] = cls.from_model(wrapper.MjModel(build_model(params)))
+        return cache[params]
 
-    def _indices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``qpos`` and ``qvel`` addresses and dof indices of `JOINTS`, looked up by name once."""
+    def indices(self) -> tuple[np.ndarray, np.ndarray]:
+        """``qpos`` addresses and dof (``qvel``) indices of `JOINTS`, looked up by name once."""
         if getattr(self, "_joint_indices", None) is None:
             ids = [self.model.name2id(j, "joint") for j in JOINTS]
-            dofs = self.model.jnt_dofadr[ids].copy()
-            self._joint_indices = (self.model.jnt_qposadr[ids].copy(), dofs, dofs)
+            self._joint_indices = (self.model.jnt_qposadr[ids].copy(), self.model.jnt_dofadr[ids].copy())
         return self._joint_indices
 
     def cart_positions(self) -> np.ndarray:
         """[x1, x2], m."""
-        return self.data.qpos[self._indices()[0][list(CART_OUTPUTS)]]
+        return self.data.qpos[self.indices()[0][list(CART_OUTPUTS)]]
 
     def pole_angles(self) -> np.ndarray:
         """[θ1, θ2], rad; positive tips the pendulum towards −x."""
-        return self.data.qpos[self._indices()[0][list(POLE_OUTPUTS)]]
+        return self.data.qpos[self.indices()[0][list(POLE_OUTPUTS)]]
 
     def generalized_position(self) -> np.ndarray:
         """q = [x1, θ1, x2, θ2]."""
-        return self.data.qpos[self._indices()[0]]
+        return self.data.qpos[self.indices()[0]]
 
     def generalized_velocity(self) -> np.ndarray:
         """q̇ = [ẋ1, θ̇1, ẋ2, θ̇2]."""
-        return self.data.qvel[self._indices()[1]]
+        return self.data.qvel[self.indices()[1]]
 
     def state(self) -> np.ndarray:
         """x = [q, q̇], the paper's 8-state vector."""
-        qpos, qvel, _ = self._indices()
+        qpos, qvel = self.indices()
         return np.concatenate([self.data.qpos[qpos], self.data.qvel[qvel]])
 
-    def set_state_vector(self, x) -> None:
+    def set_state_vector(self, x: np.ndarray) -> None:
         """Set q and q̇ from the 8-vector x = [q, q̇] and recompute derived quantities."""
-        qpos, qvel, _ = self._indices()
-        self.data.qpos[qpos] = x[:4]
-        self.data.qvel[qvel] = x[4:]
+        qpos, qvel = self.indices()
+        self.data.qpos[qpos] = x[:len(JOINTS)]
+        self.data.qvel[qvel] = x[len(JOINTS):]
         self.forward()
 
     def spring_length(self) -> float:
@@ -166,9 +169,10 @@ class Balance(base.Task):
       disturbance: a `Disturbance` on the plant, or None.
     """
 
-    def __init__(self, params: Params | None = None, initial_state=None, random=None,
+    def __init__(self, params: Params | None = None, initial_state: ArrayLike | None = None,
+                 random: int | np.random.RandomState | None = None,
                  noise_snr_db: float | None = None, noise_std: float | None = None,
-                 disturbance: Disturbance | None = None):
+                 disturbance: Disturbance | None = None) -> None:
         self._params = as_params(params)
         self._initial_state = None if initial_state is None else check_state(initial_state, self._params)
         if noise_snr_db is not None and noise_std is not None:
@@ -184,7 +188,9 @@ class Balance(base.Task):
             random = integer("random (the seed)", random, low=0)
         self._noise_snr_db, self.disturbance = noise_snr_db, disturbance
         self.noise_std = 0.0 if noise_std is None else noise_std
-        self._noise = np.zeros(4)
+        self._noise = np.zeros(len(OUTPUTS))
+        #: The environment's control period, s (set by `environment`; None: not known, not checked).
+        self.control_timestep: float | None = None
         super().__init__(random=random)
 
     @property
@@ -196,7 +202,7 @@ class Balance(base.Task):
         return False
 
     @visualize_reward.setter
-    def visualize_reward(self, value) -> None:
+    def visualize_reward(self, value: bool) -> None:
         if value:
             raise InputError("the balance task does not support visualize_reward: the geoms' colours say which "
                              "cart is which (1 blue, 2 orange), and reward colouring would overwrite them")
@@ -205,12 +211,13 @@ class Balance(base.Task):
         if self._initial_state is not None:
             x0 = self._initial_state
         else:
-            x0 = np.concatenate([self.random.uniform(-0.05, 0.05, 4), 0.01 * self.random.randn(4)])
+            n = len(JOINTS)
+            x0 = np.concatenate([self.random.uniform(-0.05, 0.05, n), 0.01 * self.random.randn(n)])
         physics.set_state_vector(x0)
         physics.data.qfrc_applied[:] = 0.0
         physics.disturbance = self.disturbance
         if self._noise_snr_db is not None:
-            rms = float(np.sqrt(np.mean(x0[:4] ** 2)))
+            rms = float(np.sqrt(np.mean(x0[:len(OUTPUTS)] ** 2)))
             if rms == 0.0:
                 raise InputError("noise_snr_db is relative to the initial output's power, which is zero here; "
                                  "give noise_std instead")
@@ -220,7 +227,7 @@ class Balance(base.Task):
 
     def _draw_noise(self) -> None:
         """The sensor noise of the coming observation, drawn once per step (so reading it twice is the same)."""
-        self._noise = self.noise_std * self.random.randn(4) if self.noise_std else np.zeros(4)
+        self._noise = self.noise_std * self.random.randn(len(OUTPUTS)) if self.noise_std else np.zeros(len(OUTPUTS))
 
     def action_spec(self, physics: Physics) -> specs.BoundedArray:
         """The cart forces [u1, u2] in N, bounded by the actuators' ``ctrlrange`` (±u_max)."""
@@ -228,7 +235,8 @@ class Balance(base.Task):
         return specs.BoundedArray((physics.model.nu,), np.float64, low.copy(), high.copy(),
                                   name=",".join(physics.model.id2name(i, "actuator") for i in range(physics.model.nu)))
 
-    def before_step(self, action, physics: Physics) -> None:
+    def before_step(self, action: ArrayLike, physics: Physics) -> None:
+        check_period(action, self.control_timestep)
         physics.set_control(check_action(action))
 
     def after_step(self, physics: Physics) -> None:
@@ -251,8 +259,7 @@ class Balance(base.Task):
         the margin; quadratic, 0 at the margin), written out since the environment evaluates it every step.
         """
         p = self._params
-        qpos, qvel, _ = physics._indices()
-        q, qdot = physics.data.qpos[qpos], physics.data.qvel[qvel]
+        q, qdot = physics.generalized_position(), physics.generalized_velocity()
         poles, carts = q[list(POLE_OUTPUTS)], q[list(CART_OUTPUTS)]
         upright = np.prod((np.cos(poles) + 1.0) / 2.0)
         centred = (1.0 + np.prod(_GAUSSIAN_AT_MARGIN ** ((carts / p.x_max) ** 2))) / 2.0
@@ -261,9 +268,9 @@ class Balance(base.Task):
         return float(upright * centred * small_control * small_velocity)
 
 
-def check_state(x0, params: Params) -> np.ndarray:
+def check_state(x0: ArrayLike, params: Params) -> np.ndarray:
     """x0 as a float array of 8 finite values with both carts on the rails, else an `InputError`."""
-    x = vector("initial_state", x0, 8, "[x1, θ1, x2, θ2, ẋ1, θ̇1, ẋ2, θ̇2] (m, rad, m/s, rad/s)")
+    x = vector("initial_state", x0, len(STATES), "[x1, θ1, x2, θ2, ẋ1, θ̇1, ẋ2, θ̇2] (m, rad, m/s, rad/s)")
     carts = x[list(CART_OUTPUTS)]
     if np.any(np.abs(carts) > params.x_max):
         raise InputError(f"initial_state puts a cart outside the rails: x1, x2 = {carts.tolist()} m, "
@@ -271,49 +278,92 @@ def check_state(x0, params: Params) -> np.ndarray:
     return x
 
 
-def check_action(action) -> np.ndarray:
+def check_action(action: ArrayLike) -> np.ndarray:
     """The action as 2 finite cart forces, else an `InputError` (bounds are MuJoCo's ctrlrange)."""
-    return vector("action", action, 2, "[u1, u2], the cart forces in N")
+    return vector("action", action, len(ACTUATORS), "[u1, u2], the cart forces in N")
 
 
-def check_time_limit(time_limit) -> float:
+def check_period(action: ArrayLike, control_timestep: float | None) -> None:
+    """Refuse an action whose controller was designed for another period than the environment steps at."""
+    Ts = getattr(action, "Ts", None)
+    if Ts is not None and control_timestep is not None and abs(Ts - control_timestep) > 1e-9 * control_timestep:
+        raise InputError(f"the controller was designed for Ts = {Ts:g} s, but this environment steps every "
+                         f"{control_timestep:g} s; load it with environment_kwargs={{'control_timestep': {Ts:g}}} "
+                         f"(pdip_mj.simulate does this by itself)")
+
+
+def check_time_limit(time_limit: float) -> float:
     """A positive number of seconds, or ``inf`` (an episode that never ends, as in dm_control)."""
     if isinstance(time_limit, float) and time_limit == float("inf"):
         return time_limit
     return real("time_limit", time_limit, low=0.0, strict_low=True, unit="s")
 
 
+def environment(task: base.Task, time_limit: float, environment_kwargs: dict | None,
+                control_timestep: float = CONTROL_TIMESTEP) -> control.Environment:
+    """The `control.Environment` of ``task`` on a `Physics` of its ``params``: what every factory returns.
+
+    ``control_timestep`` is the task's default period; ``environment_kwargs`` may set another (a whole number
+    of physics steps, else an `InputError` naming both) and anything else `control.Environment` takes.
+    """
+    kwargs = {"control_timestep": control_timestep, **(environment_kwargs or {})}
+    control_substeps(kwargs["control_timestep"], "control_timestep")
+    env = control.Environment(Physics.from_params(task.params), task, time_limit=check_time_limit(time_limit),
+                              **kwargs)
+    task.control_timestep = env.control_timestep()
+    return env
+
+
 @SUITE.add("benchmarking")
-def balance(time_limit: float = DEFAULT_DURATION, params: Params | None = None, initial_state=None,
-            random=None, noise_snr_db: float | None = None, noise_std: float | None = None,
+def balance(time_limit: float = DEFAULT_DURATION, params: Params | None = None,
+            initial_state: ArrayLike | None = None, random: int | np.random.RandomState | None = None,
+            noise_snr_db: float | None = None, noise_std: float | None = None,
             disturbance: Disturbance | None = None, environment_kwargs: dict | None = None) -> control.Environment:
     """Balance both pendulums from ``initial_state`` (default: small random near-upright start)."""
     task = Balance(params=params, initial_state=initial_state, random=random, noise_snr_db=noise_snr_db,
                    noise_std=noise_std, disturbance=disturbance)
-    physics = Physics.from_params(task.params)
-    kwargs = {"time_limit": check_time_limit(time_limit), "control_timestep": CONTROL_TIMESTEP,
-              **(environment_kwargs or {})}
-    return control.Environment(physics, task, **kwargs)
+    return environment(task, time_limit, environment_kwargs)
 
 
 def load(task_name: str = "balance", task_kwargs: dict | None = None,
          environment_kwargs: dict | None = None) -> control.Environment:
     """The `control.Environment` of task ``task_name`` (see `SUITE`), like ``dm_control.suite.load``.
 
-    ``task_kwargs`` go to the task factory: ``time_limit`` (s, default 10; where ``dm_control.suite.load``
-    takes it), ``params``, ``initial_state``, ``random``, ``noise_snr_db``, ``noise_std``, ``disturbance``.
-    ``environment_kwargs`` go to `control.Environment` (``flat_observation``, ...; ``time_limit`` is
-    accepted there too, but not in both).
+    ``task_kwargs`` go straight to the task's factory: ``time_limit`` (s, default 10; where
+    ``dm_control.suite.load`` takes it), ``params``, ``initial_state``, ``random``, ``noise_snr_db``,
+    ``noise_std``, ``disturbance``.  ``environment_kwargs`` go to `control.Environment` (``control_timestep``,
+    ``flat_observation``, ...; ``time_limit`` is accepted there too, but not in both).
     """
     if task_name not in SUITE:
         raise InputError(f"unknown task {task_name!r}; tasks: {', '.join(SUITE)}")
+    factory = SUITE[task_name]
     task_kwargs, environment_kwargs = dict(task_kwargs or {}), dict(environment_kwargs or {})
-    allowed = {"time_limit", "params", "initial_state", "random", "noise_snr_db", "noise_std", "disturbance"}
-    unknown = set(task_kwargs) - allowed
+    known = [name for name in inspect.signature(factory).parameters if name != "environment_kwargs"]
+    unknown = set(task_kwargs) - set(known)
     if unknown:
-        raise TypeError(f"unknown task_kwargs {sorted(unknown)}; known: {sorted(allowed)}")
+        raise TypeError(f"unknown task_kwargs {sorted(unknown)} for task {task_name!r}; known: {known}")
     if "time_limit" in environment_kwargs:
         if "time_limit" in task_kwargs:
             raise InputError("time_limit given in both task_kwargs and environment_kwargs; give it once")
         task_kwargs["time_limit"] = environment_kwargs.pop("time_limit")
-    return SUITE[task_name](environment_kwargs=environment_kwargs, **task_kwargs)
+    return factory(environment_kwargs=environment_kwargs, **task_kwargs)
+
+
+_reused = threading.local()
+#: `reusing_physics` keeps at most this many `Physics` per thread.
+_REUSED_MAX = 8
+
+
+@contextlib.contextmanager
+def reusing_physics() -> Iterator[None]:
+    """Within it, `Physics.from_params` (so every factory) reuses one `Physics` per `Params` and thread: building
+    one costs ~3 ms (dm_control's wrapper), a tenth of a 10 s run.  For loops that reset the environment before
+    stepping it and keep one environment at a time, as `pdip_mj.simulate` does; every other caller gets a new
+    `Physics`, so two environments never share one."""
+    before = getattr(_reused, "active", False)
+    _reused.__dict__.setdefault("physics", {})
+    _reused.active = True
+    try:
+        yield
+    finally:
+        _reused.active = before

@@ -5,11 +5,16 @@ from __future__ import annotations
 import csv
 import dataclasses
 import json
+import os
 import pathlib
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from pdip_mj.params import CART_OUTPUTS, OUTPUTS, POLE_OUTPUTS, STATES, Params
+from pdip_mj.run import Run
+
+__all__ = ["FALL_ANGLE", "SETTLING_BAND", "STEADY_WINDOW", "SUCCESS_DOC", "SUMMARY_DOC", "Trajectory"]
 
 #: Settling band: every output within 1 cm (carts) and 0.01 rad (pendulums) of zero.
 SETTLING_BAND = np.array([0.01, 0.01, 0.01, 0.01])
@@ -17,6 +22,11 @@ SETTLING_BAND = np.array([0.01, 0.01, 0.01, 0.01])
 FALL_ANGLE = np.pi / 2
 #: Window at the end of a run over which the steady-state offset is averaged, s.
 STEADY_WINDOW = 1.0
+
+_BAND = f"{SETTLING_BAND[CART_OUTPUTS[0]]:g} m / {SETTLING_BAND[POLE_OUTPUTS[0]]:g} rad"
+#: What `Trajectory.stabilised` means: the success of a sweep's run.
+SUCCESS_DOC = (f"ran its whole duration, never fell (|theta_j| < {FALL_ANGLE:.4f} rad), no cart past the rail end "
+               f"(|x_j| <= x_max), and every output within {_BAND} over the last {STEADY_WINDOW:g} s")
 
 SUMMARY_DOC = {
     "settling_time_s": f"earliest t after which |x_j| <= {SETTLING_BAND[CART_OUTPUTS[0]]:g} m and "
@@ -27,24 +37,37 @@ SUMMARY_DOC = {
     "ise": "integral of y_i^2 dt over the run",
     "steady_state_offset": f"mean of y_i over the last {STEADY_WINDOW:g} s",
     "solve_time_us": "wall time of the whole controller step (estimate, QP data, solve, fallback), microseconds",
+    "run": "what ran, whole (pdip_mj.Run.from_dict reads it back; pdip_mj.runner.rerun simulates it again)",
+    "controller_settings": "every setting of the controller in effect, defaults resolved (null: not recorded)",
+    "control_timestep_s": "the control period Ts used: consecutive samples of trajectory.csv are Ts apart",
+    "simulated_s": "time simulated: the run's duration, unless it diverged or stop_on_fall ended it earlier",
     "diverged_at_s": "time at which MuJoCo found the physics diverged and the run was ended; null: it did not",
-    "fell_at_s": "first control step at which a pendulum is past horizontal, |theta_j| >= pi/2; null: never",
+    "stopped_at_s": "time at which stop_on_fall ended the run (a pendulum fell or a cart left the rails)",
+    "fell_at_s": f"first control step at which a pendulum is past horizontal, |theta_j| >= {FALL_ANGLE:.4f} rad; "
+                 "null: never",
+    "stabilised": SUCCESS_DOC,
 }
 
 
 @dataclasses.dataclass
 class Trajectory:
-    """One closed-loop run, sampled at the control steps.
+    """One closed-loop run, sampled at the control steps t_k = k T_s.
 
+    run: the `Run` that was simulated (its controller options as they were in effect).  label: how plots,
+    videos and the CLI name it (``OfMPC + Kalman``).  Ts: the control period used, s.
     t: (K+1,) s.  x: (K+1, 8) true states [q, q̇].  measured: (K+1, 4) what the sensors read.
     u: (K, 2) N, applied on [t_k, t_{k+1}).  solve_time (s), iterations, status, fallback: (K,) per step.
     x_hat: (K, 8) the state estimate x̂(k) the controller used at each step (NaN if it reports none);
     d_hat: (K, 2) its estimate of constant cart forces, N (NaN without a disturbance observer).
-    info: what ran (label, observer, noise, seed, initial state, disturbance; ``diverged_at_s`` if the
-    physics diverged, in which case the arrays end where it did).
+    diverged_at_s, divergence: when and why MuJoCo found the physics diverged (the arrays end there), or None.
+    stopped_at_s: when ``run.stop_on_fall`` ended the run early, or None.  versions: of what it ran on.
+    controller_settings: every setting of the controller in effect, its defaults resolved (weights, horizons,
+    law, solver settings, observer covariances), as `pdip_mj.controllers.make` records them; None for others.
     """
 
-    controller: str
+    run: Run
+    label: str
+    Ts: float
     t: np.ndarray
     x: np.ndarray
     measured: np.ndarray
@@ -53,10 +76,23 @@ class Trajectory:
     iterations: np.ndarray
     status: list
     fallback: list
-    params: Params
-    info: dict = dataclasses.field(default_factory=dict)
-    x_hat: np.ndarray | None = None
-    d_hat: np.ndarray | None = None
+    x_hat: np.ndarray
+    d_hat: np.ndarray
+    diverged_at_s: float | None = None
+    divergence: str | None = None
+    stopped_at_s: float | None = None
+    versions: dict = dataclasses.field(default_factory=dict)
+    controller_settings: dict | None = None
+
+    @property
+    def controller(self) -> str:
+        """The controller's registered name (``run.controller``)."""
+        return self.run.controller
+
+    @property
+    def params(self) -> Params:
+        """The plant (``run.params``)."""
+        return self.run.params
 
     @property
     def estimation_error(self) -> np.ndarray:
@@ -64,18 +100,13 @@ class Trajectory:
         return self.x_hat - self.x[:len(self.x_hat)]
 
     @property
-    def label(self) -> str:
-        """How plots, videos and the CLI name the run (``OfMPC``, ``LQR + Kalman``)."""
-        return self.info.get("label", self.controller)
-
-    @property
     def y(self) -> np.ndarray:
         """True outputs [x1, θ1, x2, θ2], (K+1, 4)."""
-        return self.x[:, :4]
+        return self.x[:, :len(OUTPUTS)]
 
     @property
     def diverged(self) -> bool:
-        return self.info.get("diverged_at_s") is not None
+        return self.diverged_at_s is not None
 
     @property
     def fell_at(self) -> float | None:
@@ -83,13 +114,21 @@ class Trajectory:
         fallen = np.flatnonzero(np.abs(self.x[:, list(POLE_OUTPUTS)]).max(axis=1) >= FALL_ANGLE)
         return round(float(self.t[fallen[0]]), 9) if fallen.size else None
 
-    def settling_time(self, band=SETTLING_BAND) -> float | None:
+    def settling_time(self, band: ArrayLike = SETTLING_BAND) -> float | None:
         """Earliest t after which every output stays within ±band until the end (None: never, or diverged)."""
         outside = np.any(np.abs(self.y) > band, axis=1)
         if outside[-1] or self.diverged:
             return None
         last = np.flatnonzero(outside)
         return round(float(self.t[last[-1] + 1]), 9) if last.size else 0.0
+
+    def stabilised(self) -> bool:
+        """The run held and settled: see `SUCCESS_DOC`."""
+        complete = abs(self.t[-1] - self.run.duration) < 1e-9
+        carts = np.abs(self.x[:, list(CART_OUTPUTS)]).max(axis=1)
+        inside = np.all(np.abs(self.y[self.t >= self.t[-1] - STEADY_WINDOW]) <= SETTLING_BAND)
+        return bool(complete and not self.diverged and self.fell_at is None
+                    and not np.any(carts > self.params.x_max) and inside)
 
     def summary(self) -> dict:
         """The numbers a reader of the paper asks for; definitions in the keys' docs (`SUMMARY_DOC`)."""
@@ -100,15 +139,22 @@ class Trajectory:
         fallbacks = [f for f in self.fallback if f]
         solve = self.solve_time if self.solve_time.size else np.full(1, np.nan)
         return {
-            "controller": self.controller,
-            **self.info,
-            "duration_s": round(float(self.t[-1]), 9),
+            "run": self.run.to_dict(),
+            "label": self.label,
+            "control_timestep_s": self.Ts,
+            "controller_settings": self.controller_settings,
+            "versions": self.versions,
+            "simulated_s": round(float(self.t[-1]), 9),
+            "diverged_at_s": self.diverged_at_s,
+            "divergence": self.divergence,
+            "stopped_at_s": self.stopped_at_s,
             "settling_time_s": self.settling_time(),
             "max_abs_u_N": float(np.abs(self.u).max(initial=0.0)),
             "max_abs_x_m": float(carts.max()),
             "max_abs_theta_rad": float(np.abs(self.x[:, list(POLE_OUTPUTS)]).max()),
             "fell": self.fell_at is not None,
             "fell_at_s": self.fell_at,
+            "stabilised": self.stabilised(),
             "input_violations": int(np.sum(np.abs(self.u) > p.u_max + 1e-9)),
             "cart_limit_violations": int(np.sum(np.any(carts > p.x_max, axis=1))),
             "iae": dict(zip(OUTPUTS, (np.abs(y) * dt[:, None]).sum(axis=0).tolist())),
@@ -124,23 +170,27 @@ class Trajectory:
             "definitions": SUMMARY_DOC,
         }
 
-    def to_csv(self, path) -> pathlib.Path:
+    #: The columns of trajectory.csv.
+    COLUMNS = ("t", *STATES, *(f"{o}_measured" for o in OUTPUTS), "u1", "u2", "solve_time_s", "iterations",
+               "status", "fallback", *(f"{s}_hat" for s in STATES), "d1_hat", "d2_hat")
+
+    def to_csv(self, path: str | os.PathLike[str]) -> pathlib.Path:
         """One row per control step: t, the 8 states, the 4 measured outputs, u1, u2, solve time, status, and the
     controller's estimates x̂ (``x1_hat`` …) and d̂ (``d1_hat``, ``d2_hat``; ``nan`` where there are none)."""
         path = pathlib.Path(path)
         with path.open("w", newline="") as f:
             writer = csv.writer(f)
-            writer.writerow(["t", *STATES, *(f"{o}_measured" for o in OUTPUTS), "u1", "u2", "solve_time_s",
-                             "iterations", "status", "fallback", *(f"{s}_hat" for s in STATES), "d1_hat", "d2_hat"])
+            writer.writerow(self.COLUMNS)
+            per_step = len(self.COLUMNS) - 1 - len(STATES) - len(OUTPUTS)  # empty on the last sample
             for k, t in enumerate(self.t):
                 step = ([*self.u[k], self.solve_time[k], self.iterations[k], self.status[k], self.fallback[k] or "",
                          *(f"{v:.10g}" for v in self.x_hat[k]), *(f"{v:.10g}" for v in self.d_hat[k])]
-                        if k < len(self.u) else [""] * 16)
+                        if k < len(self.u) else [""] * per_step)
                 writer.writerow([f"{t:.4f}", *(f"{v:.10g}" for v in self.x[k]),
                                  *(f"{v:.10g}" for v in self.measured[k]), *step])
         return path
 
-    def save(self, out_dir, stem: str = "") -> dict:
+    def save(self, out_dir: str | os.PathLike[str], stem: str = "") -> dict:
         """Write ``{stem}trajectory.csv`` and ``{stem}summary.json`` under ``out_dir``; return their paths."""
         out = pathlib.Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)

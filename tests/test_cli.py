@@ -1,11 +1,13 @@
 """The command line."""
 
+import json
 import re
 import subprocess
 import sys
 
 import pytest
 
+from pdip_mj import checks
 from pdip_mj.cli import main
 
 
@@ -15,7 +17,8 @@ def test_check_model_prints_the_reviewer_numbers(capsys):
     errors = [float(v) for v in re.findall(r"max relative qacc error.*?:\s+([0-9.e+-]+)", out)]
     assert len(errors) == 2 and max(errors) <= 1e-9
     assert "paper spring geometry" in out.lower() and "open-loop poles" in out
-    assert re.search(r"stiffness columns 0\.0192, B 4\.5e-05: agree within 0\.25% plus the printed rounding", out)
+    cmp = checks.linearization_vs_paper()  # the numbers themselves are pinned in test_crosscheck
+    assert cmp.agrees and f"stiffness columns {cmp.stiffness:.4f}, B {cmp.B:.1e}: agree within" in out
 
 
 def test_python_dash_m_entry_point():
@@ -48,20 +51,20 @@ def test_controllers_lists_every_option_with_its_default(capsys):
     assert main(["controllers"]) == 0
     out = capsys.readouterr().out
     for needle in ("ofmpc:", "lqr:", "nmpc:", "--option N=…  (default 10)", "--option solver=…  (default 'exact')",
-                   "disturbance: Qn=I8, Rn=0.01*I4, Qd=30000"):
+                   "disturbance: Qn=1, Rn=0.01, Qd=30000", "kalman: Qn=1, Rn=1", "a covariance c means c*I"):
         assert needle in out, needle
 
 
 def test_controller_and_observer_options_and_noise_std_reach_the_run(tmp_path):
-    import json
-
     assert main(["simulate", "--option", "N=20", "--option", "Nu=5", "--option", "terminal=output",
                  "--observer", "disturbance", "--observer-option", "Qd=1e5", "--noise-std", "0.002",
                  "--duration", "0.5", "--out", str(tmp_path), "--quiet"]) == 0
     summary = json.loads((tmp_path / "summary.json").read_text())
     settings = summary["controller_settings"]
     assert (settings["N"], settings["Nu"], settings["terminal"]) == (20, 5, "output")
-    assert settings["observer_options"]["Qd"] == 1e5 and summary["noise_std"] == 0.002
+    assert settings["observer_options"]["Qd"] == 1e5 and summary["run"]["noise_std"] == 0.002
+    assert summary["run"]["options"] == {"N": 20, "Nu": 5, "terminal": "output"}
+    assert summary["run"]["observer"] == "disturbance" and summary["run"]["observer_options"] == {"Qd": 1e5}
 
 
 @pytest.mark.parametrize("argv, message", [

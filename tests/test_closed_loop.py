@@ -40,9 +40,8 @@ def test_observer_ofmpc_at_35_db_reproduces_figs_6_to_9(x0):
 
 
 def test_constant_push_ofmpc_is_offset_free_lqr_is_not():
-    sc_mpc, sc_lqr = scenarios.get("push"), scenarios.get("push-lqr")
-    mpc = pdip_mj.simulate(controllers.make("ofmpc"), **sc_mpc.run_kwargs())
-    lqr = pdip_mj.simulate(controllers.make("lqr"), **sc_lqr.run_kwargs())
+    mpc, lqr = pdip_mj.simulate(scenarios.get("push")), pdip_mj.simulate(scenarios.get("push-lqr"))
+    assert (mpc.controller, lqr.controller) == ("ofmpc", "lqr")
     assert np.abs(mpc.y[-20:]).max() <= 1e-3  # all four outputs at steady state
     assert mpc.summary()["max_abs_steady_state_offset"] <= 1e-3
     # Side by side: LQR under the same force cannot hold zero; it drifts to the rail end or keeps an offset.
@@ -50,16 +49,16 @@ def test_constant_push_ofmpc_is_offset_free_lqr_is_not():
 
 
 def test_heavier_plant_ofmpc_stays_offset_free():
-    kwargs = scenarios.get("mass+20").run_kwargs()
-    assert kwargs["params"].M1 == pytest.approx(1.2 * Params().M1)
-    tr = pdip_mj.simulate(controllers.make("ofmpc"), **kwargs)  # designed on the nominal model
+    run = scenarios.get("mass+20")
+    assert run.params.M1 == pytest.approx(1.2 * Params().M1) and run.controller == "ofmpc" and not run.options
+    tr = pdip_mj.simulate(run)  # designed on the nominal model
     assert tr.summary()["max_abs_steady_state_offset"] <= 1e-3
     _limits(tr)
 
 
 def test_gust_and_dry_friction_runs_stay_within_limits():
     for name in ("gust", "dry-friction"):
-        tr = pdip_mj.simulate(controllers.make("ofmpc"), **scenarios.get(name).run_kwargs())
+        tr = pdip_mj.simulate(scenarios.get(name))
         _limits(tr)
         assert np.abs(tr.x[-1, [1, 3]]).max() < 0.05  # still balancing
 
@@ -81,7 +80,7 @@ def _unsound_steps(controller, duration=3.0, **case) -> list:
     fallback), or a solved MPC step whose own input u(k) = u(k−1) + Δu breaks the QP's limit ±u_max by more
     than OSQP's primal tolerance eps_abs = 1e-5 (measured: 3e-8 where OSQP's answer is not refined).
     """
-    env = pdip_mj.runner.environment(duration=duration, **case)
+    env = pdip_mj.runner.environment(pdip_mj.Run(duration=duration, **case))
     ts, bad = env.reset(), []
     while not ts.last():
         u = controller(ts)
@@ -116,10 +115,10 @@ def test_robustness_check_catches_a_broken_law(monkeypatch):
 def test_figs_8_9_settle_to_2_cm_but_the_1_cm_band_is_noise_limited():
     """ERRATA 14: from x̿ at 35 dB the Kalman OfMPC is inside 2 cm / 0.02 rad by 2.1 s on every seed 0-9
     (measured 1.85-2.10 s), but the 1 cm / 0.01 rad band is reached late or only just (2.15-9.95 s)."""
-    kwargs = scenarios.get("fig8-9").run_kwargs()
+    run = scenarios.get("fig8-9")
     at_2cm, at_1cm = [], []
     for seed in range(10):
-        tr = pdip_mj.simulate(controllers.make("ofmpc", observer="kalman"), seed=seed, **kwargs)
+        tr = pdip_mj.simulate(run.replace(seed=seed))
         at_2cm.append(tr.settling_time(np.full(4, 0.02)))
         at_1cm.append(tr.settling_time())
     assert all(t is not None and t <= 2.5 for t in at_2cm), at_2cm

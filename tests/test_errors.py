@@ -56,7 +56,7 @@ def test_constructors_name_the_bad_argument(build, match):
 
 
 def test_a_tiny_pendulum_mass_builds_and_runs():
-    """Params(m1=1e-9) used to stop in MuJoCo's compiler ('inertia must satisfy A + B >= C')."""
+    """Params(m1=1e-9) builds: the compiler's 'inertia must satisfy A + B >= C' is not met by chance."""
     tr = pdip_mj.simulate(_lqr(), paper.X_BAR, duration=0.5, params=Params(m1=1e-9))
     assert tr.summary()["finite"]
 

@@ -1,4 +1,4 @@
-"""Gymnasium (issue 12): check_env without an action-space warning, and a recorded episode lasts the episode."""
+"""Gymnasium: check_env without an action-space warning, and a recorded episode lasts the episode."""
 
 import warnings
 

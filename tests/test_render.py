@@ -3,6 +3,7 @@
 Pixels are checked by colour class, not by hash: EGL output may differ by a bit per pixel between machines.
 """
 
+import dataclasses
 import os
 import subprocess
 import sys
@@ -12,7 +13,7 @@ import numpy as np
 import pytest
 
 import pdip_mj
-from pdip_mj import controllers, paper, render, simulate
+from pdip_mj import Disturbance, Params, controllers, paper, render, scenarios, simulate
 from pdip_mj.cli import main
 from pdip_mj.params import CONTROL_TIMESTEP
 
@@ -85,17 +86,33 @@ def test_frame_times_are_the_video_clock_and_replay_the_physics(run):
 
 
 def test_replay_reproduces_a_disturbed_heavier_plant():
-    from pdip_mj import Disturbance, Params
-
     tr = simulate(controllers.make("lqr"), initial_state=paper.X_BAR, duration=1.0,
                   params=Params().scaled_masses(1.2), disturbance=Disturbance((0.5, 0, 0, 0), "step", start=0.3))
     t, q = render.frame_positions(tr, fps=20)  # 20 fps: every frame is a control step
     np.testing.assert_allclose(q, tr.x[:-1, :4], atol=1e-9)
 
 
-def test_a_trajectory_that_does_not_replay_is_refused(run):
-    import dataclasses
+@pytest.mark.parametrize("name", list(scenarios.SCENARIOS))
+def test_every_scenario_replays_for_its_video(name):
+    """The video's replay steps the run's disturbance as simulate did (one schedule): every scenario replays,
+    its frames at the recorded states (2.5 s of each, so the gust at 1-2 s is inside)."""
+    tr = simulate(scenarios.get(name).replace(duration=2.5))
+    t, q = render.frame_positions(tr, fps=20)
+    np.testing.assert_allclose(q, tr.x[:len(t), :4], rtol=0, atol=1e-9)
 
+
+@pytest.mark.parametrize("kind", ["constant", "step", "gust"])
+def test_every_disturbance_kind_renders_a_video(kind, tmp_path):
+    """Pushes and gusts starting off the control grid (and off the 10 ms gust stretches) make a video."""
+    push = Disturbance((0.8, 0.01, -0.5, 0.0), kind, start=0.3337, duration=0.4111)
+    tr = simulate(controllers.make("ofmpc"), paper.X_BAR, 1.0, disturbance=push)
+    assert np.abs(tr.x - simulate(controllers.make("ofmpc"), paper.X_BAR, 1.0).x).max() > 1e-4  # it pushed
+    path = render.write_video(tr, tmp_path / f"{kind}.mp4", fps=10, size=(160, 120), progress=False)
+    reader = imageio_ffmpeg.read_frames(str(path))
+    assert next(reader)["size"] == (160, 120) and sum(1 for _ in reader) == 10
+
+
+def test_a_trajectory_that_does_not_replay_is_refused(run):
     tampered = dataclasses.replace(run, u=run.u + 0.1)
     with pytest.raises(ValueError, match="does not replay"):
         render.frame_positions(tampered)
@@ -120,7 +137,7 @@ def test_overlay_shows_name_time_inputs_and_carts(run):
 
 
 def test_side_by_side_comparison(run, tmp_path):
-    """The longer run sets the length; the shorter panel holds its last frame (issue 12)."""
+    """The longer run sets the length; the shorter panel holds its last frame."""
     lqr = simulate(controllers.make("lqr"), initial_state=paper.X_BARBAR, duration=0.5)
     path = render.write_video([run, lqr], tmp_path / "both.mp4", size=(320, 240), progress=False)
     meta = next(imageio_ffmpeg.read_frames(str(path)))
@@ -244,7 +261,7 @@ def _centroid_travel(images, colour):
 
 def test_the_default_camera_shows_the_carts_travel():
     """Both carts driven 0.5 m along +x: on screen they move with the default ``follow`` camera, which lags
-    the centre of mass, far more than with ``track``, which moves with it (issue 12)."""
+    the centre of mass, far more than with ``track``, which moves with it."""
     push = simulate(lambda ts: np.array([3.0, 3.0]) if ts.observation["position"][0] < 0.5 else np.zeros(2),
                     initial_state=np.zeros(8), duration=1.5)
     assert push.x[:, 0].max() > 0.45

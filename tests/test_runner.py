@@ -5,9 +5,10 @@ import json
 
 import numpy as np
 import pytest
+from dm_control.utils import rewards
 
 import pdip_mj
-from pdip_mj import Disturbance, controllers, paper
+from pdip_mj import Disturbance, Params, controllers, paper
 from pdip_mj.cli import main
 
 
@@ -92,8 +93,9 @@ def test_cli_simulate_options(tmp_path):
                  "--initial-state", "0.04,-0.1,0.04,-0.15", "--duration", "1", "--out", str(tmp_path),
                  "--quiet"]) == 0
     summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["controller"] == "lqr" and summary["noise_snr_db"] == 35
-    assert summary["initial_state"] == [0.04, -0.1, 0.04, -0.15, 0, 0, 0, 0]
+    run = summary["run"]
+    assert run["controller"] == "lqr" and run["observer"] == "kalman" and run["noise_snr_db"] == 35
+    assert run["initial_state"] == [0.04, -0.1, 0.04, -0.15, 0, 0, 0, 0] and run["duration"] == 1
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -125,8 +127,8 @@ def test_simulate_equals_stepping_the_dm_control_environment(kind):
     dist = None if kind is None else Disturbance((0.7, 0.01, -0.4, 0.0), kind, start=0.33, duration=0.6)
     kwargs = dict(initial_state=paper.X_BARBAR, duration=1.5, noise_snr_db=35, seed=4, disturbance=dist)
     tr = pdip_mj.simulate(controllers.make("ofmpc", observer="disturbance"), **kwargs)
-    env = pdip_mj.runner.environment(**kwargs)
     c = controllers.make("ofmpc", observer="disturbance")
+    env = pdip_mj.runner.environment(tr.run)
     ts, states, inputs = env.reset(), [], []
     states.append(env.physics.state())
     while not ts.last():
@@ -138,8 +140,6 @@ def test_simulate_equals_stepping_the_dm_control_environment(kind):
 
 
 def test_reward_is_dm_controls_tolerance_written_out():
-    from dm_control.utils import rewards
-
     env = pdip_mj.load(task_kwargs={"random": 3})
     env.reset()
     rng = np.random.default_rng(0)
@@ -161,13 +161,11 @@ def test_reward_is_dm_controls_tolerance_written_out():
 def test_summary_json_says_what_ran_and_reruns_to_the_same_trajectory(name, options, tmp_path):
     """summary.json records the plant, every controller setting in effect, the seed and the versions; reloaded
     from disk, `pdip_mj.runner.rerun` repeats the run bit for bit."""
-    from pdip_mj import Params
-
     tr = pdip_mj.simulate(controllers.make(name, **options), paper.X_BARBAR, 1.5, noise_snr_db=35, seed=3,
                           params=Params().scaled_masses(1.1), disturbance=Disturbance((0.5, 0, 0, 0), "step", 0.4))
     path = tr.save(tmp_path)["summary"]
     summary = json.loads(path.read_text())
-    assert summary["plant"]["M1"] == pytest.approx(1.1 * 1.096) and summary["seed"] == 3
+    assert summary["run"]["params"]["M1"] == pytest.approx(1.1 * 1.096) and summary["run"]["seed"] == 3
     assert summary["controller_settings"]["name"] == name and len(summary["controller_settings"]["Q"]) == 4
     assert {"pdip-mj", "mujoco", "dm-control"} <= set(summary["versions"])
     if "observer" in options:
@@ -179,4 +177,4 @@ def test_summary_json_says_what_ran_and_reruns_to_the_same_trajectory(name, opti
 
 def test_a_constant_disturbance_records_no_start_or_duration():
     tr = pdip_mj.simulate(controllers.make("lqr"), paper.X_BAR, 0.5, disturbance=Disturbance((0.2, 0, 0, 0)))
-    assert tr.summary()["disturbance"] == {"magnitude": [0.2, 0.0, 0.0, 0.0], "kind": "constant"}
+    assert tr.summary()["run"]["disturbance"] == {"magnitude": [0.2, 0.0, 0.0, 0.0], "kind": "constant"}

@@ -1,4 +1,4 @@
-"""Sweeps (issue 10): deterministic whatever the workers, resumable, clear errors, and the facts they record."""
+"""Sweeps: deterministic whatever the workers, resumable, clear errors, and the facts they record."""
 
 import csv
 import json
@@ -6,7 +6,8 @@ import json
 import numpy as np
 import pytest
 
-from pdip_mj import InputError, Params, sweep
+import pdip_mj
+from pdip_mj import InputError, Params, controllers, sweep
 from pdip_mj.cli import main
 
 GRID = dict(controllers="ofmpc,lqr", axes=["theta1=-0.2:0.2:3", "x1,-x2=-0.03:0.03:3"], duration=6.0)
@@ -41,7 +42,7 @@ def test_a_killed_sweep_resumes_and_computes_only_what_is_missing(reference, tmp
     (tmp_path / "runs.jsonl").write_text("\n".join(lines[:7]) + "\n" + lines[7][:40])  # killed mid-line
     calls = []
     real = sweep.run_one
-    monkeypatch.setattr(sweep, "run_one", lambda spec, run: calls.append(run["key"]) or real(spec, run))
+    monkeypatch.setattr(sweep, "run_one", lambda row: calls.append(row["key"]) or real(row))
     sweep.Sweep.build(**GRID).run(tmp_path, jobs=1, progress=False)
     assert len(calls) == len(lines) - 7 == 11  # the 7 whole lines are kept, the cut one is redone
     assert (tmp_path / "results.csv").read_bytes() == (out / "results.csv").read_bytes()
@@ -67,12 +68,9 @@ def test_results_csv_columns_rows_and_linked_axes(reference):
 
 
 def test_an_early_stop_ends_a_fallen_run():
-    import pdip_mj
-    from pdip_mj import controllers
-
     tr = pdip_mj.simulate(controllers.make("lqr"), [0.0, 1.0, 0.0, -1.0, 0, 0, 0, 0], duration=8,
                           stop_on_fall=True)
-    assert tr.info["stopped_at_s"] == pytest.approx(tr.t[-1]) and tr.t[-1] < 2.0
+    assert tr.stopped_at_s == pytest.approx(tr.t[-1]) and tr.t[-1] < 2.0 and not tr.stabilised()
     assert np.abs(tr.x[-1, [1, 3]]).max() >= np.pi / 2
     assert np.abs(tr.x[-2, [1, 3]]).max() < np.pi / 2  # stopped at the first step past π/2
 
@@ -81,12 +79,16 @@ def test_monte_carlo_draws_are_documented_and_reproducible():
     s = sweep.Sweep.build("lqr", samples=5, spread=0.2, seed=3)
     runs = s.runs()
     nominal = Params()
-    for i, run in enumerate(runs):
-        assert run["seed"] == 3 + i and set(run["plant"]) == set(sweep.DEFAULT_VARY)
-        for name, value in run["plant"].items():
-            assert abs(value / getattr(nominal, name) - 1) <= 0.2
+    assert s.columns() == [*sweep.DEFAULT_VARY, "sample", "controller", "seed"]
+    for i, row in enumerate(runs):
+        run = row["run"]
+        assert run.seed == 3 + i and row["inputs"][-3:] == [i, "lqr", 3 + i]
+        for name, value in zip(sweep.DEFAULT_VARY, row["inputs"]):
+            assert getattr(run.params, name) == value and abs(value / getattr(nominal, name) - 1) <= 0.2
+        unvaried = {f: getattr(nominal, f) for f in ("l1", "h", "d", "lo", "g")}
+        assert {f: getattr(run.params, f) for f in unvaried} == unvaried
     again = sweep.Sweep.build("lqr,ofmpc", samples=5, spread=0.2, seed=3).runs()
-    assert [r["plant"] for r in again[:5]] == [r["plant"] for r in runs]
+    assert [r["run"].params for r in again[:5]] == [r["run"].params for r in runs]
 
 
 @pytest.mark.parametrize("argv, message", [

@@ -5,11 +5,12 @@ import numpy as np
 import pytest
 from absl.testing import absltest
 from dm_control.rl import control
+from dm_control.utils import containers
 from dm_env import test_utils
 
 import pdip_mj
 from pdip_mj import Params, paper
-from pdip_mj.params import CONTROL_TIMESTEP
+from pdip_mj.params import CONTROL_TIMESTEP, control_substeps
 
 
 def _rollout(env, actions):
@@ -60,8 +61,9 @@ def test_same_seed_same_trajectory():
     assert not np.array_equal(a[0].observation["position"], c[0].observation["position"])
 
 
-def test_one_control_step_is_twenty_rk4_physics_steps():
-    """env.step(u) holds u over exactly T_s / 2.5 ms = 20 MuJoCo steps: the same state, bit for bit."""
+def test_one_control_step_is_ts_over_2_5_ms_rk4_physics_steps():
+    """env.step(u) holds u over exactly T_s / 2.5 ms MuJoCo steps (20 at T_s = 0.05 s): the same state, bit for
+    bit."""
     x0 = paper.X_BARBAR + np.array([0, 0, 0, 0, 0.1, -0.2, 0.3, 0.05])
     env = pdip_mj.load(task_kwargs={"initial_state": x0})
     env.reset()
@@ -72,7 +74,7 @@ def test_one_control_step_is_twenty_rk4_physics_steps():
     for _ in range(3):
         env.step(u)
         data.ctrl[:] = u
-        mujoco.mj_step(model, data, 20)
+        mujoco.mj_step(model, data, control_substeps(CONTROL_TIMESTEP))
         np.testing.assert_array_equal(env.physics.state(), np.r_[data.qpos, data.qvel])
     assert env.physics.data.time == pytest.approx(3 * CONTROL_TIMESTEP, abs=1e-12)
     assert model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
@@ -167,23 +169,89 @@ def test_unknown_task_lists_the_tasks():
 
 
 def test_unknown_task_kwargs_rejected():
-    with pytest.raises(TypeError, match="unknown task_kwargs"):
+    with pytest.raises(TypeError, match=r"unknown task_kwargs \['seed'\] for task 'balance'; known: \['time_limit'"):
         pdip_mj.load(task_kwargs={"seed": 1})
 
 
-class TestBalanceIsADmEnv(test_utils.EnvironmentTestMixin, absltest.TestCase):
-    """dm_env's own conformance checks (specs, reset, step, discounts), as cartpole passes them."""
+def test_task_kwargs_go_straight_to_the_factory(monkeypatch):
+    """As dm_control's suite.load: a task registered with a keyword of its own takes it, with no list to edit."""
+    seen = {}
 
+    def windy(time_limit=1.0, gust=0.0, environment_kwargs=None):
+        seen["gust"] = gust
+        return pdip_mj.task.balance(time_limit=time_limit, environment_kwargs=environment_kwargs)
+
+    suite = containers.TaggedTasks()
+    suite.add("benchmarking")(pdip_mj.task.balance)
+    suite.add("extra")(windy)
+    monkeypatch.setattr(pdip_mj.task, "SUITE", suite)
+    env = pdip_mj.load("windy", task_kwargs={"gust": 2.0}, environment_kwargs={"control_timestep": 0.025})
+    assert seen == {"gust": 2.0} and env.control_timestep() == pytest.approx(0.025)
+
+
+# Every registered task, checked as dm_control's suite_test.py checks the suite's.
+TASKS = list(pdip_mj.SUITE)
+
+
+def _dm_env_test(name: str, flat: bool):
+    """dm_env's own conformance checks (specs, reset, step, discounts) for task ``name``, plain or flattened."""
     def make_object_under_test(self):
-        return pdip_mj.load(task_kwargs={"random": 0, "time_limit": 1.0})
+        return pdip_mj.load(name, task_kwargs={"random": 0, "time_limit": 1.0},
+                            environment_kwargs={"flat_observation": flat})
+
+    title = f"Test{name.title()}{'Flat' if flat else ''}IsADmEnv"
+    return type(title, (test_utils.EnvironmentTestMixin, absltest.TestCase),
+                {"make_object_under_test": make_object_under_test, "__doc__": _dm_env_test.__doc__})
 
 
-class TestFlatBalanceIsADmEnv(test_utils.EnvironmentTestMixin, absltest.TestCase):
-    """With ``flat_observation`` the spec must describe the flattened observation (it did not before)."""
+for _name in TASKS:
+    for _flat in (False, True):
+        _case = _dm_env_test(_name, _flat)
+        globals()[_case.__name__] = _case
 
-    def make_object_under_test(self):
-        return pdip_mj.load(task_kwargs={"random": 0, "time_limit": 1.0},
-                            environment_kwargs={"flat_observation": True})
+
+@pytest.mark.parametrize("name", TASKS)
+def test_every_task_same_seed_same_episode(name):
+    actions = np.random.default_rng(1).uniform(-5, 5, (20, 2))
+    kwargs = {"noise_std": 0.01, "time_limit": 1.0}
+    a = _rollout(pdip_mj.load(name, task_kwargs={"random": 42, **kwargs}), actions)
+    b = _rollout(pdip_mj.load(name, task_kwargs={"random": 42, **kwargs}), actions)
+    c = _rollout(pdip_mj.load(name, task_kwargs={"random": 43, **kwargs}), actions)
+    for sa, sb in zip(a, b):
+        for key in sa.observation:
+            np.testing.assert_array_equal(sa.observation[key], sb.observation[key])
+        assert sa.reward == sb.reward
+    assert not np.array_equal(a[0].observation["position"], c[0].observation["position"])
+
+
+@pytest.mark.parametrize("name", TASKS)
+@pytest.mark.parametrize("flat", [False, True])
+def test_every_task_rewards_lie_in_0_1_and_observations_match_their_spec(name, flat):
+    env = pdip_mj.load(name, task_kwargs={"random": 5}, environment_kwargs={"flat_observation": flat})
+    spec = env.observation_spec()
+    rewards = []
+    for ts in _rollout(env, np.random.default_rng(2).uniform(-5, 5, (60, 2))):
+        assert set(ts.observation) == set(spec)
+        for key, value in ts.observation.items():
+            assert value.shape == spec[key].shape and value.dtype == spec[key].dtype and np.isfinite(value).all()
+        if not ts.first():
+            rewards.append(ts.reward)
+    assert 0.0 <= min(rewards) and max(rewards) <= 1.0 and np.ptp(rewards) > 0  # the reward does vary
+
+
+@pytest.mark.parametrize("name", TASKS)
+def test_every_task_simulate_equals_stepping_the_environment(name):
+    """pdip_mj.simulate of a run of the task is what env.step gives, bit for bit (noise and observer too)."""
+    run = pdip_mj.Run("lqr", observer="kalman", task=name, duration=1.0, noise_std=0.002, seed=3)
+    tr = pdip_mj.simulate(run)
+    env, c = pdip_mj.runner.environment(run), run.make_controller()
+    ts, states, inputs = env.reset(), [env.physics.state()], []
+    while not ts.last():
+        inputs.append(c(ts))
+        ts = env.step(inputs[-1])
+        states.append(env.physics.state())
+    np.testing.assert_array_equal(tr.u, inputs)
+    np.testing.assert_array_equal(tr.x, states)
 
 
 def test_flat_observation_spec_matches_the_observation():
@@ -216,12 +284,16 @@ def test_visualize_reward_is_refused_clearly():
 
 
 def test_observation_spec_inference_does_not_shift_the_noise():
-    """dm_control infers the spec by calling get_observation: reading it must not draw new noise."""
+    """dm_control infers the spec by calling get_observation: reading it must not draw new noise; each step
+    draws anew."""
     a = pdip_mj.load(task_kwargs={"initial_state": paper.X_BARBAR, "noise_snr_db": 35, "random": 1})
     b = pdip_mj.load(task_kwargs={"initial_state": paper.X_BARBAR, "noise_snr_db": 35, "random": 1})
-    first = a.reset().observation["measured"]
+    ts = a.reset()
+    first_noise = ts.observation["measured"] - ts.observation["position"]
+    again = a.task.get_observation(a.physics)
+    np.testing.assert_array_equal(again["measured"] - again["position"], first_noise)  # reading draws nothing
     b.reset()
     b.observation_spec()
-    np.testing.assert_array_equal(a.step(np.zeros(2)).observation["measured"],
-                                  b.step(np.zeros(2)).observation["measured"])
-    assert not np.array_equal(first, a.step(np.zeros(2)).observation["measured"] - 0)
+    step_a, step_b = a.step(np.zeros(2)).observation, b.step(np.zeros(2)).observation
+    np.testing.assert_array_equal(step_a["measured"], step_b["measured"])
+    assert not np.array_equal(step_a["measured"] - step_a["position"], first_noise)  # a new draw per step

@@ -1,0 +1,232 @@
+"""`Run`: every fact of one closed-loop run, in one frozen, typed value.
+
+The task, the controller and its options, the observer and its options, the plant `Params`, the start, the
+duration, the noise, the seed and the disturbance.  The control period T_s is the controller's own ``Ts``
+(an option; a controller that has none runs at the task's default, `CONTROL_TIMESTEP`).  A `Run` is checked
+once, when it is made (an `InputError` names the field), converts to JSON and back exactly
+(``Run.from_json(run.to_json()) == run``), and is what `pdip_mj.simulate` runs, what a scenario names, what a
+sweep makes for each row, what the CLI builds from its arguments, and what ``summary.json`` holds whole
+(``pdip_mj.runner.rerun(summary)`` simulates it again).
+
+Names, one per fact, the same in the API, the CLI (``--initial-state``, ``--duration``, ...) and the files:
+``task``, ``controller``, ``options``, ``observer``, ``observer_options``, ``params`` (the plant),
+``initial_state``, ``duration`` (s), ``noise_snr_db``, ``noise_std``, ``seed``, ``disturbance``,
+``stop_on_fall``.  dm_control's task factories take two of them under dm_control's names: ``time_limit``
+(the duration) and ``random`` (the seed).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from pdip_mj import controllers
+from pdip_mj.controllers.observer import OBSERVERS
+from pdip_mj.disturbance import Disturbance
+from pdip_mj.errors import InputError, integer, real
+from pdip_mj.params import CONTROL_TIMESTEP, DEFAULT_DURATION, OUTPUTS, Params, as_params, control_substeps
+from pdip_mj.task import NOISE_SNR_RANGE_DB, SUITE, check_state
+
+if TYPE_CHECKING:  # for the annotations only
+    from pdip_mj.controllers.base import Policy
+
+__all__ = ["Run", "check_duration"]
+
+#: Keys of a controller's settings that are facts of their own in a `Run`.
+_OWN_FIELDS = ("observer", "observer_options")
+
+
+def check_duration(duration: float, Ts: float = CONTROL_TIMESTEP) -> float:
+    """A positive whole number of control periods ``Ts``, in s; else an `InputError` (never silently rounded)."""
+    duration = real("duration", duration, low=0.0, strict_low=True, unit="s")
+    steps = round(duration / Ts)
+    if steps < 1 or abs(steps * Ts - duration) > 1e-9 * max(1.0, duration):
+        raise InputError(f"duration must be a whole number of control periods Ts = {Ts:g} s, "
+                         f"got {duration!r} (nearest: {max(1, steps) * Ts:g} s)")
+    return duration
+
+
+@dataclasses.dataclass(frozen=True)
+class Run:
+    """One closed-loop run (module docstring).  Every field is checked here.
+
+    name: what the run is called (a scenario's name), or None.
+    task: a registered task (`pdip_mj.SUITE`).  controller: a registered controller name
+    (`pdip_mj.controllers.available`).  options: its options, as `pdip_mj.controllers.make` takes them (``Ts``,
+    ``N``, ``Q``, ``params`` = its design model, ...); None for a controller object that cannot be rebuilt by
+    name (a plain callable), which such a run is simulated with.  observer, observer_options: its state
+    estimate (`pdip_mj.controllers.observer`; None: the controller's default).  params: the plant (default
+    Table I), which may differ from the design model.  initial_state: x0 = [x1, θ1, x2, θ2, ẋ1, θ̇1, ẋ2, θ̇2]
+    (m, rad, m/s, rad/s), or None for the task's random start.  duration: s, a whole number of control
+    periods.  noise_snr_db or noise_std: the sensors' white Gaussian noise (`pdip_mj.task`).  seed: of the
+    random start and the noise.  disturbance: a `Disturbance`, or None.  stop_on_fall: end the run at the
+    first control step where a pendulum has fallen or a cart is past the rail end.
+    """
+
+    controller: str = "ofmpc"
+    name: str | None = None
+    options: dict[str, Any] | None = dataclasses.field(default_factory=dict)
+    observer: str | None = None
+    observer_options: dict[str, Any] | None = None
+    task: str = "balance"
+    params: Params = dataclasses.field(default_factory=Params)
+    initial_state: tuple[float, ...] | None = None
+    duration: float = DEFAULT_DURATION
+    noise_snr_db: float | None = None
+    noise_std: float | None = None
+    seed: int = 0
+    disturbance: Disturbance | None = None
+    stop_on_fall: bool = False
+
+    def __post_init__(self) -> None:
+        def put(name: str, value: Any) -> None:
+            object.__setattr__(self, name, value)
+
+        if not isinstance(self.task, str) or self.task not in SUITE:
+            raise InputError(f"unknown task {self.task!r}; tasks: {', '.join(SUITE)}")
+        if self.name is not None and not isinstance(self.name, str):
+            raise InputError(f"name must be text or None, got {self.name!r}")
+        if not isinstance(self.controller, str) or not self.controller:
+            raise InputError(f"controller must be a controller's name, got {self.controller!r}")
+        if self.options is not None:
+            if not isinstance(self.options, Mapping):
+                raise InputError(f"options must be a dict of controller options, got {self.options!r}")
+            _, known = controllers.describe(self.controller)  # an unknown name: InputError listing the known ones
+            unknown = sorted(set(self.options) - set(known) | set(self.options) & set(_OWN_FIELDS))
+            if unknown:
+                raise InputError(f"options: controller {self.controller!r} takes no option(s) {unknown}; its options: "
+                                 f"{', '.join(o for o in known if o not in _OWN_FIELDS)} (observer and "
+                                 "observer_options are fields of their own)")
+            put("options", {k: _frozen(k, v) for k, v in self.options.items()})
+        if self.observer is not None and self.observer not in OBSERVERS:
+            raise InputError(f"unknown observer {self.observer!r}; observers: {', '.join(OBSERVERS)}")
+        if self.observer_options is not None:
+            if not isinstance(self.observer_options, Mapping):
+                raise InputError(f"observer_options must be a dict, got {self.observer_options!r}")
+            put("observer_options", {k: _frozen(k, v) for k, v in self.observer_options.items()})
+        put("params", as_params(self.params))
+        if self.initial_state is not None:
+            put("initial_state", tuple(check_state(self.initial_state, self.params).tolist()))
+        if self.noise_snr_db is not None and self.noise_std is not None:
+            raise InputError("give noise_snr_db or noise_std, not both")
+        if self.noise_snr_db is not None:
+            low, high = NOISE_SNR_RANGE_DB
+            put("noise_snr_db", real("noise_snr_db", self.noise_snr_db, low=low, high=high, unit="dB"))
+            if self.initial_state is not None and not any(self.initial_state[:len(OUTPUTS)]):
+                raise InputError("noise_snr_db is relative to the initial output's power, which is zero here; "
+                                 "give noise_std instead")
+        if self.noise_std is not None:
+            put("noise_std", real("noise_std", self.noise_std, low=0.0, unit="m or rad"))
+        put("seed", integer("seed", self.seed, low=0))
+        if self.disturbance is not None and not isinstance(self.disturbance, Disturbance):
+            raise InputError(f"disturbance must be a pdip_mj.Disturbance, got {type(self.disturbance).__name__}")
+        if not isinstance(self.stop_on_fall, bool):
+            raise InputError(f"stop_on_fall must be True or False, got {self.stop_on_fall!r}")
+        Ts = self.Ts
+        put("duration", check_duration(self.duration, CONTROL_TIMESTEP if Ts is None else Ts))
+
+    @property
+    def Ts(self) -> float | None:
+        """The control period, s: the ``Ts`` option, else the controller's default (None: the task's default,
+        or, without ``options``, the controller object's own)."""
+        if self.options is None:
+            return None
+        Ts = self.options.get("Ts")
+        if Ts is None:
+            Ts = controllers.describe(self.controller)[1].get("Ts")
+        if Ts is None:
+            return None
+        control_substeps(Ts)
+        return float(Ts)
+
+    def replace(self, **changes: Any) -> Run:
+        """A copy with some fields changed, checked again."""
+        return dataclasses.replace(self, **changes)
+
+    def make_controller(self) -> Policy:
+        """The controller this run names, built with its options (`pdip_mj.controllers.make`)."""
+        if self.options is None:
+            raise InputError(f"this run's controller {self.controller!r} was an object that cannot be rebuilt by "
+                             "name (no options recorded); simulate it with that object")
+        options = dict(self.options)
+        if self.observer is not None:
+            options["observer"] = self.observer
+        if self.observer_options is not None:
+            options["observer_options"] = self.observer_options
+        if "params" in options:
+            options["params"] = as_params(options["params"])
+        return controllers.make(self.controller, **options)
+
+    def task_kwargs(self) -> dict:
+        """The keyword arguments of the task's factory (`pdip_mj.load`): the run's facts, under dm_control's
+        names where it has them (``time_limit``, ``random``)."""
+        return {"time_limit": self.duration, "params": self.params,
+                "initial_state": None if self.initial_state is None else np.array(self.initial_state),
+                "random": self.seed, "noise_snr_db": self.noise_snr_db, "noise_std": self.noise_std,
+                "disturbance": self.disturbance}
+
+    def to_dict(self) -> dict:
+        """Plain JSON types: `Params` as their fields, a `Disturbance` as `Disturbance.as_dict`."""
+        out = {}
+        for field in dataclasses.fields(self):
+            value = getattr(self, field.name)
+            if isinstance(value, Params):
+                value = dataclasses.asdict(value)
+            elif isinstance(value, Disturbance):
+                value = value.as_dict()
+            out[field.name] = _plain(value)
+        return out
+
+    @classmethod
+    def from_dict(cls, data: Mapping) -> Run:
+        """The inverse of `to_dict` (``from_dict(r.to_dict()) == r``); unknown keys are refused."""
+        if not isinstance(data, Mapping):
+            raise InputError(f"a run is a JSON object of its fields, got {type(data).__name__}")
+        names = [f.name for f in dataclasses.fields(cls)]
+        unknown = sorted(set(data) - set(names))
+        if unknown:
+            raise InputError(f"unknown run field(s) {unknown}; fields are {', '.join(names)}")
+        values = dict(data)
+        if isinstance(values.get("params"), Mapping):
+            values["params"] = Params(**values["params"])
+        if isinstance(values.get("disturbance"), Mapping):
+            values["disturbance"] = Disturbance(**values["disturbance"])
+        options = values.get("options")
+        if isinstance(options, Mapping) and isinstance(options.get("params"), Mapping):
+            values["options"] = {**options, "params": Params(**options["params"])}
+        return cls(**values)
+
+    def to_json(self, **dumps: Any) -> str:
+        return json.dumps(self.to_dict(), **dumps)
+
+    @classmethod
+    def from_json(cls, text: str) -> Run:
+        return cls.from_dict(json.loads(text))
+
+
+def _frozen(name: str, value: Any) -> Any:
+    """An option value as the run keeps it: arrays and lists as (nested) tuples of floats, mappings as dicts."""
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if isinstance(value, (list, tuple)):
+        return tuple(_frozen(name, v) for v in value)
+    if isinstance(value, Mapping):
+        return {k: _frozen(k, v) for k, v in value.items()}
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def _plain(value: Any) -> Any:
+    """JSON types: tuples as lists, `Params` (a design model in the options) as their fields."""
+    if isinstance(value, Params):
+        return dataclasses.asdict(value)
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, Mapping):
+        return {k: _plain(v) for k, v in value.items()}
+    return value
