@@ -40,6 +40,8 @@ class Diagnostics:
     raw_action: the law's u(k), unclipped by the guard's ±u_max (the QP's own input, for MPC).
     state_estimate: x̂(k), the 8 states the law used.  disturbance_estimate: d̂(k), the estimated constant
     forces on the carts [d1, d2] in N (observer ``"disturbance"``), else None.
+    mode: which part of a controller that switches between laws acted (the swing-up's ``"pump"`` or
+    ``"balance"``), else None; the trajectory records where it changes.
     """
 
     solve_time: float
@@ -50,6 +52,7 @@ class Diagnostics:
     raw_action: np.ndarray | None = None
     state_estimate: np.ndarray | None = None
     disturbance_estimate: np.ndarray | None = None
+    mode: str | None = None
 
 
 class Action(np.ndarray):

@@ -14,18 +14,18 @@
   <worldbody>
     <geom name="floor" size="8 4 0.05" type="plane" material="grid" />
     <geom name="backdrop" size="8 0.01 2.5" pos="0 1.2 2.5" type="box" rgba="0.93 0.94 0.96 1" />
-    <geom name="rail1" size="1.08 0.008 0.008" pos="0 -0.0935 0.54" type="box" rgba="0.35 0.37 0.4 1" />
-    <geom name="stop1_minus" size="0.01 0.03 0.04" pos="-1.09 -0.0935 0.54" type="box" rgba="0.75 0.15 0.12 1" />
-    <geom name="stop1_plus" size="0.01 0.03 0.04" pos="1.09 -0.0935 0.54" type="box" rgba="0.75 0.15 0.12 1" />
-    <geom name="rail2" size="1.08 0.008 0.008" pos="0 0.0935 0.54" type="box" rgba="0.35 0.37 0.4 1" />
-    <geom name="stop2_minus" size="0.01 0.03 0.04" pos="-1.09 0.0935 0.54" type="box" rgba="0.75 0.15 0.12 1" />
-    <geom name="stop2_plus" size="0.01 0.03 0.04" pos="1.09 0.0935 0.54" type="box" rgba="0.75 0.15 0.12 1" />
-    <geom name="leg1_minus" size="0.012 0.012 0.27" pos="-1.05 -0.0935 0.27" type="box" rgba="0.35 0.37 0.4 1" />
-    <geom name="leg2_minus" size="0.012 0.012 0.27" pos="-1.05 0.0935 0.27" type="box" rgba="0.35 0.37 0.4 1" />
-    <geom name="crossbar_minus" size="0.012 0.0935 0.01" pos="-1.05 0 0.51" type="box" rgba="0.35 0.37 0.4 1" />
-    <geom name="leg1_plus" size="0.012 0.012 0.27" pos="1.05 -0.0935 0.27" type="box" rgba="0.35 0.37 0.4 1" />
-    <geom name="leg2_plus" size="0.012 0.012 0.27" pos="1.05 0.0935 0.27" type="box" rgba="0.35 0.37 0.4 1" />
-    <geom name="crossbar_plus" size="0.012 0.0935 0.01" pos="1.05 0 0.51" type="box" rgba="0.35 0.37 0.4 1" />
+    <geom name="rail1" size="1.08 0.008 0.008" pos="0 -0.1635 0.54" type="box" rgba="0.35 0.37 0.4 1" />
+    <geom name="stop1_minus" size="0.012 0.03 0.05" pos="-1.092 -0.1635 0.54" type="box" rgba="0.75 0.15 0.12 1" />
+    <geom name="stop1_plus" size="0.012 0.03 0.05" pos="1.092 -0.1635 0.54" type="box" rgba="0.75 0.15 0.12 1" />
+    <geom name="rail2" size="1.08 0.008 0.008" pos="0 0.1635 0.54" type="box" rgba="0.35 0.37 0.4 1" />
+    <geom name="stop2_minus" size="0.012 0.03 0.05" pos="-1.092 0.1635 0.54" type="box" rgba="0.75 0.15 0.12 1" />
+    <geom name="stop2_plus" size="0.012 0.03 0.05" pos="1.092 0.1635 0.54" type="box" rgba="0.75 0.15 0.12 1" />
+    <geom name="leg1_minus" size="0.012 0.012 0.27" pos="-1.05 -0.1635 0.27" type="box" rgba="0.35 0.37 0.4 1" />
+    <geom name="leg2_minus" size="0.012 0.012 0.27" pos="-1.05 0.1635 0.27" type="box" rgba="0.35 0.37 0.4 1" />
+    <geom name="crossbar_minus" size="0.012 0.1635 0.01" pos="-1.05 0 0.01" type="box" rgba="0.35 0.37 0.4 1" />
+    <geom name="leg1_plus" size="0.012 0.012 0.27" pos="1.05 -0.1635 0.27" type="box" rgba="0.35 0.37 0.4 1" />
+    <geom name="leg2_plus" size="0.012 0.012 0.27" pos="1.05 0.1635 0.27" type="box" rgba="0.35 0.37 0.4 1" />
+    <geom name="crossbar_plus" size="0.012 0.1635 0.01" pos="1.05 0 0.01" type="box" rgba="0.35 0.37 0.4 1" />
     <camera name="fixed" quat="0.7713532333077115 0.6246295322859281 0.07669486284871434 0.09471026805272309" pos="0.7099059652373676 -2.8472773099773945 1.4637350724532778" />
     <camera name="track" quat="0.7749126222511389 0.5839385449731224 0.14559223120130144 0.19320741648384854" pos="0.6543632944256487 -1.2306783657775313 1.1196741659346487" mode="trackcom" />
     <light name="key" castshadow="false" pos="0.5 -2 3" dir="-0.15019538107575373 0.5507163972777637 -0.8210680832141203" />
@@ -33,7 +33,8 @@
     <body name="cart1" pos="0 -0.0935 0.6">
       <inertial pos="0 0 0" mass="1.096" diaginertia="0.001 0.001 0.001" />
       <joint name="x1" type="slide" range="-1 1" damping="0.002" axis="1 0 0" />
-      <geom name="cart1" size="0.08 0.045 0.03" pos="0 0 -0.03" type="box" rgba="0.12 0.35 0.72 1" />
+      <geom name="cart1" size="0.08 0.045 0.03" pos="0 -0.07 -0.03" type="box" rgba="0.12 0.35 0.72 1" />
+      <geom name="axle1" size="0.01 0.012500000000000004" pos="0 -0.012500000000000004 0" quat="0.7071067811865476 -0.7071067811865475 0 0" type="cylinder" rgba="0.35 0.37 0.4 1" />
       <body name="pole1">
         <inertial pos="0 0 0.25" mass="0.109" diaginertia="0.009083333333333332 0.009083333333333332 1e-06" />
         <joint name="theta1" damping="0.001" axis="0 -1 0" />
@@ -44,7 +45,8 @@
     <body name="cart2" pos="0 0.0935 0.6">
       <inertial pos="0 0 0" mass="1.096" diaginertia="0.001 0.001 0.001" />
       <joint name="x2" type="slide" range="-1 1" damping="0.002" axis="1 0 0" />
-      <geom name="cart2" size="0.08 0.045 0.03" pos="0 0 -0.03" type="box" rgba="0.85 0.42 0.08 1" />
+      <geom name="cart2" size="0.08 0.045 0.03" pos="0 0.07 -0.03" type="box" rgba="0.85 0.42 0.08 1" />
+      <geom name="axle2" size="0.01 0.012500000000000004" pos="0 0.012500000000000004 0" quat="0.7071067811865476 0.7071067811865475 0 -0" type="cylinder" rgba="0.35 0.37 0.4 1" />
       <body name="pole2">
         <inertial pos="0 0 0.25" mass="0.109" diaginertia="0.009083333333333332 0.009083333333333332 1e-06" />
         <joint name="theta2" damping="0.001" axis="0 -1 0" />

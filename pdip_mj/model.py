@@ -49,6 +49,11 @@ CAMERA_AIM_DROP = {"fixed": -0.12, "track": 0.0}
 
 _CART_SIZE = (0.08, 0.045, 0.03)  # half-extents of a cart box, m
 _ROD_RADIUS = 0.012
+#: Each rail (and its cart box) sits this far outboard of its pendulum's plane, m, the pivot on an axle
+#: from the cart: a hanging or swinging pendulum passes beside the rail and the cart, as on a rig whose
+#: pendulums turn through a full circle.  The frame's crossbars lie on the floor, below a hanging tip.
+_RAIL_OFFSET = 0.07
+_AXLE_RADIUS = 0.01
 #: RGBA of each part of the scene.
 COLOURS = {
     "floor": (0.82, 0.84, 0.86, 1),
@@ -215,13 +220,13 @@ def _add_scene(spec: mujoco.MjSpec, p: Params) -> None:
     world.add_geom(name="backdrop", type=mujoco.mjtGeom.mjGEOM_BOX, size=[8, 0.01, 2.5], pos=[0, 1.2, 2.5],
                    rgba=COLOURS["backdrop"])
     half = p.x_max + _CART_SIZE[0]
-    for j, y in ((1, -p.d / 2), (2, p.d / 2)):
+    for j, y in ((1, -p.d / 2 - _RAIL_OFFSET), (2, p.d / 2 + _RAIL_OFFSET)):
         z = PIVOT_HEIGHT - 2 * _CART_SIZE[2]
         world.add_geom(name=f"rail{j}", type=mujoco.mjtGeom.mjGEOM_BOX, size=[half, 0.008, 0.008], pos=[0, y, z],
                        rgba=COLOURS["rail"])
         for side, sign in (("minus", -1), ("plus", 1)):
-            world.add_geom(name=f"stop{j}_{side}", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.01, 0.03, 0.04],
-                           pos=[sign * (half + 0.01), y, z], rgba=COLOURS["stop"])
+            world.add_geom(name=f"stop{j}_{side}", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.012, 0.03, 0.05],
+                           pos=[sign * (half + 0.012), y, z], rgba=COLOURS["stop"])
     world.add_light(name="key", pos=[0.5, -2.0, 3.0], dir=[-0.15, 0.55, -0.82], diffuse=[0.7, 0.7, 0.7],
                     castshadow=False)
     world.add_light(name="fill", pos=[-1.5, -1.5, 2.0], dir=[0.5, 0.5, -0.7], diffuse=[0.3, 0.3, 0.3],
@@ -231,13 +236,14 @@ def _add_scene(spec: mujoco.MjSpec, p: Params) -> None:
         eye = _orbit(target, distance, azimuth, elevation)
         world.add_camera(name=name, pos=eye, quat=_look_at(eye, target), mode=mode, fovy=45)
     z_rail = PIVOT_HEIGHT - 2 * _CART_SIZE[2]
+    y_rail = p.d / 2 + _RAIL_OFFSET
     for side, sign in (("minus", -1), ("plus", 1)):  # a frame that stands on the floor under each rail end
         x = sign * (half - 0.03)
-        for j, y in ((1, -p.d / 2), (2, p.d / 2)):
+        for j, y in ((1, -y_rail), (2, y_rail)):
             world.add_geom(name=f"leg{j}_{side}", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.012, 0.012, z_rail / 2],
                            pos=[x, y, z_rail / 2], rgba=COLOURS["rail"])
-        world.add_geom(name=f"crossbar_{side}", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.012, p.d / 2, 0.01],
-                       pos=[x, 0.0, z_rail - 0.03], rgba=COLOURS["rail"])
+        world.add_geom(name=f"crossbar_{side}", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.012, y_rail, 0.01],
+                       pos=[x, 0.0, 0.01], rgba=COLOURS["rail"])
 
 
 def _add_cart_and_pendulum(spec: mujoco.MjSpec, p: Params, j: int, y: float) -> None:
@@ -248,8 +254,12 @@ def _add_cart_and_pendulum(spec: mujoco.MjSpec, p: Params, j: int, y: float) -> 
                                    inertia=[1e-3, 1e-3, 1e-3], explicitinertial=True)
     cart.add_joint(name=slide, type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[1, 0, 0], range=[-p.x_max, p.x_max],
                    damping=getattr(p, f"mu{j}"), frictionloss=getattr(p, f"Fc{j}"))
+    outboard = np.sign(y) * _RAIL_OFFSET  # the cart box rides its rail, outboard of the pendulum's plane
     cart.add_geom(name=f"cart{j}", type=mujoco.mjtGeom.mjGEOM_BOX, size=list(_CART_SIZE),
-                  pos=[0, 0, -_CART_SIZE[2]], rgba=COLOURS[f"cart{j}"])
+                  pos=[0, outboard, -_CART_SIZE[2]], rgba=COLOURS[f"cart{j}"])
+    inner_face = outboard - np.sign(y) * _CART_SIZE[1]
+    cart.add_geom(name=f"axle{j}", type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[_AXLE_RADIUS, 0, 0],
+                  fromto=[0, 0, 0, 0, inner_face, 0], rgba=COLOURS["rail"])
     # The rod's own-axis inertia is negligible; kept <= J so that the triangle inequality holds for tiny masses.
     pole = cart.add_body(name=f"pole{j}", mass=m, ipos=[0, 0, l], inertia=[J, J, min(1e-6, J)],
                          explicitinertial=True)

@@ -30,11 +30,11 @@ from numpy.typing import ArrayLike
 from pdip_mj.controllers.base import Policy, as_policy
 from pdip_mj.disturbance import Disturbance
 from pdip_mj.errors import InputError
-from pdip_mj.params import ACTUATORS, CART_OUTPUTS, POLE_OUTPUTS, STATES, Params, control_substeps
+from pdip_mj.params import ACTUATORS, CART_OUTPUTS, STATES, Params, control_substeps
 from pdip_mj.progress import progress_bar
 from pdip_mj.run import Run, check_duration
 from pdip_mj.task import check_action, check_period, load, reusing_physics
-from pdip_mj.trajectory import FALL_ANGLE, Trajectory
+from pdip_mj.trajectory import Trajectory
 from pdip_mj.version import __version__
 
 if TYPE_CHECKING:  # for the annotations only
@@ -75,8 +75,9 @@ def simulate(controller: Run | Policy | Callable, initial_state: ArrayLike | Non
 
     If MuJoCo finds the physics diverged (e.g. a velocity of 1e6), the run ends there: the trajectory holds
     every step computed, and ``diverged_at_s`` says when.  With ``stop_on_fall``, the run also ends at the first
-    control step where a pendulum has fallen (|θ_j| ≥ π/2) or a cart is past the rail end (|x_j| > x_max),
-    and ``stopped_at_s`` says when (a sweep's runs then cost about their time to fall).
+    control step where the run has fallen by its task's rule (`pdip_mj.task.Balance.fall_rule`: a pendulum
+    past horizontal) or a cart is past the rail end (|x_j| > x_max), and ``stopped_at_s`` says when (a sweep's
+    runs then cost about their time to fall).
     """
     facts = {"initial_state": initial_state, "duration": duration, "params": params,
              "noise_snr_db": noise_snr_db, "noise_std": noise_std, "disturbance": disturbance, "seed": seed,
@@ -126,7 +127,7 @@ def _simulate(run: Run, policy: Policy, progress: bool) -> Trajectory:
     data = physics.data.ptr
     t, x, measured, u, diags = [], [], [], [], []
     diverged = stopped = None
-    x_max = run.params.x_max
+    x_max, fall = run.params.x_max, task.fall_rule()
     bar = progress_bar(steps, progress, f"simulating {policy.name}", "step") if progress else None
     warnings = data.warning.number  # a view; reset to 0 with the episode, so any count is a new warning
     ts = env.reset()
@@ -137,7 +138,7 @@ def _simulate(run: Run, policy: Policy, progress: bool) -> Trajectory:
         measured.append(observation["measured"])
         if k == steps:
             break
-        if run.stop_on_fall and k and _lost(x[-1], x_max):
+        if run.stop_on_fall and (fall(x[-1]) or _off_the_rails(x[-1], x_max)) and k:
             stopped = t[-1]
             break
         action = policy(ts)
@@ -196,9 +197,9 @@ def rerun(summary: Mapping[str, Any] | str | pathlib.Path) -> Trajectory:
     return simulate(Run.from_dict(summary["run"]))
 
 
-def _lost(x: np.ndarray, x_max: float) -> bool:
-    """A pendulum has fallen (|θ_j| ≥ `FALL_ANGLE`) or a cart is past the rail end (|x_j| > x_max)."""
-    return bool(max(abs(x[i]) for i in POLE_OUTPUTS) >= FALL_ANGLE or max(abs(x[i]) for i in CART_OUTPUTS) > x_max)
+def _off_the_rails(x: np.ndarray, x_max: float) -> bool:
+    """A cart is past the rail end (|x_j| > x_max)."""
+    return bool(max(abs(x[i]) for i in CART_OUTPUTS) > x_max)
 
 
 def _per_step(diags: list) -> dict:
@@ -211,4 +212,5 @@ def _per_step(diags: list) -> dict:
             "iterations": np.array(field("iterations", 0), dtype=int),
             "status": field("status", ""), "fallback": [getattr(d, "fallback", None) for d in diags],
             "x_hat": np.array(field("state_estimate", np.full(n, np.nan)), dtype=float).reshape(-1, n),
-            "d_hat": np.array(field("disturbance_estimate", np.full(m, np.nan)), dtype=float).reshape(-1, m)}
+            "d_hat": np.array(field("disturbance_estimate", np.full(m, np.nan)), dtype=float).reshape(-1, m),
+            "mode": [getattr(d, "mode", None) for d in diags]}

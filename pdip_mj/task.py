@@ -26,7 +26,8 @@ import collections
 import contextlib
 import inspect
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -54,8 +55,10 @@ from pdip_mj.params import (
     control_substeps,
 )
 
-__all__ = ["JOINTS", "NOISE_SNR_RANGE_DB", "SUITE", "Balance", "Physics", "balance", "check_action", "check_period",
-           "check_state", "check_time_limit", "environment", "load", "reusing_physics"]
+__all__ = ["CATCH_ANGLE", "FALL_ANGLE", "JOINTS", "NOISE_SNR_RANGE_DB", "SPARSE_CART", "SPARSE_COSINE", "SUITE",
+           "Balance", "CatchFallRule", "FallRule", "Physics", "SwingUp", "balance", "check_action", "check_period",
+           "check_state", "check_time_limit", "environment", "load", "registered", "reusing_physics", "swingup",
+           "swingup_sparse", "task_class", "wrap"]
 
 #: Joint names in ``qpos`` order: the generalised coordinates q of the paper.
 JOINTS = OUTPUTS
@@ -63,6 +66,12 @@ JOINTS = OUTPUTS
 _GAUSSIAN_AT_MARGIN = 0.1
 #: The measurement noise's SNR must lie in this range, dB (outside it σ over- or underflows).
 NOISE_SNR_RANGE_DB = (-100.0, 300.0)
+#: A pendulum at or past this angle from the upright (horizontal), rad, has fallen.
+FALL_ANGLE = np.pi / 2
+#: The swing-up's catch region: both pendulums within this angle of the upright (modulo 2π), rad.
+CATCH_ANGLE = 0.3
+#: The sparse swing-up reward's box, as dm_control's cartpole: |x_j| ≤ 0.25 m and cos θ_j ≥ 0.995.
+SPARSE_CART, SPARSE_COSINE = 0.25, 0.995
 
 SUITE = containers.TaggedTasks()
 
@@ -156,6 +165,41 @@ class Physics(dm_mujoco.Physics):
         return float(k * (self.spring_length() - lo))
 
 
+def wrap(theta: ArrayLike) -> np.ndarray:
+    """Angles modulo 2π, in [−π, π): a pendulum turned through a full circle is upright again at 0."""
+    return np.remainder(np.asarray(theta, dtype=float) + np.pi, 2.0 * np.pi) - np.pi
+
+
+class FallRule:
+    """A run's fall, sample by sample: ``rule(y)`` is True from the first sample y = [x1, θ1, x2, θ2] at which
+    it has fallen; `at_end` says whether a run that ended without such a sample has fallen all the same."""
+
+    def __call__(self, y: np.ndarray) -> bool:
+        """The balance rule: a pendulum at or past `FALL_ANGLE` from the upright."""
+        return bool(max(abs(y[POLE_OUTPUTS[0]]), abs(y[POLE_OUTPUTS[1]])) >= FALL_ANGLE)
+
+    def at_end(self) -> bool:
+        return False
+
+
+class CatchFallRule(FallRule):
+    """The swing-up rule: fallen once a pendulum leaves the upright region (|wrap θ_j| ≥ `FALL_ANGLE`) after
+    both have been caught (|wrap θ_j| ≤ `CATCH_ANGLE`), or at the end if they never were."""
+
+    def __init__(self) -> None:
+        self.caught = False
+
+    def __call__(self, y: np.ndarray) -> bool:
+        angles = np.abs(wrap(y[list(POLE_OUTPUTS)]))
+        if not self.caught:
+            self.caught = bool(angles.max() <= CATCH_ANGLE)
+            return False
+        return bool(angles.max() >= FALL_ANGLE)
+
+    def at_end(self) -> bool:
+        return not self.caught
+
+
 class Balance(base.Task):
     """Keep both pendulums upright and both carts centred.
 
@@ -197,6 +241,17 @@ class Balance(base.Task):
     def params(self) -> Params:
         return self._params
 
+    @staticmethod
+    def fall_rule() -> FallRule:
+        """How a run of this task falls (`FallRule`): what the summary, the video's FALLEN mark, the sweeps'
+        success and the early stop follow."""
+        return FallRule()
+
+    @staticmethod
+    def goal_error(y: np.ndarray) -> np.ndarray:
+        """The outputs y (rows [x1, θ1, x2, θ2]) relative to the task's goal, what the settling band bounds."""
+        return y
+
     @property
     def visualize_reward(self) -> bool:
         return False
@@ -207,12 +262,13 @@ class Balance(base.Task):
             raise InputError("the balance task does not support visualize_reward: the geoms' colours say which "
                              "cart is which (1 blue, 2 orange), and reward colouring would overwrite them")
 
+    def random_start(self) -> np.ndarray:
+        """The episode's start x0 when no ``initial_state`` is given: |x_j|, |θ_j| ≤ 0.05 uniform, q̇ ~ 0.01 N(0, 1)."""
+        n = len(JOINTS)
+        return np.concatenate([self.random.uniform(-0.05, 0.05, n), 0.01 * self.random.randn(n)])
+
     def initialize_episode(self, physics: Physics) -> None:
-        if self._initial_state is not None:
-            x0 = self._initial_state
-        else:
-            n = len(JOINTS)
-            x0 = np.concatenate([self.random.uniform(-0.05, 0.05, n), 0.01 * self.random.randn(n)])
+        x0 = self._initial_state if self._initial_state is not None else self.random_start()
         physics.set_state_vector(x0)
         physics.data.qfrc_applied[:] = 0.0
         physics.disturbance = self.disturbance
@@ -268,6 +324,45 @@ class Balance(base.Task):
         return float(upright * centred * small_control * small_velocity)
 
 
+class SwingUp(Balance):
+    """Swing both pendulums up from hanging, then balance them with the carts centred (cf. dm_control's
+    cartpole ``swingup``).
+
+    Start (unless ``initial_state`` is given): θ_j = π + 0.01 N(0, 1), the carts and every velocity
+    0.01 N(0, 1), from ``random``.  Reward: the smooth reward of `Balance` (it reads cos θ, so a full turn is
+    upright again); ``sparse=True``: 1 when both |x_j| ≤ `SPARSE_CART` and cos θ_j ≥ `SPARSE_COSINE`, else 0.
+    Angles count modulo 2π (`goal_error`), and a run falls as `CatchFallRule` says.
+    """
+
+    def __init__(self, sparse: bool = False, **kwargs: Any) -> None:
+        if not isinstance(sparse, bool):
+            raise InputError(f"sparse must be True or False, got {sparse!r}")
+        self.sparse = sparse
+        super().__init__(**kwargs)
+
+    def random_start(self) -> np.ndarray:
+        """Hanging: θ_j = π + 0.01 N(0, 1), the carts and every velocity 0.01 N(0, 1) (cartpole's start)."""
+        x0 = 0.01 * self.random.randn(len(STATES))
+        x0[list(POLE_OUTPUTS)] += np.pi
+        return x0
+
+    @staticmethod
+    def fall_rule() -> FallRule:
+        return CatchFallRule()
+
+    @staticmethod
+    def goal_error(y: np.ndarray) -> np.ndarray:
+        error = np.array(y, dtype=float)
+        error[..., list(POLE_OUTPUTS)] = wrap(error[..., list(POLE_OUTPUTS)])
+        return error
+
+    def get_reward(self, physics: Physics) -> float:
+        if not self.sparse:
+            return super().get_reward(physics)
+        carts, poles = physics.cart_positions(), physics.pole_angles()
+        return float(np.all(np.abs(carts) <= SPARSE_CART) and np.all(np.cos(poles) >= SPARSE_COSINE))
+
+
 def check_state(x0: ArrayLike, params: Params) -> np.ndarray:
     """x0 as a float array of 8 finite values with both carts on the rails, else an `InputError`."""
     x = vector("initial_state", x0, len(STATES), "[x1, θ1, x2, θ2, ẋ1, θ̇1, ẋ2, θ̇2] (m, rad, m/s, rad/s)")
@@ -314,7 +409,24 @@ def environment(task: base.Task, time_limit: float, environment_kwargs: dict | N
     return env
 
 
-@SUITE.add("benchmarking")
+def registered(task_class: type[Balance], *tags: str) -> Callable[[Callable[..., control.Environment]],
+                                                                 Callable[..., control.Environment]]:
+    """``@registered(TaskClass, "tag")`` adds the decorated factory to `SUITE` under its name, recording the
+    `Balance` (sub)class whose rules (`Balance.fall_rule`, `Balance.goal_error`) its runs follow."""
+    def decorate(factory: Callable[..., control.Environment]) -> Callable[..., control.Environment]:
+        factory.task_class = task_class  # type: ignore[attr-defined]
+        return SUITE.add(*tags)(factory)
+    return decorate
+
+
+def task_class(task_name: str) -> type[Balance]:
+    """The task class of a registered task (`Balance` for a factory registered without one)."""
+    if task_name not in SUITE:
+        raise InputError(f"unknown task {task_name!r}; tasks: {', '.join(SUITE)}")
+    return getattr(SUITE[task_name], "task_class", Balance)
+
+
+@registered(Balance, "benchmarking")
 def balance(time_limit: float = DEFAULT_DURATION, params: Params | None = None,
             initial_state: ArrayLike | None = None, random: int | np.random.RandomState | None = None,
             noise_snr_db: float | None = None, noise_std: float | None = None,
@@ -322,6 +434,29 @@ def balance(time_limit: float = DEFAULT_DURATION, params: Params | None = None,
     """Balance both pendulums from ``initial_state`` (default: small random near-upright start)."""
     task = Balance(params=params, initial_state=initial_state, random=random, noise_snr_db=noise_snr_db,
                    noise_std=noise_std, disturbance=disturbance)
+    return environment(task, time_limit, environment_kwargs)
+
+
+@registered(SwingUp, "swing_up")
+def swingup(time_limit: float = DEFAULT_DURATION, params: Params | None = None,
+            initial_state: ArrayLike | None = None, random: int | np.random.RandomState | None = None,
+            noise_snr_db: float | None = None, noise_std: float | None = None,
+            disturbance: Disturbance | None = None, environment_kwargs: dict | None = None) -> control.Environment:
+    """Swing both pendulums up from hanging and balance them (`SwingUp`, smooth reward)."""
+    task = SwingUp(params=params, initial_state=initial_state, random=random, noise_snr_db=noise_snr_db,
+                   noise_std=noise_std, disturbance=disturbance)
+    return environment(task, time_limit, environment_kwargs)
+
+
+@registered(SwingUp, "swing_up")
+def swingup_sparse(time_limit: float = DEFAULT_DURATION, params: Params | None = None,
+                   initial_state: ArrayLike | None = None, random: int | np.random.RandomState | None = None,
+                   noise_snr_db: float | None = None, noise_std: float | None = None,
+                   disturbance: Disturbance | None = None,
+                   environment_kwargs: dict | None = None) -> control.Environment:
+    """`swingup` with the sparse reward (1 inside cartpole's box, else 0)."""
+    task = SwingUp(sparse=True, params=params, initial_state=initial_state, random=random,
+                   noise_snr_db=noise_snr_db, noise_std=noise_std, disturbance=disturbance)
     return environment(task, time_limit, environment_kwargs)
 
 

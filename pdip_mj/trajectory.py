@@ -13,13 +13,12 @@ from numpy.typing import ArrayLike
 
 from pdip_mj.params import CART_OUTPUTS, OUTPUTS, POLE_OUTPUTS, STATES, Params
 from pdip_mj.run import Run
+from pdip_mj.task import CATCH_ANGLE, FALL_ANGLE, task_class
 
 __all__ = ["FALL_ANGLE", "SETTLING_BAND", "STEADY_WINDOW", "SUCCESS_DOC", "SUMMARY_DOC", "Trajectory"]
 
 #: Settling band: every output within 1 cm (carts) and 0.01 rad (pendulums) of zero.
 SETTLING_BAND = np.array([0.01, 0.01, 0.01, 0.01])
-#: A pendulum at or past this angle from the upright, rad (horizontal), has fallen.
-FALL_ANGLE = np.pi / 2
 #: Window at the end of a run over which the steady-state offset is averaged, s.
 STEADY_WINDOW = 1.0
 
@@ -35,7 +34,7 @@ SUMMARY_DOC = {
     "cart_limit_violations": "control steps with |x_j| > x_max",
     "iae": "integral of |y_i| dt over the run (rectangle rule at T_s)",
     "ise": "integral of y_i^2 dt over the run",
-    "steady_state_offset": f"mean of y_i over the last {STEADY_WINDOW:g} s",
+    "steady_state_offset": f"mean of y_i over the last {STEADY_WINDOW:g} s (angles modulo 2 pi for the swing-up)",
     "solve_time_us": "wall time of the whole controller step (estimate, QP data, solve, fallback), microseconds",
     "run": "what ran, whole (pdip_mj.Run.from_dict reads it back; pdip_mj.runner.rerun simulates it again)",
     "controller_settings": "every setting of the controller in effect, defaults resolved (null: not recorded)",
@@ -43,9 +42,11 @@ SUMMARY_DOC = {
     "simulated_s": "time simulated: the run's duration, unless it diverged or stop_on_fall ended it earlier",
     "diverged_at_s": "time at which MuJoCo found the physics diverged and the run was ended; null: it did not",
     "stopped_at_s": "time at which stop_on_fall ended the run (a pendulum fell or a cart left the rails)",
-    "fell_at_s": f"first control step at which a pendulum is past horizontal, |theta_j| >= {FALL_ANGLE:.4f} rad; "
-                 "null: never",
+    "fell_at_s": f"first control step at which a pendulum is past horizontal, |theta_j| >= {FALL_ANGLE:.4f} rad "
+                 f"(swing-up: after both came within {CATCH_ANGLE:g} rad of upright, or the end if they never "
+                 "did); null: never",
     "stabilised": SUCCESS_DOC,
+    "switches": "where a switching controller (the swing-up) changed law: {t (s), to (mode)}, its first included",
 }
 
 
@@ -61,6 +62,7 @@ class Trajectory:
     d_hat: (K, 2) its estimate of constant cart forces, N (NaN without a disturbance observer).
     diverged_at_s, divergence: when and why MuJoCo found the physics diverged (the arrays end there), or None.
     stopped_at_s: when ``run.stop_on_fall`` ended the run early, or None.  versions: of what it ran on.
+    mode: (K,) which law acted at each step, for a controller that switches (`Diagnostics.mode`), else None.
     controller_settings: every setting of the controller in effect, its defaults resolved (weights, horizons,
     law, solver settings, observer covariances), as `pdip_mj.controllers.make` records them; None for others.
     """
@@ -83,6 +85,7 @@ class Trajectory:
     stopped_at_s: float | None = None
     versions: dict = dataclasses.field(default_factory=dict)
     controller_settings: dict | None = None
+    mode: list = dataclasses.field(default_factory=list)
 
     @property
     def controller(self) -> str:
@@ -105,18 +108,40 @@ class Trajectory:
         return self.x[:, :len(OUTPUTS)]
 
     @property
+    def switches(self) -> list[dict]:
+        """Each change of `mode`: ``{"t": s, "to": mode}``, the first step's mode included (empty if none)."""
+        out, previous = [], None
+        for k, mode in enumerate(self.mode):
+            if mode is not None and mode != previous:
+                out.append({"t": round(float(self.t[k]), 9), "to": mode})
+            previous = mode
+        return out
+
+    @property
+    def goal_error(self) -> np.ndarray:
+        """The outputs relative to the task's goal, (K+1, 4): y itself for the balance task, with the angles
+        modulo 2π for the swing-up (`pdip_mj.task.Balance.goal_error`).  The settling band bounds these."""
+        return task_class(self.run.task).goal_error(self.y)
+
+    @property
     def diverged(self) -> bool:
         return self.diverged_at_s is not None
 
     @property
     def fell_at(self) -> float | None:
-        """The first sampled time at which a pendulum has fallen (|θ_j| ≥ `FALL_ANGLE`), s; None if never."""
-        fallen = np.flatnonzero(np.abs(self.x[:, list(POLE_OUTPUTS)]).max(axis=1) >= FALL_ANGLE)
-        return round(float(self.t[fallen[0]]), 9) if fallen.size else None
+        """When the run fell by its task's rule (`pdip_mj.task.Balance.fall_rule`): the first sample at which a
+        pendulum is past `FALL_ANGLE` (for the swing-up, after the catch, or the last sample if it never came
+        up), s; None if it did not fall."""
+        rule = task_class(self.run.task).fall_rule()
+        for k, y in enumerate(self.y):
+            if rule(y):
+                return round(float(self.t[k]), 9)
+        return round(float(self.t[-1]), 9) if rule.at_end() else None
 
     def settling_time(self, band: ArrayLike = SETTLING_BAND) -> float | None:
-        """Earliest t after which every output stays within ±band until the end (None: never, or diverged)."""
-        outside = np.any(np.abs(self.y) > band, axis=1)
+        """Earliest t after which every output stays within ±band of the goal until the end (None: never, or
+        diverged)."""
+        outside = np.any(np.abs(self.goal_error) > band, axis=1)
         if outside[-1] or self.diverged:
             return None
         last = np.flatnonzero(outside)
@@ -126,7 +151,7 @@ class Trajectory:
         """The run held and settled: see `SUCCESS_DOC`."""
         complete = abs(self.t[-1] - self.run.duration) < 1e-9
         carts = np.abs(self.x[:, list(CART_OUTPUTS)]).max(axis=1)
-        inside = np.all(np.abs(self.y[self.t >= self.t[-1] - STEADY_WINDOW]) <= SETTLING_BAND)
+        inside = np.all(np.abs(self.goal_error[self.t >= self.t[-1] - STEADY_WINDOW]) <= SETTLING_BAND)
         return bool(complete and not self.diverged and self.fell_at is None
                     and not np.any(carts > self.params.x_max) and inside)
 
@@ -134,7 +159,8 @@ class Trajectory:
         """The numbers a reader of the paper asks for; definitions in the keys' docs (`SUMMARY_DOC`)."""
         p, dt = self.params, np.diff(self.t)
         y = self.y[:-1]
-        steady = self.y[self.t >= self.t[-1] - STEADY_WINDOW]
+        steady = self.goal_error[self.t >= self.t[-1] - STEADY_WINDOW]
+        fell_at = self.fell_at
         carts = np.abs(self.x[:, list(CART_OUTPUTS)])
         fallbacks = [f for f in self.fallback if f]
         solve = self.solve_time if self.solve_time.size else np.full(1, np.nan)
@@ -152,9 +178,10 @@ class Trajectory:
             "max_abs_u_N": float(np.abs(self.u).max(initial=0.0)),
             "max_abs_x_m": float(carts.max()),
             "max_abs_theta_rad": float(np.abs(self.x[:, list(POLE_OUTPUTS)]).max()),
-            "fell": self.fell_at is not None,
-            "fell_at_s": self.fell_at,
+            "fell": fell_at is not None,
+            "fell_at_s": fell_at,
             "stabilised": self.stabilised(),
+            "switches": self.switches,
             "input_violations": int(np.sum(np.abs(self.u) > p.u_max + 1e-9)),
             "cart_limit_violations": int(np.sum(np.any(carts > p.x_max, axis=1))),
             "iae": dict(zip(OUTPUTS, (np.abs(y) * dt[:, None]).sum(axis=0).tolist())),

@@ -134,3 +134,28 @@ def test_pendulum_inertia_stays_valid_for_a_tiny_mass():
     """The rod's own-axis inertia is capped at J, so MuJoCo's triangle inequality holds even for m = 1e-9 kg."""
     tiny = build_model(Params(m1=1e-9))
     assert tiny.body("pole1").inertia[2] <= tiny.body("pole1").inertia[0]
+
+
+def test_pendulums_turn_a_full_circle_clear_of_every_solid_part():
+    """No joint limit on the hinges, and no geom in the way of a rod turning through 2π (the swing-up passes
+    it through the horizontal and below the rails): the rod's least distance to every part of the rig but its
+    own pivot pin stays positive at every angle, with the cart anywhere on its rail."""
+    model = build_model()
+    data = mujoco.MjData(model)
+    hinges = [model.joint(name) for name in ("theta1", "theta2")]
+    assert not any(model.jnt_limited[h.id] for h in hinges)
+    rods = {j: model.geom(f"pole{j}").id for j in (1, 2)}
+    others = [g for g in range(model.ngeom) if g not in rods.values()]
+    closest = np.inf
+    for x in (-0.95, 0.0, 0.95):
+        for theta in np.linspace(0, 2 * np.pi, 73):
+            data.qpos[:] = [x, theta, -x, -theta]
+            mujoco.mj_forward(model, data)
+            for j, rod in rods.items():
+                for g in others:
+                    if model.geom(g).name == f"axle{j}":
+                        continue  # the pin the rod turns on
+                    distance = mujoco.mj_geomDistance(model, data, rod, g, 1.0, None)
+                    assert distance > 0, (x, theta, model.geom(g).name)
+                    closest = min(closest, distance)
+    assert closest > 0.005, closest  # measured: 0.013 m (the rod beside its cart box)

@@ -164,8 +164,8 @@ def test_bad_params():
 
 
 def test_unknown_task_lists_the_tasks():
-    with pytest.raises(ValueError, match="unknown task 'swingup'; tasks: balance"):
-        pdip_mj.load("swingup")
+    with pytest.raises(ValueError, match="unknown task 'walk'; tasks: balance, swingup, swingup_sparse"):
+        pdip_mj.load("walk")
 
 
 def test_unknown_task_kwargs_rejected():
@@ -236,7 +236,10 @@ def test_every_task_rewards_lie_in_0_1_and_observations_match_their_spec(name, f
             assert value.shape == spec[key].shape and value.dtype == spec[key].dtype and np.isfinite(value).all()
         if not ts.first():
             rewards.append(ts.reward)
-    assert 0.0 <= min(rewards) and max(rewards) <= 1.0 and np.ptp(rewards) > 0  # the reward does vary
+    assert 0.0 <= min(rewards) and max(rewards) < 1.0
+    at_goal = pdip_mj.load(name, task_kwargs={"initial_state": np.zeros(8)})  # upright, centred, at rest
+    at_goal.reset()
+    assert at_goal.step(np.zeros(2)).reward == pytest.approx(1.0)  # the reward does vary: 1 only there
 
 
 @pytest.mark.parametrize("name", TASKS)
