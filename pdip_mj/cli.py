@@ -12,8 +12,10 @@ import ast
 import dataclasses
 import inspect
 import os
+import pathlib
 import signal
 import sys
+import warnings
 from collections.abc import Iterable
 from types import FrameType
 from typing import Any, NoReturn
@@ -26,12 +28,12 @@ from pdip_mj.controllers import observer as observers
 from pdip_mj.controllers.observer import OBSERVERS
 from pdip_mj.errors import InputError
 from pdip_mj.model import export
-from pdip_mj.params import STATES, Params
+from pdip_mj.params import OUTPUTS, STATES, Params
 from pdip_mj.run import Run
 from pdip_mj.runner import simulate
 from pdip_mj.sweep import BASE_RUN, Sweep
 from pdip_mj.task import SUITE
-from pdip_mj.trajectory import Trajectory
+from pdip_mj.trajectory import SETTLING_BAND, Trajectory
 from pdip_mj.version import __version__
 
 __all__ = ["build_parser", "main"]
@@ -127,7 +129,7 @@ def _runs(args: argparse.Namespace) -> tuple[list[Run], str]:
     else:
         task = args.task or Run().task
         base, title = Run(task=task, initial_state=tuple(paper.X_BARBAR) if task == "balance" else None), ""
-    changes: dict = {"seed": args.seed}
+    changes: dict = {} if args.seed is None else {"seed": args.seed}
     if args.task is not None:
         changes["task"] = args.task
     if args.observer is not None:
@@ -143,7 +145,10 @@ def _runs(args: argparse.Namespace) -> tuple[list[Run], str]:
     if args.duration is not None:
         changes["duration"] = args.duration
     name = args.controller or base.controller
-    names = [name] + [c for c in (args.compare.split(",") if args.compare else []) if c != name]
+    names = [name] + [c.strip() for c in (args.compare.split(",") if args.compare else []) if c.strip()]
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise InputError(f"controller(s) {', '.join(twice)} named twice: each controller of a comparison runs once")
     options = _options(args.option, "--option")
     runs = [base.replace(controller=n, options={**(base.options or {}), **options}, **changes) for n in names]
     x0 = runs[0].initial_state
@@ -152,29 +157,81 @@ def _runs(args: argparse.Namespace) -> tuple[list[Run], str]:
 
 def _simulate(args: argparse.Namespace) -> int:
     runs, title = _runs(args)
-    policies = [run.make_controller() for run in runs]  # every option checked before any output exists
-    out = files.check_writable_dir(args.out or f"out/{args.command}/{args.scenario or runs[0].controller}")
-    if args.video:  # settings and path checked before anything runs
+    policies = [_make(run) for run in runs]  # every option checked before any output exists
+    band = _band(args.band)
+    out = pathlib.Path(args.out or _default_folder(args, runs))
+    records = [run.to_dict() for run in runs]
+    files.check_claim(out, records, args.overwrite)
+    render.check_settings(args.fps, args.size, args.camera, args.quality)
+    if args.video:  # the path too, before anything runs
         render.check_video_args(args.video, args.fps, args.size, args.camera, args.quality, args.poster,
                                 runs[0].duration)
-    files.writable_dir(out)
-    trajectories = []
-    for k, (run, policy) in enumerate(zip(runs, policies)):
-        tr = simulate(run, progress=not args.quiet, policy=policy)
-        paths = tr.save(out, "" if k == 0 else f"{tr.controller}_")
-        trajectories.append(tr)
-        print(f"{tr.label}: {_summary_line(tr.summary())}")
-        print(f"  wrote {paths['trajectory']} and {paths['summary']}")
+    if args.seed is not None and all(r.initial_state is not None and not (r.noise_snr_db or r.noise_std)
+                                     for r in runs):
+        print("pdip-mj: note: --seed seeds the random start and the measurement noise; with a given start and "
+              "no noise it changes nothing", file=sys.stderr)
+    trajectories = [simulate(run, progress=not args.quiet, policy=policy) for run, policy in zip(runs, policies)]
+    stems = ["" if k == 0 else f"{tr.controller}_" for k, tr in enumerate(trajectories)]
+    figures = {}
     if args.plot:
         figures = {"outputs.png": plots.plot_outputs, "control.png": plots.plot_controls}
         if any(np.isfinite(tr.x_hat).all() and tr.run.observer not in (None, "full") for tr in trajectories):
             figures["estimation.png"] = plots.plot_estimation_error
-        for name, plot in figures.items():
-            plot(trajectories, out / name, title)
-            print(f"  wrote {out / name}")
+    names = [f"{stem}{kind}" for stem in stems for kind in ("trajectory.csv", "summary.json")] + list(figures)
+    files.claim(out, records, names, args.overwrite)  # the folder now holds these runs' outputs only
+    for tr, stem in zip(trajectories, stems):
+        paths = tr.save(out, stem, band)
+        print(f"{tr.label}: {_summary_line(tr.summary(band))}")
+        print(f"  wrote {paths['trajectory']} and {paths['summary']}")
+    if len(trajectories) > 1:  # every run compared, not only the scenario's own controller
+        title = f"{title}: {' vs '.join(tr.label for tr in trajectories)}"
+    for name, plot in figures.items():
+        plot(trajectories, out / name, title)
+        print(f"  wrote {out / name}")
     if args.video:
         return _video(trajectories, args)
     return 0
+
+
+def _make(run: Run) -> Any:
+    """The run's controller; a warning of its design (a long horizon's tail) is one line on stderr."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        controller = run.make_controller()
+    for warning in caught:
+        print(f"pdip-mj: warning: {warning.message}", file=sys.stderr)
+    return controller
+
+
+def _band(text: str | None) -> np.ndarray:
+    """``--band``: one number for all four outputs (m and rad), or four comma-separated; default the paper's."""
+    if text is None:
+        return SETTLING_BAND
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise InputError(f"--band takes a number (m and rad) or 4 comma-separated, got {text!r}") from None
+    if len(values) not in (1, len(OUTPUTS)) or not all(np.isfinite(v) and v > 0 for v in values):
+        raise InputError(f"--band takes 1 or 4 positive numbers (m, rad), got {text!r}")
+    return np.broadcast_to(np.array(values), SETTLING_BAND.shape).copy()
+
+
+def _default_folder(args: argparse.Namespace, runs: list[Run]) -> str:
+    """out/<command>/<what ran>: the scenario or the task and start, and every controller, so two different
+    commands never share a folder."""
+    first = runs[0]
+    names = "-".join(r.controller for r in runs)
+    if args.scenario:
+        what = f"{args.scenario}_{names}"
+    else:
+        x0 = first.initial_state
+        if x0 is None:
+            start = f"random{first.seed}"
+        else:
+            shown = x0 if any(x0[len(OUTPUTS):]) else x0[:len(OUTPUTS)]
+            start = "x0=" + ",".join(f"{v:g}" for v in shown)
+        what = f"{names}_{start}" if first.task == Run().task else f"{first.task}_{names}_{start}"
+    return f"out/{args.command}/{what}"
 
 
 def _video(trajectories: list[Trajectory], args: argparse.Namespace) -> int:
@@ -194,12 +251,16 @@ def _video(trajectories: list[Trajectory], args: argparse.Namespace) -> int:
 
 
 def _summary_line(s: dict) -> str:
-    """One line of a run's summary, as `simulate` and `scenarios --run` print it."""
+    """One line of a run's summary, as `simulate`, `compare` and `scenarios --run` print it: what went wrong
+    first (FELL, OFF THE RAILS, DIVERGED, each with its time), then the numbers."""
+    events = [f"{word} at {s[key]:g} s" for word, key in (("FELL", "fell_at_s"), ("OFF THE RAILS", "off_rails_at_s"),
+                                                          ("DIVERGED", "diverged_at_s")) if s.get(key) is not None]
+    band = s["settling_band"]
+    within = "" if np.allclose(band, SETTLING_BAND) else f" (band {', '.join(f'{b:g}' for b in sorted(set(band)))})"
     settle = "never" if s["settling_time_s"] is None else f"{s['settling_time_s']:.2f} s"
-    diverged = "" if s.get("diverged_at_s") is None else f", DIVERGED at {s['diverged_at_s']:g} s"
-    return (f"settling {settle}, max|u| {s['max_abs_u_N']:.3f} N, max|x| {s['max_abs_x_m']:.3f} m, "
-            f"offset {s['max_abs_steady_state_offset']:.2e}, solve median {s['solve_time_us']['median']:.0f} us, "
-            f"fallbacks {s['fallback_count']}{diverged}")
+    return ("".join(f"{e}, " for e in events) + f"settling{within} {settle}, max|u| {s['max_abs_u_N']:.3f} N, "
+            f"max|x| {s['max_abs_x_m']:.3f} m, offset {s['max_abs_steady_state_offset']:.2e}, "
+            f"solve median {s['solve_time_us']['median']:.0f} us, fallbacks {s['fallback_count']}")
 
 
 def _compare(args: argparse.Namespace) -> int:
@@ -223,14 +284,17 @@ def _scenarios(args: argparse.Namespace) -> int:
 
 def _sweep(args: argparse.Namespace) -> int:
     facts = {"task": args.task, "duration": args.duration, "initial_state": _initial_state(args.initial_state),
-             "observer": args.observer, "noise_snr_db": args.noise_snr_db, "seed": args.seed}
+             "observer": args.observer, "noise_snr_db": args.noise_snr_db, "noise_std": args.noise_std,
+             "seed": args.seed, "options": _options(args.option, "--option") or None,
+             "observer_options": _options(args.observer_option, "--observer-option") or None}
     sweep = Sweep.build(args.controllers, args.axis or (), args.param or (), samples=args.samples, vary=args.vary,
                         spread=args.spread, **facts)
     summary = sweep.run(args.out, jobs=args.jobs, scheduler=args.scheduler, progress=not args.quiet)
     for name, entry in summary["controllers"].items():
         area = f", area {entry['area_stabilised']:.4g} {entry['area_units']}" if "area_stabilised" in entry else ""
-        print(f"{name}: {entry['stabilised']}/{entry['runs']} stabilised ({entry['fraction_stabilised']:.1%}){area}")
-    print(f"  wrote {args.out}/results.csv, timings.csv, summary.json" + (", roa.png" if sweep.axes else ""))
+        print(f"{name}: {entry['stabilised']}/{entry['runs']} stabilised ({entry['fraction_stabilised']:.1%}), "
+              f"{entry['fell']} fell{area}")
+    print(f"  wrote {args.out}/results.csv, timings.csv, summary.json, roa.png")
     return 0
 
 
@@ -238,15 +302,42 @@ def _sweep(args: argparse.Namespace) -> int:
 _OWN_FLAGS = ("params", "observer", "observer_options")
 
 
+def _resolved_defaults(name: str, options: dict) -> dict:
+    """The values a controller resolves its None defaults to (Q, R, Ts, tail, ...), read from one built with
+    its defaults; {} for a controller that needs options or records no settings."""
+    if any(default is inspect.Parameter.empty for default in options.values()):
+        return {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        controller = controllers.make(name)
+    settings = dict(getattr(controller, "settings", None) or {})
+    for option in options:
+        if settings.get(option) is None and getattr(controller, option, None) is not None:
+            settings[option] = getattr(controller, option)
+    return settings
+
+
+def _value(value: Any) -> str:
+    """A resolved default as the CLI takes it back: a diagonal matrix as diag(...), numbers in short form."""
+    array = np.asarray(value) if isinstance(value, (list, tuple, np.ndarray)) else None
+    if array is not None and array.ndim == 2 and array.shape[0] == array.shape[1] and \
+            np.array_equal(array, np.diag(np.diag(array))):
+        return f"diag({', '.join(f'{v:g}' for v in np.diag(array))})"
+    if array is not None:
+        return repr(array.tolist())
+    return "none" if value is None else repr(value)
+
+
 def _controllers(args: argparse.Namespace) -> int:
     """Every registered controller with its options and defaults, and the observers with theirs."""
     for name in controllers.available():
         summary, options = controllers.describe(name)
         print(f"{name}: {summary}")
+        resolved = _resolved_defaults(name, options)
         for option, default in options.items():
             if option not in _OWN_FLAGS:
                 text = ("required" if default is inspect.Parameter.empty else
-                        "built in" if default is None else repr(default))
+                        _value(resolved.get(option)) if default is None else repr(default))
                 print(f"    --option {option}=…  (default {text})")
     print("observers (--observer NAME, --observer-option KEY=VALUE; a covariance c means c*I):")
     for name in observers.OBSERVERS:
@@ -272,7 +363,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="path to write (default: models/pdip.xml of the source checkout; required when installed)")
     export.set_defaults(run=_export_model)
     sim = sub.add_parser("simulate", help="run a controller on the MuJoCo plant; write trajectory.csv, summary.json")
-    sim.add_argument("--controller", help="ofmpc (default) or lqr, or any registered plug-in")
+    sim.add_argument("--controller", help=f"a registered controller: {', '.join(controllers.available())} (default "
+                                          f"{Run().controller}, or the scenario's)")
     sim.add_argument("--compare", help="also run these controllers (comma-separated) from the same start")
     _add_run_options(sim)
     sim.set_defaults(run=_simulate)
@@ -297,11 +389,18 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--spread", type=float, default=defaults["spread"],
                     help="relative spread of the draws (default %(default)s)")
     sw.add_argument("--task", choices=list(SUITE), help=f"the task (default {BASE_RUN.task})")
-    sw.add_argument("--initial-state", type=_floats, help="the states no axis sets (default: at rest, upright)")
+    sw.add_argument("--initial-state", type=_floats,
+                    help="the states no axis sets (default: the task's nominal start, upright or hanging)")
     sw.add_argument("--duration", type=float, help=f"seconds per run (default {BASE_RUN.duration:g})")
     sw.add_argument("--observer", choices=list(OBSERVERS), help="state estimate (default: full state)")
-    sw.add_argument("--noise-snr-db", "--noise-snr", dest="noise_snr_db", type=float,
-                    help="measurement noise SNR in dB")
+    noise = sw.add_mutually_exclusive_group()
+    noise.add_argument("--noise-snr-db", "--noise-snr", dest="noise_snr_db", type=float,
+                       help="measurement noise SNR in dB")
+    noise.add_argument("--noise-std", type=float, help="measurement noise standard deviation (m and rad)")
+    sw.add_argument("--option", action="append", metavar="NAME=VALUE",
+                    help="a controller option for every controller, e.g. N=20 (repeatable)")
+    sw.add_argument("--observer-option", action="append", metavar="NAME=VALUE",
+                    help="an observer option, e.g. Qd=1e5 (repeatable)")
     sw.add_argument("--seed", type=int, default=BASE_RUN.seed,
                     help="noise seed (and Monte-Carlo seed) (default %(default)s)")
     sw.add_argument("--jobs", type=int, default=1, help="local worker processes (default 1)")
@@ -334,9 +433,14 @@ def _add_run_options(sim: argparse.ArgumentParser) -> None:
     sim.add_argument("--duration", type=float,
                      help=f"simulated time, s, a whole number of control periods Ts (default {Run().duration:g})")
     sim.add_argument("--plot", action="store_true", help="draw outputs.png and control.png (paper style)")
-    sim.add_argument("--seed", type=int, default=Run().seed,
-                     help="seed of the random start and the measurement noise (default %(default)s)")
-    sim.add_argument("--out", help="output folder (default out/<command>/<scenario or controller>)")
+    sim.add_argument("--seed", type=int, help=f"seed of the random start and of the measurement noise (default "
+                                               f"{Run().seed}); with a given start and no noise it changes nothing")
+    sim.add_argument("--band", metavar="B", help="report settling within this band instead: one number for all four "
+                                                 "outputs (m and rad), or 4 comma-separated (default 0.01)")
+    sim.add_argument("--overwrite", action="store_true",
+                     help="replace the outputs of other runs in --out whole (default: refuse)")
+    sim.add_argument("--out", help="output folder, holding one run's or one comparison's outputs (default "
+                                   "out/<command>/<scenario or start>_<controllers>)")
     sim.add_argument("--quiet", action="store_true", help="no progress bars")
     video = sim.add_argument_group("video (off-screen EGL, else OSMesa)")
     video.add_argument("--video", metavar="PATH.mp4", help="render the run(s) to this MP4, side by side")

@@ -31,6 +31,8 @@ __all__ = ["PACKAGES", "RenderingUnavailable", "configure", "problem", "requeste
 PACKAGES = {"egl": "libegl1 libgl1-mesa-dri", "osmesa": "libosmesa6"}
 
 _EGL_PLATFORM_DEVICE_EXT = 0x313F
+#: The other values of ``MUJOCO_GL`` that MuJoCo's bindings accept on Linux.
+_OTHER_BACKENDS = ("glfw", "glx", "disable", "disabled", "off", "false", "0", "enable", "enabled", "on", "true", "1")
 
 
 class RenderingUnavailable(RuntimeError):
@@ -47,6 +49,12 @@ def configure() -> None:
     """Set ``MUJOCO_GL`` to a backend that starts, or to ``disable`` and record `problem` (module docstring)."""
     global problem, requested
     requested = os.environ.get("MUJOCO_GL")
+    if requested is not None and requested.lower().strip() not in (*PACKAGES, *_OTHER_BACKENDS):
+        # not a value MuJoCo accepts: its import would fail, simulation too; only rendering needs it
+        problem = f"MUJOCO_GL={requested} is not a backend MuJoCo knows ({', '.join((*PACKAGES, *_OTHER_BACKENDS))})"
+        if "dm_control.mujoco" not in sys.modules:
+            os.environ["MUJOCO_GL"] = "disable"
+        return
     if requested is not None and requested.lower() not in PACKAGES:
         return  # glfw, glx, disable, ...: the user's choice, not second-guessed
     if requested is None and (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):

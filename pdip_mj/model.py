@@ -24,11 +24,12 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike
 
+from pdip_mj import lagrangian
 from pdip_mj.errors import InputError
 from pdip_mj.params import ACTUATORS, OUTPUTS, PHYSICS_TIMESTEP, Params, as_params
 
-__all__ = ["CAMERA_AIM_DROP", "CAMERA_TARGET", "CAMERAS", "COLOURS", "INTEGRATOR", "PIVOT_HEIGHT", "build_model",
-           "build_spec", "export", "model_path", "source_model_path", "to_xml"]
+__all__ = ["CAMERA_AIM_DROP", "CAMERA_TARGET", "CAMERAS", "COLOURS", "INTEGRATOR", "MAX_MODE_STEP", "PIVOT_HEIGHT",
+           "build_model", "build_spec", "check_integrable", "export", "model_path", "source_model_path", "to_xml"]
 
 #: Runge-Kutta 4: ~1e-9 from the exact trajectory at this step, where Euler/implicitfast at 1 ms are ~6e-3 off.
 INTEGRATOR = mujoco.mjtIntegrator.mjINT_RK4
@@ -98,6 +99,24 @@ def build_spec(params: Params | None = None) -> mujoco.MjSpec:
         spec.add_actuator(name=actuator, target=cart, trntype=mujoco.mjtTrn.mjTRN_JOINT, gear=[1, 0, 0, 0, 0, 0],
                           ctrlrange=[-p.u_max, p.u_max])
     return spec
+
+
+#: RK4 is stable while |λ| Δt stays below about 2.8 for every mode λ; a plant whose fastest linear mode at the
+#: upright exceeds this bound (a stiff spring, a near-massless pendulum) is refused rather than left to blow up.
+MAX_MODE_STEP = 2.5
+
+
+@functools.lru_cache(maxsize=256)
+def check_integrable(params: Params) -> Params:
+    """``params`` if RK4 at `PHYSICS_TIMESTEP` integrates the plant: max |λ(A)| Δt ≤ `MAX_MODE_STEP` for the
+    upright linearisation A; else an `InputError` giving the mode and the bound."""
+    A, _ = lagrangian.linearize(params)
+    fastest = float(np.abs(np.linalg.eigvals(A)).max())
+    if not np.isfinite(fastest) or fastest * PHYSICS_TIMESTEP > MAX_MODE_STEP:
+        raise InputError(f"these Params give a mode of {fastest:.3g} rad/s, too fast for the {PHYSICS_TIMESTEP:g} s "
+                         f"RK4 step (|λ| Δt = {fastest * PHYSICS_TIMESTEP:.3g} > {MAX_MODE_STEP:g}): a spring this "
+                         "stiff or a pendulum this light cannot be simulated")
+    return params
 
 
 def build_model(params: Params | None = None) -> mujoco.MjModel:

@@ -18,11 +18,13 @@ The names below are the MJCF's joint and actuator names and the columns of every
 from __future__ import annotations
 
 import dataclasses
+import types
+from collections.abc import Mapping
 
 from pdip_mj.errors import InputError, real
 
 __all__ = ["ACTUATORS", "CART_OUTPUTS", "CONTROL_TIMESTEP", "DEFAULT_DURATION", "OUTPUTS", "PHYSICS_TIMESTEP",
-           "POLE_OUTPUTS", "STATES", "Params", "as_params", "control_substeps"]
+           "POLE_OUTPUTS", "STATES", "UNITS", "Params", "as_params", "control_substeps"]
 
 #: Physics step of the MuJoCo plant, s (RK4; see the README, "Integrator and timestep").
 PHYSICS_TIMESTEP = 0.0025
@@ -109,6 +111,16 @@ class Params:
         """The same plant with every mass (carts and pendulums) multiplied by ``factor``."""
         return self.replace(M1=self.M1 * factor, M2=self.M2 * factor, m1=self.m1 * factor, m2=self.m2 * factor)
 
+
+#: The unit of every state (`STATES`) and every `Params` field, as figures label their axes: the one table of
+#: them (the comments on the fields above say the same).
+UNITS: Mapping[str, str] = types.MappingProxyType({
+    "x1": "m", "theta1": "rad", "x2": "m", "theta2": "rad",
+    "x1_dot": "m/s", "theta1_dot": "rad/s", "x2_dot": "m/s", "theta2_dot": "rad/s",
+    "M1": "kg", "M2": "kg", "m1": "kg", "m2": "kg", "l1": "m", "l2": "m", "h": "m", "d": "m",
+    "ks": "N/m", "lo": "m", "g": "m/s²", "mu1": "N·s/m", "mu2": "N·s/m", "v1": "N·m·s/rad", "v2": "N·m·s/rad",
+    "J1": "kg·m²", "J2": "kg·m²", "Fc1": "N", "Fc2": "N", "Tc1": "N·m", "Tc2": "N·m", "u_max": "N", "x_max": "m",
+})
 
 
 def as_params(params: Params | None, name: str = "params") -> Params:

@@ -32,13 +32,14 @@ from pdip_mj import gl
 from pdip_mj.errors import InputError, real
 from pdip_mj.files import check_writable_dir, writable_dir
 from pdip_mj.model import CAMERA_TARGET, CAMERAS, COLOURS, build_model
-from pdip_mj.params import CART_OUTPUTS, OUTPUTS, control_substeps
+from pdip_mj.params import CART_OUTPUTS, OUTPUTS, Params, control_substeps
 from pdip_mj.progress import progress_bar
 from pdip_mj.task import Physics
 from pdip_mj.trajectory import Trajectory
 
 __all__ = ["DEFAULT_CAMERA", "DEFAULT_FPS", "DEFAULT_QUALITY", "DEFAULT_SIZE", "FOLLOW", "QUALITY", "VIDEO_CAMERAS",
-           "Overlay", "Quality", "check_video_args", "frame_positions", "frame_times", "frames", "show", "write_video"]
+           "Overlay", "Quality", "SceneRenderer", "check_settings", "check_video_args", "frame_positions",
+           "frame_times", "frames", "show", "write_video"]
 
 DEFAULT_FPS = 30.0
 DEFAULT_SIZE = (640, 480)  # width, height of one panel, pixels
@@ -79,7 +80,7 @@ def check_video_args(path: str | os.PathLike[str], fps: float = DEFAULT_FPS, siz
     path = pathlib.Path(path)
     if path.suffix.lower() != ".mp4":
         raise InputError(f"video path must end in .mp4, got {str(path)!r}")
-    _check_settings(fps, size, camera, quality)
+    check_settings(fps, size, camera, quality)
     if poster is not None:
         real("poster", poster, low=0.0, high=duration, unit="s (a time within the run)")
     check_writable_dir(path.parent)
@@ -88,7 +89,7 @@ def check_video_args(path: str | os.PathLike[str], fps: float = DEFAULT_FPS, siz
     return path
 
 
-def _check_settings(fps: float, size: Sequence[int], camera: str, quality: str) -> None:
+def check_settings(fps: float, size: Sequence[int], camera: str, quality: str) -> None:
     """The frame rate, panel size, camera and quality, each named if wrong."""
     real("fps", fps, low=0.0, strict_low=True, high=240.0)
     if not (len(size) == 2 and all(isinstance(n, (int, np.integer)) and 16 <= n <= 4096 and n % 2 == 0
@@ -170,7 +171,7 @@ def frames(trajectories: Trajectory | Iterable[Trajectory], fps: float = DEFAULT
     runs = [trajectories] if isinstance(trajectories, Trajectory) else list(trajectories)
     if not runs or not all(isinstance(tr, Trajectory) for tr in runs):
         raise InputError("frames takes a pdip_mj.Trajectory or a list of them")
-    _check_settings(fps, tuple(size), camera, quality)
+    check_settings(fps, tuple(size), camera, quality)
     count = max(len(frame_times(tr, fps)) for tr in runs)
     painters: list[_Panel] = []
     try:
@@ -191,59 +192,102 @@ def show(trajectories: Trajectory | Iterable[Trajectory], fps: float = DEFAULT_F
     return mediapy.show_video(frames(trajectories, fps, size, camera), fps=fps, **kwargs)
 
 
-class _Panel:
-    """One run's frames: the MuJoCo scene at the frame times and the overlay on top."""
+class SceneRenderer:
+    """The rig's MuJoCo scene off-screen, pose by pose, from one of `VIDEO_CAMERAS`: what each video panel
+    draws under its overlay, and what `pdip_mj.gym` renders.
 
-    def __init__(self, trajectory: Trajectory, fps: float, size: Sequence[int], camera: str, quality: Quality) -> None:
+    ``SceneRenderer(params, size, camera, quality, fps)`` builds its own model of ``params`` (a `Params`,
+    default Table I) for the scene, so rendering never touches a simulation's.  `render` draws positions
+    q = [x1, θ1, x2, θ2].  The ``follow`` camera (`FOLLOW`) looks at the centre of mass through a first-order
+    lag of one step per frame at ``fps``: `follow` advances it to the next frame's pose (`reset_follow` starts
+    it afresh), or `render` takes the look-at point; the model's cameras ignore both.  `close` frees the
+    OpenGL context.  Raises `pdip_mj.gl.RenderingUnavailable` if no off-screen context can be created.
+    """
+
+    def __init__(self, params: Params | None = None, size: Sequence[int] = DEFAULT_SIZE, camera: str = DEFAULT_CAMERA,
+                 quality: str | Quality = DEFAULT_QUALITY, fps: float = DEFAULT_FPS) -> None:
+        if camera not in VIDEO_CAMERAS:
+            raise InputError(f"camera must be one of {sorted(VIDEO_CAMERAS)}, got {camera!r}")
+        if isinstance(quality, str) and quality not in QUALITY:
+            raise InputError(f"quality must be one of {sorted(QUALITY)}, got {quality!r}")
+        settings = QUALITY[quality] if isinstance(quality, str) else quality
         if gl.problem:
             raise gl.unavailable()
-        self.trajectory = trajectory
-        self.t, self.q = frame_positions(trajectory, fps)
-        model = build_model(trajectory.params)
+        model = build_model(params)
         buffer = model.vis.global_
         buffer.offwidth, buffer.offheight = max(size[0], buffer.offwidth), max(size[1], buffer.offheight)
-        model.vis.quality.offsamples = quality.offsamples
-        model.light_castshadow[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_LIGHT, "key")] = quality.shadows
+        model.vis.quality.offsamples = settings.offsamples
+        model.light_castshadow[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_LIGHT, "key")] = settings.shadows
         try:
             self.renderer = mujoco.Renderer(model, height=size[1], width=size[0])
         except Exception as error:  # no display, library or device: whatever the backend raises
             raise gl.unavailable(f"{type(error).__name__}: {error}") from error
         self.model, self.data = model, mujoco.MjData(model)
         self.camera: str | mujoco.MjvCamera = camera
-        self.overlay = Overlay(size, trajectory)
+        #: The follow camera's look-at point at the last `follow` (None: not started).
+        self.lookat: np.ndarray | None = None
+        self._gain = 1.0 - np.exp(-1.0 / (fps * FOLLOW[3]))
         if camera == "follow":
-            free, self.lookat = mujoco.MjvCamera(), self._follow_lookat(fps)
+            free = mujoco.MjvCamera()
             distance, azimuth, elevation, _ = FOLLOW
             free.type = mujoco.mjtCamera.mjCAMERA_FREE
             # MuJoCo's free camera: azimuth of the viewing direction (90: along +y), elevation negative looks down
             free.distance, free.azimuth, free.elevation = distance, 90.0 + azimuth, -elevation
             self.camera = free
 
-    def _follow_lookat(self, fps: float) -> np.ndarray:
-        """The look-at point of each frame: the centre of mass through a first-order lag of time constant τ."""
-        gain = 1.0 - np.exp(-1.0 / (fps * FOLLOW[3]))
-        points, lookat = [], None
-        for q in self.q:
-            self.data.qpos[:] = q
-            mujoco.mj_fwdPosition(self.model, self.data)
-            com = np.array([self.data.subtree_com[0][0], self.data.subtree_com[0][1], CAMERA_TARGET[2]])
-            lookat = com if lookat is None else lookat + gain * (com - lookat)
-            points.append(lookat)
-        return np.array(points)
+    def _pose(self, q: np.ndarray) -> np.ndarray:
+        """Set the scene to positions ``q`` (kinematics, centre of mass for ``track``, the spring's path) and
+        return the point ``follow`` aims at: the centre of mass at `CAMERA_TARGET`'s height."""
+        self.data.qpos[:] = q
+        mujoco.mj_fwdPosition(self.model, self.data)
+        return np.array([self.data.subtree_com[0][0], self.data.subtree_com[0][1], CAMERA_TARGET[2]])
 
-    def frame(self, i: int) -> np.ndarray:
-        """Frame i, or this run's last frame once it has ended (side by side, a shorter run holds its end)."""
-        i = min(i, len(self.q) - 1)
-        self.data.qpos[:] = self.q[i]
-        mujoco.mj_fwdPosition(self.model, self.data)  # kinematics, centre of mass (track camera), spring path
+    def reset_follow(self) -> None:
+        """Start the follow camera afresh: the next `follow` looks straight at its pose's centre of mass."""
+        self.lookat = None
+
+    def follow(self, q: np.ndarray) -> np.ndarray:
+        """Advance the follow camera's look-at point by one frame, to the pose ``q``, and return it."""
+        com = self._pose(q)
+        self.lookat = com if self.lookat is None else self.lookat + self._gain * (com - self.lookat)
+        return self.lookat
+
+    def render(self, q: np.ndarray, lookat: np.ndarray | None = None) -> np.ndarray:
+        """The frame (height, width, 3) of uint8 of positions ``q``; the follow camera looks at ``lookat``
+        (default: where the last `follow` left it, or at ``q``'s centre of mass if it has not started)."""
+        com = self._pose(q)
         if isinstance(self.camera, mujoco.MjvCamera):
-            self.camera.lookat[:] = self.lookat[i]
+            self.camera.lookat[:] = lookat if lookat is not None else com if self.lookat is None else self.lookat
         self.renderer.update_scene(self.data, camera=self.camera)
-        return self.overlay.draw(self.renderer.render(), self.t[i], self.q[i])
+        return self.renderer.render()
 
     def close(self) -> None:
         if getattr(self, "renderer", None) is not None:
             self.renderer.close()
+            self.renderer = None
+
+
+class _Panel:
+    """One run's frames: the MuJoCo scene (`SceneRenderer`) at the frame times and the overlay on top."""
+
+    def __init__(self, trajectory: Trajectory, fps: float, size: Sequence[int], camera: str, quality: Quality) -> None:
+        if gl.problem:
+            raise gl.unavailable()
+        self.trajectory = trajectory
+        self.t, self.q = frame_positions(trajectory, fps)
+        self.scene = SceneRenderer(trajectory.params, size, camera, quality, fps)
+        self.overlay = Overlay(size, trajectory)
+        self.lookat = np.array([self.scene.follow(q) for q in self.q]) if camera == "follow" else None
+
+    def frame(self, i: int) -> np.ndarray:
+        """Frame i, or this run's last frame once it has ended (side by side, a shorter run holds its end)."""
+        i = min(i, len(self.q) - 1)
+        image = self.scene.render(self.q[i], None if self.lookat is None else self.lookat[i])
+        return self.overlay.draw(image, self.t[i], self.q[i])
+
+    def close(self) -> None:
+        if getattr(self, "scene", None) is not None:
+            self.scene.close()
 
 
 class Overlay:

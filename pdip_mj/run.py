@@ -28,21 +28,32 @@ from pdip_mj import controllers
 from pdip_mj.controllers.observer import OBSERVERS
 from pdip_mj.disturbance import Disturbance
 from pdip_mj.errors import InputError, integer, real
+from pdip_mj.model import check_integrable
 from pdip_mj.params import CONTROL_TIMESTEP, DEFAULT_DURATION, OUTPUTS, Params, as_params, control_substeps
 from pdip_mj.task import NOISE_SNR_RANGE_DB, SUITE, check_state
 
 if TYPE_CHECKING:  # for the annotations only
     from pdip_mj.controllers.base import Policy
 
-__all__ = ["Run", "check_duration"]
+__all__ = ["MAX_SEED", "MAX_STEPS", "Run", "check_duration"]
 
 #: Keys of a controller's settings that are facts of their own in a `Run`.
 _OWN_FIELDS = ("observer", "observer_options")
 
 
+#: The most control steps a run may have: a trajectory keeps every one in memory (~0.3 kB a step).
+MAX_STEPS = 1_000_000
+#: Seeds numpy's legacy generator (the tasks' ``random``) accepts.
+MAX_SEED = 2**32 - 1
+
+
 def check_duration(duration: float, Ts: float = CONTROL_TIMESTEP) -> float:
-    """A positive whole number of control periods ``Ts``, in s; else an `InputError` (never silently rounded)."""
+    """A positive whole number of control periods ``Ts``, at most `MAX_STEPS` of them, in s; else an
+    `InputError` (never silently rounded)."""
     duration = real("duration", duration, low=0.0, strict_low=True, unit="s")
+    if duration / Ts > MAX_STEPS:
+        raise InputError(f"duration {duration:g} s is {duration / Ts:.3g} control steps of {Ts:g} s; a run keeps every "
+                         f"step in memory, so at most {MAX_STEPS:,} ({MAX_STEPS * Ts:g} s at this Ts)")
     steps = round(duration / Ts)
     if steps < 1 or abs(steps * Ts - duration) > 1e-9 * max(1.0, duration):
         raise InputError(f"duration must be a whole number of control periods Ts = {Ts:g} s, "
@@ -108,7 +119,7 @@ class Run:
             if not isinstance(self.observer_options, Mapping):
                 raise InputError(f"observer_options must be a dict, got {self.observer_options!r}")
             put("observer_options", {k: _frozen(k, v) for k, v in self.observer_options.items()})
-        put("params", as_params(self.params))
+        put("params", check_integrable(as_params(self.params)))
         if self.initial_state is not None:
             put("initial_state", tuple(check_state(self.initial_state, self.params).tolist()))
         if self.noise_snr_db is not None and self.noise_std is not None:
@@ -122,6 +133,8 @@ class Run:
         if self.noise_std is not None:
             put("noise_std", real("noise_std", self.noise_std, low=0.0, unit="m or rad"))
         put("seed", integer("seed", self.seed, low=0))
+        if self.seed > MAX_SEED:
+            raise InputError(f"seed must be <= 2**32 - 1 = {MAX_SEED} (numpy's seed range), got {self.seed}")
         if self.disturbance is not None and not isinstance(self.disturbance, Disturbance):
             raise InputError(f"disturbance must be a pdip_mj.Disturbance, got {type(self.disturbance).__name__}")
         if not isinstance(self.stop_on_fall, bool):

@@ -6,7 +6,8 @@ r"""Sweeps: where each controller works, over a grid of starts or plant paramete
 **Axes.** ``NAME=START:STOP:COUNT`` sweeps a state (`STATES`: ``x1``, ``theta1``, … ``theta2_dot``) over
 ``numpy.linspace(START, STOP, COUNT)``.  A linked axis sets several states at once, with signs:
 ``x1,-x2=-0.1:0.1:21`` is x1 = v, x2 = −v.  States no axis sets are those of ``initial_state``
-(default: at rest, upright, centred).  A parameter axis does the same for `Params` fields (``M1=0.8:1.6:9``).
+(default: the task's nominal start, `pdip_mj.task.Balance.nominal_start`: at rest, upright and centred;
+hanging for the swing-up).  A parameter axis does the same for `Params` fields (``M1=0.8:1.6:9``).
 
 **Monte-Carlo** (``samples=N``): sample i draws each of ``vary`` (default the masses and k_s) as
 nominal × (1 + U(−spread, spread)), independently, and the noise seed ``seed + i``, from
@@ -24,7 +25,7 @@ never fall, no cart passes the rail end, and every output stays within the settl
 * ``results.csv``: one row per run, sorted by its inputs, the same bytes whatever the worker count,
   backend or completion order; ``timings.csv``: wall and solve times, which vary from run to run;
 * ``summary.json``: per controller, the fraction stabilised and, on a grid, the area stabilised;
-* ``roa.png``: heat maps of the first two axes, one panel per controller, the paper's starts marked.
+* ``roa.png``: every run in one cell (`pdip_mj.plots.plot_roa`), one block of panels per controller.
 
 **Parallel.** ``jobs=N`` runs N local worker processes (joblib's loky); ``scheduler="tcp://…"`` sends the
 runs to a Dask cluster instead (``pip install pdip-mj[cluster]``).  Each worker builds each controller
@@ -55,6 +56,7 @@ from pdip_mj.params import STATES, Params
 from pdip_mj.progress import progress_bar
 from pdip_mj.run import Run
 from pdip_mj.runner import simulate
+from pdip_mj.task import task_class
 from pdip_mj.trajectory import SUCCESS_DOC
 
 if TYPE_CHECKING:  # for the annotations only: dask is optional (pdip-mj[cluster])
@@ -120,9 +122,9 @@ class Axis:
         return f"{self.label}={self.start!r}:{self.stop!r}:{self.count}"
 
 
-#: The facts every run of a sweep shares unless told otherwise: 8 s from rest, upright and centred, stopped
+#: The facts every run of a sweep shares unless told otherwise: 8 s from the task's nominal start, stopped
 #: once lost.
-BASE_RUN = Run(duration=8.0, initial_state=(0.0,) * len(STATES), stop_on_fall=True)
+BASE_RUN = Run(duration=8.0, stop_on_fall=True)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -164,8 +166,6 @@ class Sweep:
         object.__setattr__(self, "spread", real("spread", self.spread, low=0.0, high=0.9))
         if not isinstance(self.base, Run):
             raise InputError(f"base must be a pdip_mj.Run, got {type(self.base).__name__}")
-        if self.base.initial_state is None:
-            raise InputError("a sweep's base run needs an initial_state: the states no axis sets")
         if not self.axes and not self.params and not self.samples:
             raise InputError("a sweep needs an --axis, a --param or --samples")
         self.runs()  # every row's Run checked (starts on the rails, plants buildable) before anything runs
@@ -213,7 +213,8 @@ class Sweep:
         samples = range(self.samples) if self.samples else [None]
         base, out = self.base, []
         for controller, index, sample in itertools.product(self.controllers, grid, samples):
-            state = dict(zip(STATES, base.initial_state or ()))
+            start = task_class(base.task).nominal_start() if base.initial_state is None else base.initial_state
+            state = dict(zip(STATES, map(float, start)))
             plant = {}
             for axis, i in zip(self.axes, index):
                 for name, sign in zip(axis.names, axis.signs):
@@ -277,8 +278,7 @@ class Sweep:
         (out / "timings.csv").write_text("\n".join(timings) + "\n")
         summary = self._summary(ordered)
         (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-        if self.axes:
-            plots.plot_roa(self, ordered, out / "roa.png")
+        plots.plot_roa(self, ordered, out / "roa.png")  # every sweep: maps, strips, small multiples or one cell each
         return summary
 
     def _summary(self, ordered: list) -> dict:

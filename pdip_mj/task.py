@@ -41,13 +41,14 @@ from numpy.typing import ArrayLike
 
 from pdip_mj.disturbance import Disturbance
 from pdip_mj.errors import InputError, integer, real, vector
-from pdip_mj.model import build_model
+from pdip_mj.model import build_model, check_integrable
 from pdip_mj.params import (
     ACTUATORS,
     CART_OUTPUTS,
     CONTROL_TIMESTEP,
     DEFAULT_DURATION,
     OUTPUTS,
+    PHYSICS_TIMESTEP,
     POLE_OUTPUTS,
     STATES,
     Params,
@@ -55,17 +56,22 @@ from pdip_mj.params import (
     control_substeps,
 )
 
-__all__ = ["CATCH_ANGLE", "FALL_ANGLE", "JOINTS", "NOISE_SNR_RANGE_DB", "SPARSE_CART", "SPARSE_COSINE", "SUITE",
-           "Balance", "CatchFallRule", "FallRule", "Physics", "SwingUp", "balance", "check_action", "check_period",
-           "check_state", "check_time_limit", "environment", "load", "registered", "reusing_physics", "swingup",
-           "swingup_sparse", "task_class", "wrap"]
+__all__ = ["CATCH_ANGLE", "FALL_ANGLE", "JOINTS", "MAX_ANGLE", "MAX_SPEED", "NOISE_SNR_RANGE_DB", "SPARSE_CART",
+           "SPARSE_COSINE", "SUITE", "Balance", "CatchFallRule", "FallRule", "Physics", "SwingUp", "balance",
+           "check_action", "check_period", "check_state", "check_time_limit", "environment", "load", "registered",
+           "reusing_physics", "swingup", "swingup_sparse", "task_class", "wrap"]
 
 #: Joint names in ``qpos`` order: the generalised coordinates q of the paper.
 JOINTS = OUTPUTS
 #: dm_control's ``rewards.tolerance`` default: a Gaussian worth 0.1 at the margin.
 _GAUSSIAN_AT_MARGIN = 0.1
+#: Tasks are tagged by what they are ("paper": the paper's balance; "swing_up"), not "benchmarking": dm_control's
+#: benchmarking tasks take actions in [-1, 1], and these take the cart forces in N (the Gymnasium
+#: environments, `pdip_mj.gym`, take [-1, 1]).
 #: The measurement noise's SNR must lie in this range, dB (outside it σ over- or underflows).
 NOISE_SNR_RANGE_DB = (-100.0, 300.0)
+#: The largest |θ_j| a start may have, rad, and the largest velocity, m/s or rad/s (1 m or 1 rad per physics step).
+MAX_ANGLE, MAX_SPEED = 1e6, 1.0 / PHYSICS_TIMESTEP
 #: A pendulum at or past this angle from the upright (horizontal), rad, has fallen.
 FALL_ANGLE = np.pi / 2
 #: The swing-up's catch region: both pendulums within this angle of the upright (modulo 2π), rad.
@@ -217,7 +223,7 @@ class Balance(base.Task):
                  random: int | np.random.RandomState | None = None,
                  noise_snr_db: float | None = None, noise_std: float | None = None,
                  disturbance: Disturbance | None = None) -> None:
-        self._params = as_params(params)
+        self._params = check_integrable(as_params(params))
         self._initial_state = None if initial_state is None else check_state(initial_state, self._params)
         if noise_snr_db is not None and noise_std is not None:
             raise InputError("give noise_snr_db or noise_std, not both")
@@ -240,6 +246,11 @@ class Balance(base.Task):
     @property
     def params(self) -> Params:
         return self._params
+
+    @staticmethod
+    def nominal_start() -> np.ndarray:
+        """The task's start without its random perturbation: at rest, upright and centred."""
+        return np.zeros(len(STATES))
 
     @staticmethod
     def fall_rule() -> FallRule:
@@ -347,6 +358,13 @@ class SwingUp(Balance):
         return x0
 
     @staticmethod
+    def nominal_start() -> np.ndarray:
+        """At rest, hanging (θ_j = π), centred."""
+        x0 = np.zeros(len(STATES))
+        x0[list(POLE_OUTPUTS)] = np.pi
+        return x0
+
+    @staticmethod
     def fall_rule() -> FallRule:
         return CatchFallRule()
 
@@ -364,13 +382,32 @@ class SwingUp(Balance):
 
 
 def check_state(x0: ArrayLike, params: Params) -> np.ndarray:
-    """x0 as a float array of 8 finite values with both carts on the rails, else an `InputError`."""
-    x = vector("initial_state", x0, len(STATES), "[x1, θ1, x2, θ2, ẋ1, θ̇1, ẋ2, θ̇2] (m, rad, m/s, rad/s)")
+    """x0 as a float array of 8 finite values, or 4 positions at rest, with both carts on the rails and within
+    what a physics step integrates (`MAX_ANGLE`, `MAX_SPEED`), else an `InputError`."""
+    if _shape(x0) == (len(OUTPUTS),):
+        x0 = np.concatenate([np.asarray(vector("initial_state", x0, len(OUTPUTS), "[x1, θ1, x2, θ2]")),
+                             np.zeros(len(OUTPUTS))])
+    x = vector("initial_state", x0, len(STATES), "[x1, θ1, x2, θ2, ẋ1, θ̇1, ẋ2, θ̇2] (m, rad, m/s, rad/s), or "
+               "4 positions [x1, θ1, x2, θ2] at rest")
+    if np.abs(x[list(POLE_OUTPUTS)]).max() > MAX_ANGLE:
+        raise InputError(f"initial_state: |θ_j| must be <= {MAX_ANGLE:g} rad (beyond, an angle keeps too few digits "
+                         f"for a {PHYSICS_TIMESTEP:g} s step), got {x[list(POLE_OUTPUTS)].tolist()}")
+    if np.abs(x[len(OUTPUTS):]).max() > MAX_SPEED:
+        raise InputError(f"initial_state: every velocity must be <= {MAX_SPEED:g} m/s or rad/s (1 m or 1 rad per "
+                         f"{PHYSICS_TIMESTEP:g} s physics step), got {x[len(OUTPUTS):].tolist()}")
     carts = x[list(CART_OUTPUTS)]
     if np.any(np.abs(carts) > params.x_max):
         raise InputError(f"initial_state puts a cart outside the rails: x1, x2 = {carts.tolist()} m, "
                          f"|x_j| ≤ x_max = {params.x_max} m")
     return x
+
+
+def _shape(value: ArrayLike) -> tuple[int, ...] | None:
+    """numpy's shape of ``value``, or None for a ragged sequence (which `vector` then names)."""
+    try:
+        return np.shape(value)
+    except ValueError:
+        return None
 
 
 def check_action(action: ArrayLike) -> np.ndarray:
@@ -426,7 +463,7 @@ def task_class(task_name: str) -> type[Balance]:
     return getattr(SUITE[task_name], "task_class", Balance)
 
 
-@registered(Balance, "benchmarking")
+@registered(Balance, "paper")
 def balance(time_limit: float = DEFAULT_DURATION, params: Params | None = None,
             initial_state: ArrayLike | None = None, random: int | np.random.RandomState | None = None,
             noise_snr_db: float | None = None, noise_std: float | None = None,

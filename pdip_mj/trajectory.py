@@ -15,12 +15,15 @@ from pdip_mj.params import CART_OUTPUTS, OUTPUTS, POLE_OUTPUTS, STATES, Params
 from pdip_mj.run import Run
 from pdip_mj.task import CATCH_ANGLE, FALL_ANGLE, task_class
 
-__all__ = ["FALL_ANGLE", "SETTLING_BAND", "STEADY_WINDOW", "SUCCESS_DOC", "SUMMARY_DOC", "Trajectory"]
+__all__ = ["FALL_ANGLE", "SETTLING_BAND", "SETTLING_HOLD", "STEADY_WINDOW", "SUCCESS_DOC", "SUMMARY_DOC", "Trajectory"]
 
 #: Settling band: every output within 1 cm (carts) and 0.01 rad (pendulums) of zero.
 SETTLING_BAND = np.array([0.01, 0.01, 0.01, 0.01])
 #: Window at the end of a run over which the steady-state offset is averaged, s.
 STEADY_WINDOW = 1.0
+#: A run has settled only if its outputs stay in the band for at least this long before its end, s (a run
+#: whose last sample alone is inside has not settled).
+SETTLING_HOLD = 1.0
 
 _BAND = f"{SETTLING_BAND[CART_OUTPUTS[0]]:g} m / {SETTLING_BAND[POLE_OUTPUTS[0]]:g} rad"
 #: What `Trajectory.stabilised` means: the success of a sweep's run.
@@ -28,8 +31,11 @@ SUCCESS_DOC = (f"ran its whole duration, never fell (|theta_j| < {FALL_ANGLE:.4f
                f"(|x_j| <= x_max), and every output within {_BAND} over the last {STEADY_WINDOW:g} s")
 
 SUMMARY_DOC = {
-    "settling_time_s": f"earliest t after which |x_j| <= {SETTLING_BAND[CART_OUTPUTS[0]]:g} m and "
-                       f"|theta_j| <= {SETTLING_BAND[POLE_OUTPUTS[0]]:g} rad until the end; null: never",
+    "settling_time_s": "earliest t after which every output stays within settling_band (m, rad) of the goal until "
+                       "the end, held for at least settling_hold_s; null: never",
+    "settling_band": f"the band of settling_time_s: |x_j| and |theta_j| bounds (default {_BAND})",
+    "settling_hold_s": "how long the outputs must stay in the band before the end for the run to count as settled",
+    "off_rails_at_s": "first control step at which a cart is past its rail end, |x_j| > x_max; null: never",
     "input_violations": "control steps with |u_j| > u_max",
     "cart_limit_violations": "control steps with |x_j| > x_max",
     "iae": "integral of |y_i| dt over the run (rectangle rule at T_s)",
@@ -139,13 +145,20 @@ class Trajectory:
         return round(float(self.t[-1]), 9) if rule.at_end() else None
 
     def settling_time(self, band: ArrayLike = SETTLING_BAND) -> float | None:
-        """Earliest t after which every output stays within ±band of the goal until the end (None: never, or
-        diverged)."""
+        """Earliest t after which every output stays within ±band of the goal until the end, for at least
+        `SETTLING_HOLD` (None: never, held too short, or diverged)."""
         outside = np.any(np.abs(self.goal_error) > band, axis=1)
         if outside[-1] or self.diverged:
             return None
         last = np.flatnonzero(outside)
-        return round(float(self.t[last[-1] + 1]), 9) if last.size else 0.0
+        settled = round(float(self.t[last[-1] + 1]), 9) if last.size else 0.0
+        return settled if self.t[-1] - settled >= SETTLING_HOLD - 1e-9 else None
+
+    @property
+    def off_rails_at(self) -> float | None:
+        """The first sampled time at which a cart is past its rail end (|x_j| > x_max), s; None if never."""
+        off = np.flatnonzero(np.abs(self.x[:, list(CART_OUTPUTS)]).max(axis=1) > self.params.x_max)
+        return round(float(self.t[off[0]]), 9) if off.size else None
 
     def stabilised(self) -> bool:
         """The run held and settled: see `SUCCESS_DOC`."""
@@ -155,8 +168,11 @@ class Trajectory:
         return bool(complete and not self.diverged and self.fell_at is None
                     and not np.any(carts > self.params.x_max) and inside)
 
-    def summary(self) -> dict:
-        """The numbers a reader of the paper asks for; definitions in the keys' docs (`SUMMARY_DOC`)."""
+    def summary(self, band: ArrayLike = SETTLING_BAND) -> dict:
+        """The numbers a reader of the paper asks for; definitions in the keys' docs (`SUMMARY_DOC`).
+
+        band: the settling band (m and rad; a number for all four outputs), default `SETTLING_BAND`."""
+        band = np.broadcast_to(np.asarray(band, dtype=float), SETTLING_BAND.shape)
         p, dt = self.params, np.diff(self.t)
         y = self.y[:-1]
         steady = self.goal_error[self.t >= self.t[-1] - STEADY_WINDOW]
@@ -174,12 +190,15 @@ class Trajectory:
             "diverged_at_s": self.diverged_at_s,
             "divergence": self.divergence,
             "stopped_at_s": self.stopped_at_s,
-            "settling_time_s": self.settling_time(),
+            "settling_time_s": self.settling_time(band),
+            "settling_band": band.tolist(),
+            "settling_hold_s": SETTLING_HOLD,
             "max_abs_u_N": float(np.abs(self.u).max(initial=0.0)),
             "max_abs_x_m": float(carts.max()),
             "max_abs_theta_rad": float(np.abs(self.x[:, list(POLE_OUTPUTS)]).max()),
             "fell": fell_at is not None,
             "fell_at_s": fell_at,
+            "off_rails_at_s": self.off_rails_at,
             "stabilised": self.stabilised(),
             "switches": self.switches,
             "input_violations": int(np.sum(np.abs(self.u) > p.u_max + 1e-9)),
@@ -217,11 +236,19 @@ class Trajectory:
                                  *(f"{v:.10g}" for v in self.measured[k]), *step])
         return path
 
-    def save(self, out_dir: str | os.PathLike[str], stem: str = "") -> dict:
-        """Write ``{stem}trajectory.csv`` and ``{stem}summary.json`` under ``out_dir``; return their paths."""
+    def __repr__(self) -> str:
+        """Short: the run and its outcome, not its arrays."""
+        outcome = (f"fell at {self.fell_at:g} s" if self.fell_at is not None else
+                   "settled" if self.settling_time() is not None else "not settled")
+        return (f"<Trajectory {self.label}, {self.run.task}, {len(self.u)} steps of {self.Ts:g} s, "
+                f"{outcome}>")
+
+    def save(self, out_dir: str | os.PathLike[str], stem: str = "", band: ArrayLike = SETTLING_BAND) -> dict:
+        """Write ``{stem}trajectory.csv`` and ``{stem}summary.json`` (its settling for ``band``) under
+        ``out_dir``; return their paths."""
         out = pathlib.Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         csv_path = self.to_csv(out / f"{stem}trajectory.csv")
         json_path = out / f"{stem}summary.json"
-        json_path.write_text(json.dumps(self.summary(), indent=2) + "\n")
+        json_path.write_text(json.dumps(self.summary(band), indent=2) + "\n")
         return {"trajectory": csv_path, "summary": json_path}

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import pdip_mj
-from pdip_mj import Disturbance, InputError, Params, controllers, paper
+from pdip_mj import Disturbance, InputError, Params, controllers, paper, scenarios
 from pdip_mj.cli import main
 
 
@@ -55,27 +55,49 @@ def test_constructors_name_the_bad_argument(build, match):
         build()
 
 
-def test_a_tiny_pendulum_mass_builds_and_runs():
-    """Params(m1=1e-9) builds: the compiler's 'inertia must satisfy A + B >= C' is not met by chance."""
-    tr = pdip_mj.simulate(_lqr(), paper.X_BAR, duration=0.5, params=Params(m1=1e-9))
-    assert tr.summary()["finite"]
+@pytest.mark.parametrize("plant, ok", [(Params(m1=1e-5), True), (Params(ks=1e6), True),
+                                        (Params(m1=1e-6), False), (Params(m1=1e-9), False), (Params(ks=1e7), False)])
+def test_a_plant_too_fast_for_the_physics_step_is_refused_and_the_rest_runs(plant, ok):
+    """A plant whose fastest mode outruns RK4 at 2.5 ms (|λ| Δt > 2.5: m1 = 1e-6 kg gives 16.8, ks = 1e7 N/m
+    6.4) diverged at t = 0; it is refused with the reason.  m1 = 1e-5 kg (1.3) and ks = 1e6 N/m (2.0) run."""
+    if ok:
+        tr = pdip_mj.simulate(_lqr(), paper.X_BAR, duration=0.5, params=plant)
+        assert not tr.diverged and tr.summary()["finite"] and len(tr.u) == 10
+    else:
+        with pytest.raises(InputError, match=r"too fast for the 0.0025 s RK4 step \(\|λ\| Δt = .* > 2.5\)"):
+            pdip_mj.simulate(_lqr(), paper.X_BAR, duration=0.5, params=plant)
+        with pytest.raises(InputError, match="too fast"):
+            pdip_mj.load(task_kwargs={"params": plant})
+
+
+@pytest.mark.parametrize("x0, match", [([0, 0, 0, 0, 0, 1e6, 0, 0], "every velocity must be <= 400"),
+                                       ([0, 1e300, 0, 0, 0, 0, 0, 0], r"\|θ_j\| must be <= 1e\+06 rad")])
+def test_a_start_no_physics_step_can_integrate_is_refused(x0, match):
+    with pytest.raises(InputError, match=match):
+        pdip_mj.simulate(_lqr(), x0, duration=0.5)
+
+
+BLOW_UP = Disturbance((1e14, 0, 0, 0), "step", start=0.5)  # a push no plant survives, from t = 0.5 s
 
 
 def test_a_physics_blow_up_ends_the_run_and_keeps_what_was_computed():
-    tr = pdip_mj.simulate(_lqr(), [0, 0, 0, 0, 0, 1e6, 0, 0], duration=1.0)
+    tr = pdip_mj.simulate(_lqr(), paper.X_BAR, duration=1.0, disturbance=BLOW_UP)
     summary = tr.summary()
-    assert tr.diverged and summary["diverged_at_s"] == 0.0 and "mjWARN_BADQVEL" in summary["divergence"]
+    assert tr.diverged and summary["diverged_at_s"] == 0.5 and "mjWARN_BADQ" in summary["divergence"]
     assert summary["settling_time_s"] is None
-    np.testing.assert_array_equal(tr.x[0], [0, 0, 0, 0, 0, 1e6, 0, 0])  # what was computed is kept
+    calm = pdip_mj.simulate(_lqr(), paper.X_BAR, duration=0.5)
+    np.testing.assert_array_equal(tr.x, calm.x)  # what was computed before is kept
     fine = pdip_mj.simulate(_lqr(), paper.X_BAR, duration=1.0)
     assert not fine.diverged and fine.summary()["diverged_at_s"] is None
 
 
-def test_the_cli_reports_a_blow_up_and_writes_the_summary(tmp_path, capsys):
-    assert main(["simulate", "--controller", "lqr", "--initial-state", "0,0,0,0,0,1e6,0,0", "--duration", "1",
-                 "--out", str(tmp_path), "--quiet"]) == 0
-    assert "DIVERGED at 0 s" in capsys.readouterr().out
-    assert json.loads((tmp_path / "summary.json").read_text())["diverged_at_s"] == 0.0
+def test_the_cli_reports_a_blow_up_and_writes_the_summary(tmp_path, capsys, monkeypatch):
+    blow_up = pdip_mj.Run("lqr", name="blow-up", initial_state=tuple(paper.X_BAR), duration=1.0, disturbance=BLOW_UP)
+    monkeypatch.setitem(scenarios.SCENARIOS, "blow-up", blow_up)
+    monkeypatch.setitem(scenarios.DESCRIPTIONS, "blow-up", "a push no plant survives")
+    assert main(["simulate", "--scenario", "blow-up", "--out", str(tmp_path), "--quiet"]) == 0
+    assert "DIVERGED at 0.5 s" in capsys.readouterr().out
+    assert json.loads((tmp_path / "summary.json").read_text())["diverged_at_s"] == 0.5
 
 
 @pytest.mark.parametrize("argv, message", [

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import pdip_mj
-from pdip_mj import Disturbance, Params, controllers, paper, render, scenarios, simulate
+from pdip_mj import Disturbance, Params, controllers, paper, plots, render, scenarios, simulate
 from pdip_mj.cli import main
 from pdip_mj.params import CONTROL_TIMESTEP
 
@@ -154,8 +154,6 @@ def test_side_by_side_comparison(run, tmp_path):
 def test_plots_return_figures_and_save_when_given_a_path(run, tmp_path):
     from matplotlib.figure import Figure
 
-    from pdip_mj import plots
-
     figure = plots.plot_outputs(run)
     assert isinstance(figure, Figure) and len(figure.axes) == 4 and not list(tmp_path.iterdir())
     plots.plot_controls([run, run], tmp_path / "c.png")
@@ -246,8 +244,6 @@ def test_a_fallen_run_says_so_in_the_summary_and_the_overlay():
 
 
 def test_the_plot_legend_sits_above_the_panels(run):
-    from pdip_mj import plots
-
     lqr = simulate(controllers.make("lqr"), initial_state=paper.X_BARBAR, duration=2.0)
     figure = plots.plot_outputs([run, lqr])
     assert len(figure.legends) == 1 and all(ax.get_legend() is None for ax in figure.axes)
@@ -285,3 +281,28 @@ def test_the_fixed_camera_frames_both_rails_end_to_end():
 def test_show_gives_a_notebook_video(run):
     html = render.show(run, size=(160, 120), return_html=True)
     assert "<video" in html and "base64" in html
+
+
+def test_a_fallen_run_is_drawn_to_its_fall_and_does_not_flatten_the_others():
+    """OfMPC falls from opposite offsets of 3 cm (ERRATA 15) and its pendulum spins on; the NMPC holds.  The
+    fallen run's angles stop at the fall, and the angle panels' range is the held run's."""
+    x0 = [0.03, 0, -0.03, 0]
+    fallen = simulate(controllers.make("ofmpc"), x0, 6.0)
+    held = simulate(controllers.make("nmpc"), x0, 6.0)
+    assert fallen.fell_at is not None and held.fell_at is None and np.abs(fallen.y[:, 1]).max() > 3
+    figure = plots.plot_outputs([fallen, held])
+    theta1 = figure.axes[1]
+    ends = sorted(line.get_xdata()[-1] for line in theta1.lines if len(line.get_xdata()) > 1)
+    assert ends == pytest.approx([fallen.fell_at, held.t[-1]])
+    low, high = theta1.get_ylim()
+    assert high - low < 1.0 and high >= np.abs(held.y[:, 1]).max()  # held: |θ1| < 0.3 rad; fallen: > 3 rad
+    assert any("fell" in text.get_text() for text in theta1.texts)
+
+
+def test_the_estimation_plot_has_a_column_per_observer_run(tmp_path):
+    runs = [simulate(controllers.make(name, observer="kalman"), paper.X_BAR, 1.0, noise_snr_db=35)
+            for name in ("ofmpc", "lqr")]
+    figure = plots.plot_estimation_error(runs + [simulate(controllers.make("lqr"), paper.X_BAR, 1.0)])
+    titles = [ax.get_title() for ax in figure.axes if ax.get_title()]
+    assert titles == ["OfMPC + Kalman", "LQR + Kalman"]  # the full-state run has no estimation error
+    assert all(len(ax.get_legend().get_texts()) <= 4 for ax in figure.axes)

@@ -38,7 +38,7 @@ def test_json_round_trip_is_exact(run):
     ({"options": {"observer": "kalman"}}, "observer and observer_options are fields of their own"),
     ({"observer": "luenberger"}, "unknown observer 'luenberger'"),
     ({"params": {"M1": 1.0}}, "params must be a pdip_mj.Params"),
-    ({"initial_state": (0.0,) * 4}, "initial_state needs 8 numbers"),
+    ({"initial_state": (0.0,) * 5}, "initial_state needs 8 numbers .* or 4 positions"),
     ({"initial_state": (2.0,) + (0.0,) * 7}, "outside the rails"),
     ({"duration": 0.07}, r"duration must be a whole number of control periods Ts = 0.05 s.*nearest: 0.05 s"),
     ({"duration": 1.0, "options": {"Ts": 0.3}}, r"whole number of control periods Ts = 0.3 s"),
@@ -47,6 +47,8 @@ def test_json_round_trip_is_exact(run):
     ({"noise_snr_db": 1e308}, "noise_snr_db must be <= 300 dB"),
     ({"noise_snr_db": 35.0, "initial_state": (0.0,) * 8}, "give noise_std instead"),
     ({"seed": -1}, "seed must be an integer >= 0"),
+    ({"seed": 2**40}, r"seed must be <= 2\*\*32 - 1"),
+    ({"duration": 1e7}, r"duration 1e\+07 s is 2e\+08 control steps of 0.05 s; .* at most 1,000,000"),
     ({"disturbance": (1, 0, 0, 0)}, "disturbance must be a pdip_mj.Disturbance"),
     ({"stop_on_fall": "yes"}, "stop_on_fall must be True or False"),
 ])
@@ -130,3 +132,9 @@ def test_the_cli_checks_its_run_before_any_folder_exists(tmp_path, capsys, monke
         with pytest.raises(SystemExit) as exit_info:
             main(["simulate", *argv, "--out", str(out), "--quiet"])
         assert exit_info.value.code == 2 and message in capsys.readouterr().err and not out.exists()
+
+
+def test_four_positions_are_a_start_at_rest():
+    assert Run(initial_state=(0.04, -0.1, 0.04, -0.15)).initial_state == (0.04, -0.1, 0.04, -0.15, 0, 0, 0, 0)
+    tr = pdip_mj.simulate(controllers.make("lqr"), [0.04, -0.1, 0.04, -0.15], 0.5)
+    np.testing.assert_array_equal(tr.x[0], [0.04, -0.1, 0.04, -0.15, 0, 0, 0, 0])

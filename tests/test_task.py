@@ -27,6 +27,8 @@ def env():
 
 def test_task_registered_like_the_suite():
     assert "balance" in pdip_mj.SUITE
+    # tagged for what they are: dm_control's "benchmarking" tasks take actions in [-1, 1], these newtons
+    assert list(pdip_mj.SUITE.tagged("paper")) == ["balance"] and "benchmarking" not in pdip_mj.SUITE.tags()
     assert isinstance(pdip_mj.load(), control.Environment)
 
 
@@ -182,7 +184,7 @@ def test_task_kwargs_go_straight_to_the_factory(monkeypatch):
         return pdip_mj.task.balance(time_limit=time_limit, environment_kwargs=environment_kwargs)
 
     suite = containers.TaggedTasks()
-    suite.add("benchmarking")(pdip_mj.task.balance)
+    suite.add("paper")(pdip_mj.task.balance)
     suite.add("extra")(windy)
     monkeypatch.setattr(pdip_mj.task, "SUITE", suite)
     env = pdip_mj.load("windy", task_kwargs={"gust": 2.0}, environment_kwargs={"control_timestep": 0.025})
