@@ -27,25 +27,31 @@ never fall, no cart passes the rail end, and every output stays within the settl
 * ``summary.json``: per controller, the fraction stabilised and, on a grid, the area stabilised;
 * ``roa.png``: every run in one cell (`pdip_mj.plots.plot_roa`), one block of panels per controller.
 
-**Parallel.** ``jobs=N`` runs N local worker processes (joblib's loky); ``scheduler="tcp://…"`` sends the
-runs to a Dask cluster instead (``pip install pdip-mj[cluster]``).  Each worker builds each controller
-once and resets it per run (bit-for-bit a fresh one), reuses its physics, and uses one BLAS thread.
+**Parallel.** ``jobs=N`` runs N local worker processes (spawned, each dying with the sweep's process);
+``scheduler="tcp://…"`` sends the runs to a Dask cluster instead (``pip install pdip-mj[cluster]``).  Each
+worker builds each controller once and resets it per run (bit-for-bit a fresh one), reuses its physics, and
+uses one BLAS thread.
 """
 
 from __future__ import annotations
 
+import concurrent.futures
+import ctypes
+import ctypes.util
 import dataclasses
 import itertools
 import json
 import math
+import multiprocessing
 import os
 import pathlib
+import signal
+import sys
 import threading
 import time
 from collections.abc import Iterable, Iterator
 from typing import TYPE_CHECKING, Any
 
-import joblib
 import numpy as np
 from threadpoolctl import threadpool_limits
 
@@ -345,7 +351,7 @@ def _dask_client(address: str) -> Client:
 
 
 def _execute(todo: list, jobs: int, client: Client | None, progress: bool, already: int) -> Iterator[dict]:
-    """Yield each run's row as it finishes: in this process, in joblib workers, or on a Dask cluster."""
+    """Yield each run's row as it finishes: in this process, in local worker processes, or on a Dask cluster."""
     bar = progress_bar(len(todo) + already, progress, "sweep", "run")
     bar.update(already)
     try:
@@ -356,12 +362,16 @@ def _execute(todo: list, jobs: int, client: Client | None, progress: bool, alrea
         elif jobs == 1:
             results = (run_one(r) for r in todo)
         else:
-            with joblib.parallel_config(backend="loky", inner_max_num_threads=1):
-                results = joblib.Parallel(n_jobs=jobs, return_as="generator_unordered")(
-                    joblib.delayed(run_one)(r) for r in todo)
-                for row in results:
-                    bar.update(1)
-                    yield row
+            context = multiprocessing.get_context("spawn")  # a fresh interpreter: no state forked from the caller's
+            with concurrent.futures.ProcessPoolExecutor(jobs, mp_context=context, initializer=_start_worker,
+                                                        initargs=(os.getpid(),)) as pool:
+                futures = [pool.submit(run_one, r) for r in todo]
+                try:
+                    for future in concurrent.futures.as_completed(futures):
+                        bar.update(1)
+                        yield future.result()
+                finally:
+                    pool.shutdown(wait=True, cancel_futures=True)
                 return
         for row in results:
             bar.update(1)
@@ -370,6 +380,18 @@ def _execute(todo: list, jobs: int, client: Client | None, progress: bool, alrea
         bar.close()
 
 
+def _start_worker(parent: int) -> None:
+    """In each local worker process: die with the sweep's process, even one killed outright (SIGKILL), as
+    Linux's parent-death signal does; elsewhere, when the sweep ends normally."""
+    if sys.platform.startswith("linux"):
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+        libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
+    if os.getppid() != parent:  # the sweep died before the signal was armed
+        os._exit(1)
+
+
+#: Linux's prctl option that signals a process when its parent dies.
+_PR_SET_PDEATHSIG = 1
 _worker = threading.local()  # each worker thread's controllers (a Dask worker may run several threads)
 
 

@@ -128,3 +128,28 @@ def test_the_cli_runs_a_sweep(tmp_path, capsys):
                  "--out", str(tmp_path), "--quiet"]) == 0
     out = capsys.readouterr().out
     assert "lqr: 3/3 stabilised (100.0%)" in out and (tmp_path / "results.csv").exists()
+
+
+def test_a_killed_sweep_leaves_no_worker_behind(tmp_path):
+    """SIGKILL of `pdip-mj sweep --jobs 2`: its worker processes exit within their idle time, not minutes."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    import psutil
+
+    process = subprocess.Popen([sys.executable, "-m", "pdip_mj", "sweep", "--controllers", "nmpc", "--axis",
+                                "theta1=-0.2:0.2:41", "--duration", "8", "--jobs", "2", "--quiet", "--out",
+                                str(tmp_path)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    parent = psutil.Process(process.pid)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and len(parent.children(recursive=True)) < 2:
+        time.sleep(0.2)
+    time.sleep(1.0)
+    children = parent.children(recursive=True)
+    assert len(children) >= 2
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    gone, alive = psutil.wait_procs(children, timeout=10)
+    assert not alive, [p.cmdline()[:3] for p in alive]
