@@ -5,7 +5,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: demo test test-slow lint bench clean
+.PHONY: demo artefacts test test-slow lint bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -17,8 +17,20 @@ $(STAMP): pyproject.toml
 # and the side-by-side video (headless, EGL) with its poster frame.
 demo: $(STAMP)
 	$(VENV)/bin/pdip-mj check-model
-	$(VENV)/bin/pdip-mj compare --controllers ofmpc,lqr --scenario fig4-5 --plot --out out/demo \
-		--video videos/ofmpc_vs_lqr_xbarbar.mp4 --poster 1.5
+	$(VENV)/bin/pdip-mj compare --controllers ofmpc,lqr --scenario fig4-5 --plot --out out/demo --overwrite \
+		--video videos/ofmpc_vs_lqr_xbarbar.mp4 --poster 0.5,1.35,2.5
+
+# Every other committed video, poster and map, each by the command that made it (tests/test_artefacts.py checks
+# each file's own metadata against its command, and runs the command briefly). About 5 min on 2 cores.
+artefacts: demo
+	$(VENV)/bin/pdip-mj compare --controllers ofmpc,nmpc --initial-state 0.03,0,-0.03,0 --out out/artefacts/antisymmetric \
+		--overwrite --quiet --video videos/ofmpc_vs_nmpc_antisymmetric.mp4 --poster 1,2.5,6.5
+	$(VENV)/bin/pdip-mj sweep --controllers ofmpc,lqr --axis theta1=-0.3:0.3:21 --axis theta2=-0.3:0.3:21 \
+		--duration 8 --jobs 2 --out out/maps/theta --quiet
+	cp out/maps/theta/roa.png docs/maps/roa_theta1_theta2.png
+	$(VENV)/bin/pdip-mj sweep --controllers lqr,ofmpc,nmpc --axis x1,-x2=-0.1:0.1:21 --axis theta1,-theta2=-0.2:0.2:21 \
+		--duration 8 --jobs 2 --out out/maps/antisymmetric --quiet
+	cp out/maps/antisymmetric/roa.png docs/maps/roa_antisymmetric.png
 
 bench: $(STAMP)
 	$(PY) bench/bench_control.py

@@ -36,7 +36,7 @@ from pdip_mj.task import SUITE
 from pdip_mj.trajectory import SETTLING_BAND, Trajectory
 from pdip_mj.version import __version__
 
-__all__ = ["build_parser", "main"]
+__all__ = ["build_parser", "main", "runs_of", "sweep_of"]
 
 
 def _check_model(args: argparse.Namespace) -> int:
@@ -122,7 +122,7 @@ def _options(pairs: Iterable[str] | None, flag: str) -> dict:
     return options
 
 
-def _runs(args: argparse.Namespace) -> tuple[list[Run], str]:
+def runs_of(args: argparse.Namespace) -> tuple[list[Run], str]:
     """The runs a ``simulate`` or ``compare`` command asks for, each a checked `Run`, and the plots' title."""
     if args.scenario:
         base, title = scenarios.get(args.scenario), scenarios.DESCRIPTIONS[args.scenario]
@@ -156,7 +156,7 @@ def _runs(args: argparse.Namespace) -> tuple[list[Run], str]:
 
 
 def _simulate(args: argparse.Namespace) -> int:
-    runs, title = _runs(args)
+    runs, title = runs_of(args)
     policies = [_make(run) for run in runs]  # every option checked before any output exists
     band = _band(args.band)
     out = pathlib.Path(args.out or _default_folder(args, runs))
@@ -246,7 +246,8 @@ def _video(trajectories: list[Trajectory], args: argparse.Namespace) -> int:
           f"{args.size[0]}x{args.size[1]} each, {args.fps:g} fps, camera {args.camera}, "
           f"MUJOCO_GL={os.environ['MUJOCO_GL']})")
     if args.poster is not None:
-        print(f"  wrote {path.with_suffix('.png')} (frame at t = {args.poster:g} s)")
+        print(f"  wrote {path.with_suffix('.png')} (frame{'s' if len(args.poster) > 1 else ''} at t = "
+              f"{', '.join(f'{t:g}' for t in args.poster)} s)")
     return 0
 
 
@@ -282,13 +283,18 @@ def _scenarios(args: argparse.Namespace) -> int:
     return 0
 
 
-def _sweep(args: argparse.Namespace) -> int:
+def sweep_of(args: argparse.Namespace) -> Sweep:
+    """The `Sweep` a ``sweep`` command describes, every input checked."""
     facts = {"task": args.task, "duration": args.duration, "initial_state": _initial_state(args.initial_state),
              "observer": args.observer, "noise_snr_db": args.noise_snr_db, "noise_std": args.noise_std,
              "seed": args.seed, "options": _options(args.option, "--option") or None,
              "observer_options": _options(args.observer_option, "--observer-option") or None}
-    sweep = Sweep.build(args.controllers, args.axis or (), args.param or (), samples=args.samples, vary=args.vary,
-                        spread=args.spread, **facts)
+    return Sweep.build(args.controllers, args.axis or (), args.param or (), samples=args.samples, vary=args.vary,
+                       spread=args.spread, **facts)
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    sweep = sweep_of(args)
     summary = sweep.run(args.out, jobs=args.jobs, scheduler=args.scheduler, progress=not args.quiet)
     for name, entry in summary["controllers"].items():
         area = f", area {entry['area_stabilised']:.4g} {entry['area_units']}" if "area_stabilised" in entry else ""
@@ -453,7 +459,8 @@ def _add_run_options(sim: argparse.ArgumentParser) -> None:
     video.add_argument("--quality", choices=sorted(render.QUALITY), default=render.DEFAULT_QUALITY,
                        help="fast: no anti-aliasing, x264 ultrafast; high: 4x MSAA, x264 medium "
                             "(default %(default)s)")
-    video.add_argument("--poster", type=float, metavar="SECONDS", help="also save the frame at this time as PNG")
+    video.add_argument("--poster", type=_floats, metavar="SECONDS",
+                       help="also save the frame at this time as PNG; several comma-separated times: a strip")
 
 
 class _Signalled(KeyboardInterrupt):

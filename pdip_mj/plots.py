@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import collections.abc
 import itertools
+import json
 import os
 import pathlib
 import textwrap
@@ -22,6 +23,7 @@ from matplotlib.patches import Patch
 
 from pdip_mj import paper
 from pdip_mj.params import CART_OUTPUTS, POLE_OUTPUTS, STATES, UNITS
+from pdip_mj.render import POSTER_KEY
 from pdip_mj.trajectory import Trajectory
 
 if TYPE_CHECKING:  # for the annotations only: pdip_mj.sweep imports this module to draw its map
@@ -76,7 +78,7 @@ def plot_outputs(trajectories: Runs, path: _Path = None, title: str = "") -> Fig
     _legend(fig, axes[0], len(trajectories))
     axes[-1].set_xlabel("t (s)")
     fig.suptitle(title or "outputs")
-    return _save(fig, path)
+    return _save(fig, path, trajectories)
 
 
 def plot_controls(trajectories: Runs, path: _Path = None, title: str = "") -> Figure:
@@ -98,7 +100,7 @@ def plot_controls(trajectories: Runs, path: _Path = None, title: str = "") -> Fi
     _legend(fig, axes[0], len(trajectories))
     axes[-1].set_xlabel("t (s)")
     fig.suptitle(title or "control")
-    return _save(fig, path)
+    return _save(fig, path, trajectories)
 
 
 def plot_estimation_error(trajectories: Runs, path: _Path = None, title: str = "") -> Figure:
@@ -128,7 +130,7 @@ def plot_estimation_error(trajectories: Runs, path: _Path = None, title: str = "
     if with_d:
         axes[2, 0].set_ylabel("estimated cart force (N)")
     fig.suptitle(title or "estimation error")
-    return _save(fig, path)
+    return _save(fig, path, trajectories)
 
 
 #: What a cell holding one run that did not stabilise is coloured by: its outcome → (legend text, colour).  A
@@ -244,8 +246,8 @@ def plot_roa(sweep: Sweep, rows: list[dict[str, Any]], path: _Path = None) -> Fi
             "one run per cell, its plant drawn as Monte-Carlo sample 0" if sweep.samples else "one run per cell")
     fig.suptitle(f"where each controller stabilises: {_count(total, every)}\n"
                  f"{sweep.base.duration:g} s runs, {what}", fontsize=11)
-    if path is not None:
-        fig.savefig(pathlib.Path(path), dpi=110)
+    if path is not None:  # the PNG says which sweep it maps, so the command that made it can be checked
+        fig.savefig(pathlib.Path(path), dpi=110, metadata={POSTER_KEY: json.dumps(sweep.spec())})
     return fig
 
 
@@ -417,8 +419,11 @@ def _runs(trajectories: Runs) -> list[Trajectory]:
     return [trajectories] if isinstance(trajectories, Trajectory) else list(trajectories)
 
 
-def _save(fig: Figure, path: _Path) -> Figure:
+def _save(fig: Figure, path: _Path, runs: list[Trajectory] | None = None) -> Figure:
+    """Lay out and save (when given a path) a figure of ``runs``; the PNG holds their `Run` s under
+    `POSTER_KEY`, so the command that made it can be checked against it."""
     fig.tight_layout(rect=(0, 0, 1, 0.93))  # room for the title and the legend above the panels
     if path is not None:
-        fig.savefig(pathlib.Path(path), dpi=110)
+        metadata = None if runs is None else {POSTER_KEY: json.dumps({"runs": [tr.run.to_dict() for tr in runs]})}
+        fig.savefig(pathlib.Path(path), dpi=110, metadata=metadata)
     return fig

@@ -19,6 +19,7 @@ the replay checks the recorded states, so a video cannot show a trajectory other
 from __future__ import annotations
 
 import dataclasses
+import json
 import os
 import pathlib
 from collections.abc import Iterable, Sequence
@@ -27,6 +28,7 @@ from typing import Any
 import mujoco
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
+from PIL.PngImagePlugin import PngInfo
 
 from pdip_mj import gl
 from pdip_mj.errors import InputError, real
@@ -37,9 +39,9 @@ from pdip_mj.progress import progress_bar
 from pdip_mj.task import Physics
 from pdip_mj.trajectory import Trajectory
 
-__all__ = ["DEFAULT_CAMERA", "DEFAULT_FPS", "DEFAULT_QUALITY", "DEFAULT_SIZE", "FOLLOW", "QUALITY", "VIDEO_CAMERAS",
-           "Overlay", "Quality", "SceneRenderer", "check_settings", "check_video_args", "frame_positions",
-           "frame_times", "frames", "show", "write_video"]
+__all__ = ["DEFAULT_CAMERA", "DEFAULT_FPS", "DEFAULT_QUALITY", "DEFAULT_SIZE", "FOLLOW", "POSTER_KEY", "QUALITY",
+           "VIDEO_CAMERAS", "Overlay", "Quality", "SceneRenderer", "check_settings", "check_video_args",
+           "frame_positions", "frame_times", "frames", "poster_metadata", "show", "write_video"]
 
 DEFAULT_FPS = 30.0
 DEFAULT_SIZE = (640, 480)  # width, height of one panel, pixels
@@ -71,22 +73,45 @@ QUALITY = {"fast": Quality(offsamples=0, shadows=False, preset="ultrafast", crf=
 
 
 def check_video_args(path: str | os.PathLike[str], fps: float = DEFAULT_FPS, size: Sequence[int] = DEFAULT_SIZE,
-                     camera: str = DEFAULT_CAMERA, quality: str = DEFAULT_QUALITY, poster: float | None = None,
+                     camera: str = DEFAULT_CAMERA, quality: str = DEFAULT_QUALITY,
+                     poster: float | Sequence[float] | None = None,
                      duration: float | None = None) -> pathlib.Path:
     """Validate the video settings and that ``path`` can be written, before anything is simulated.
 
-    poster: a time in s within the run (``duration`` s long, when known), or None.
+    poster: a time in s within the run (``duration`` s long, when known), several (a strip), or None.
     """
     path = pathlib.Path(path)
     if path.suffix.lower() != ".mp4":
         raise InputError(f"video path must end in .mp4, got {str(path)!r}")
     check_settings(fps, size, camera, quality)
-    if poster is not None:
-        real("poster", poster, low=0.0, high=duration, unit="s (a time within the run)")
+    for t in _poster_times(poster):
+        real("poster", t, low=0.0, high=duration, unit="s (a time within the run)")
     check_writable_dir(path.parent)
     if path.is_dir() or (path.exists() and not os.access(path, os.W_OK)):
         raise InputError(f"cannot write video {str(path)!r}")
     return path
+
+
+#: The PNG text key under which a poster says what it shows (`poster_metadata`).
+POSTER_KEY = "pdip-mj"
+
+
+def _poster_times(poster: float | Sequence[float] | None) -> list[float]:
+    """The poster's times, s: none, one, or several (a strip)."""
+    if poster is None:
+        return []
+    if isinstance(poster, (list, tuple, np.ndarray)):
+        return list(poster)
+    return [poster]  # type: ignore[list-item]  # a number; real() names anything else
+
+
+def poster_metadata(runs: list[Trajectory], times: list[float], fps: float, size: Sequence[int], camera: str,
+                    quality: str) -> dict:
+    """What a poster shows: each panel's `Run` and duration, the poster's times (s, top to bottom) and the
+    video's settings."""
+    return {"runs": [tr.run.to_dict() for tr in runs], "durations_s": [float(tr.t[-1]) for tr in runs],
+            "poster_s": [float(t) for t in times], "fps": fps, "size": list(size), "camera": camera,
+            "quality": quality}
 
 
 def check_settings(fps: float, size: Sequence[int], camera: str, quality: str) -> None:
@@ -115,13 +140,16 @@ def frame_positions(trajectory: Trajectory, fps: float = DEFAULT_FPS) -> tuple[n
 
 def write_video(trajectories: Trajectory | Iterable[Trajectory], path: str | os.PathLike[str],
                 fps: float = DEFAULT_FPS, size: Sequence[int] = DEFAULT_SIZE, camera: str = DEFAULT_CAMERA,
-                quality: str = DEFAULT_QUALITY, poster: float | None = None, progress: bool = True) -> pathlib.Path:
+                quality: str = DEFAULT_QUALITY, poster: float | Sequence[float] | None = None,
+                progress: bool = True) -> pathlib.Path:
     """Render one `Trajectory` (or several, side by side) to the MP4 ``path`` and return its path.
 
     size: (width, height) of one panel in pixels.  camera: one of `VIDEO_CAMERAS`: ``"follow"`` (the
     default, `FOLLOW`: the centre of mass through a lag), ``"track"`` (moves with the centre of mass) or
     ``"fixed"`` (both rails end to end).  quality: a key of `QUALITY`.  poster: if a time in s, also
-    save that frame as a PNG beside the video (same name, ``.png``).  Side by side, the longest run
+    save that frame as a PNG beside the video (same name, ``.png``); several times: those frames stacked, a
+    strip.  The PNG holds what it shows under the text key ``pdip-mj`` (`poster_metadata`): the runs, the
+    times and the video settings, so the command that made it can be checked against it.  Side by side, the longest run
     sets the length, and a shorter one holds its last frame.  The video is written to a temporary file
     and moved into place only when complete.
     Raises `pdip_mj.gl.RenderingUnavailable` if no off-screen OpenGL context can be created.
@@ -139,8 +167,9 @@ def write_video(trajectories: Trajectory | Iterable[Trajectory], path: str | os.
         raise InputError(f"a run of {max(tr.t[-1] for tr in runs):g} s is shorter than one frame at {fps:g} fps")
     mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
     partial = path.with_name(f".{path.stem}.partial.mp4")
-    poster_frame = None if poster is None else min(int(round(poster * fps)), frames - 1)
-    settings, poster_image = QUALITY[quality], None
+    times = _poster_times(poster)
+    poster_frames = [min(int(round(t * fps)), frames - 1) for t in times]
+    settings, poster_images = QUALITY[quality], {}
     painters: list[_Panel] = []
     try:  # interrupted anywhere (Ctrl-C, or SIGTERM under the CLI), no partial file is left and `path` is untouched
         painters.extend(_Panel(tr, fps, size, camera, settings) for tr in runs)
@@ -151,12 +180,15 @@ def write_video(trajectories: Trajectory | Iterable[Trajectory], path: str | os.
                 for i in range(frames):
                     image = np.concatenate([p.frame(i) for p in painters], axis=1)
                     writer.add_image(image)
-                    if i == poster_frame:
-                        poster_image = Image.fromarray(image)
+                    if i in poster_frames:
+                        poster_images[i] = image
                     bar.update()
         os.replace(partial, path)
-        if poster_image is not None:
-            poster_image.save(path.with_suffix(".png"))
+        if poster_images:
+            strip = Image.fromarray(np.concatenate([poster_images[i] for i in poster_frames], axis=0))
+            info = PngInfo()
+            info.add_text(POSTER_KEY, json.dumps(poster_metadata(runs, times, fps, size, camera, quality)))
+            strip.save(path.with_suffix(".png"), pnginfo=info)
     finally:
         partial.unlink(missing_ok=True)
         for p in painters:
