@@ -25,6 +25,10 @@ demo: $(STAMP)
 artefacts: demo
 	$(VENV)/bin/pdip-mj compare --controllers ofmpc,nmpc --initial-state 0.03,0,-0.03,0 --out out/artefacts/antisymmetric \
 		--overwrite --quiet --video videos/ofmpc_vs_nmpc_antisymmetric.mp4 --poster 1,2.5,6.5
+	$(VENV)/bin/pdip-mj simulate --scenario swingup --plot --out out/artefacts/swingup --overwrite --quiet \
+		--video videos/swingup.mp4 --poster 0.5,2,3,4,8
+	cp out/artefacts/swingup/outputs.png docs/swingup_outputs.png
+	cp out/artefacts/swingup/control.png docs/swingup_control.png
 	$(VENV)/bin/pdip-mj sweep --controllers ofmpc,lqr --axis theta1=-0.3:0.3:21 --axis theta2=-0.3:0.3:21 \
 		--duration 8 --jobs 2 --out out/maps/theta --quiet
 	cp out/maps/theta/roa.png docs/maps/roa_theta1_theta2.png

@@ -2,7 +2,9 @@
 
 ``controllers.make(name, **options)`` builds one by name; ``controllers.available()`` lists them, and
 ``controllers.describe(name)`` gives one's options.  Built in: ``"ofmpc"`` (`pdip_mj.controllers.ofmpc.OfMPC`),
-``"nmpc"`` (`pdip_mj.controllers.nmpc.NMPC`) and ``"lqr"`` (`pdip_mj.controllers.lqr.LQR`).  Third parties
+``"nmpc"`` (`pdip_mj.controllers.nmpc.NMPC`), ``"nmpc-rti"`` (its real-time-iteration split,
+`pdip_mj.controllers.nmpc.RTINMPC`), ``"lqr"`` (`pdip_mj.controllers.lqr.LQR`) and ``"swingup"``
+(`pdip_mj.controllers.swingup.SwingUp`).  Third parties
 register theirs through the entry-point group ``pdip_mj.controllers`` (``name = "package.module:Class"``).
 A controller is a `Policy`: ``action = controller(time_step)`` with ``name``, ``label`` and ``reset()``; a
 plain callable works too (`as_policy`).
@@ -25,7 +27,8 @@ __all__ = ["ENTRY_POINT_GROUP", "Controller", "Diagnostics", "Policy", "as_polic
 
 ENTRY_POINT_GROUP = "pdip_mj.controllers"
 _BUILTIN = {"ofmpc": "pdip_mj.controllers.ofmpc:OfMPC", "lqr": "pdip_mj.controllers.lqr:LQR",
-            "nmpc": "pdip_mj.controllers.nmpc:NMPC"}
+            "nmpc": "pdip_mj.controllers.nmpc:NMPC", "nmpc-rti": "pdip_mj.controllers.nmpc:RTINMPC",
+            "swingup": "pdip_mj.controllers.swingup:SwingUp"}
 
 
 def _registry() -> dict[str, str]:

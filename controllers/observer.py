@@ -14,8 +14,11 @@ r"""State estimators, one verb for all: ``x_hat = estimator.make_step(observatio
   entering like the input: x(k+1) = A_d x + B_d (u + d), d(k+1) = d(k) + w_d.  Its estimate is unbiased
   under constant pushes and model mismatch, which is what makes the observer-based OfMPC offset-free.
   Pendulum torques are not estimated (`bench/bench_observer.py` compares the model that estimates them).
+* `ExtendedKalman` is an extended Kalman filter (filter form) on the nonlinear model of `pdip_mj.lagrangian`,
+  for states far from the upright (a swing-up, pendulums turning through 2π) where the linear model is wrong.
 
-The first estimate is x̂(0|−1) = [y(0); 0] (measured positions, zero velocities, no disturbance).
+The first estimate is x̂(0|−1) = [y(0); 0] (measured positions, zero velocities, no disturbance), so
+x̂(0|0) = [y(0); 0] too (its innovation is zero).
 Each observer's ``outputs(observation)`` is the y(k) that enters the OfMPC's velocity state x̃.
 `Observer` is the interface; `OBSERVERS` the observers by name; `describe_observer` their options.
 """
@@ -23,6 +26,7 @@ Each observer's ``outputs(observation)`` is the y(k) that enters the OfMPC's vel
 from __future__ import annotations
 
 import inspect
+import math
 from collections.abc import Callable, Mapping
 from typing import Any, Protocol, runtime_checkable
 
@@ -30,11 +34,13 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike
 
+from pdip_mj import lagrangian
 from pdip_mj.controllers import design
 from pdip_mj.controllers.design import N_OUTPUTS, N_STATES
-from pdip_mj.errors import InputError, real
+from pdip_mj.errors import InputError, integer, real
 
-__all__ = ["OBSERVERS", "DisturbanceKalman", "FullState", "Kalman", "Observer", "describe_observer", "make_observer"]
+__all__ = ["OBSERVERS", "DisturbanceKalman", "ExtendedKalman", "FullState", "Kalman", "Observer", "describe_observer",
+           "make_observer"]
 
 #: An observation as the task returns it: ``position``, ``velocity`` and ``measured`` arrays.
 Observation = Mapping[str, Any]
@@ -170,6 +176,148 @@ class DisturbanceKalman(Kalman):
         return self.C_out @ self._x[:N_STATES]
 
 
+def _expm(M: np.ndarray, work: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
+    """e^M by scaling and squaring a degree-8 Taylor polynomial (‖M/2^s‖₁ ≤ ½: truncation < 1e-8), computed in
+    the three n×n buffers ``work``; the result is one of them."""
+    X, E, T = work
+    norm = float(np.abs(M).sum(axis=0).max())
+    s = math.frexp(2.0 * norm)[1] if norm > 0.5 else 0  # 2^s > 2‖M‖₁
+    np.multiply(M, 0.5**s, out=X)
+    diagonal = slice(None, None, M.shape[0] + 1)  # of the flattened matrix
+    np.multiply(X, 1.0 / 8.0, out=E)
+    E.flat[diagonal] += 1.0
+    for k in range(7, 0, -1):  # Horner: I + X (I + X/2 (… (I + X/8)))
+        np.matmul(X, E, out=T)
+        np.multiply(T, 1.0 / k, out=E)
+        E.flat[diagonal] += 1.0
+    for _ in range(s):
+        np.matmul(E, E, out=T)
+        E, T = T, E
+    return E
+
+
+class ExtendedKalman:
+    r"""Extended Kalman filter (filter form) on the nonlinear model of `pdip_mj.lagrangian` (exact geometry).
+
+    State x = [q, q̇]; measurement y = H x + v, H = [I₄ 0], v ~ N(0, R), R = σ² I₄ with σ = ``noise_std``
+    (m and rad; the task's ``noise_std``).  Angles are not wrapped: the hinges measure them continuously, so the
+    estimate follows pendulums turning through 2π.  Each step, with u(k−1) held over T_s:
+
+    .. math::  \hat x(k|k-1) = F(\hat x(k-1|k-1), u(k-1)), \qquad
+               P(k|k-1) = \Phi P(k-1|k-1) \Phi^\top + Q_d, \quad
+               \Phi = e^{A T_s},\ A = \frac{\partial g}{\partial x}(\hat x(k-1|k-1), u(k-1))
+
+               S = H P(k|k-1) H^\top + R, \quad L = P(k|k-1) H^\top S^{-1}, \quad
+               \hat x(k|k) = \hat x(k|k-1) + L (y(k) - H \hat x(k|k-1)), \quad P(k|k) = (I - L H) P(k|k-1)
+
+    F integrates ẋ = g(x, u) by classical RK4 in ``substeps`` steps (`pdip_mj.lagrangian.ScalarModel`, whose
+    analytic Jacobian gives A); Φ is a scaled-and-squared Taylor series.  Process noise: unmodelled
+    accelerations constant over a step, σ_a = ``cart_accel_std`` (m/s²) on ẍ_j and ``pole_accel_std``
+    (rad/s²) on θ̈_j, and a random walk of σ_p = ``position_std`` (m and rad) per step on the positions:
+
+    .. math::  Q_d = \Gamma\,\mathrm{diag}(\sigma_a^2)\,\Gamma^\top + \mathrm{diag}(\sigma_p^2 I_4, 0),
+               \qquad \Gamma = [\tfrac12 T_s^2 I_4;\ T_s I_4]
+
+    The defaults are small, tuned on the MuJoCo plant at σ = 2 mm (where the model is exact): the MPCs amplify
+    the noise of the velocity estimates.  There is no disturbance state, so a push or a design model unlike
+    the plant biases the estimate.  Start: x̂(0|−1) = [y(0); 0], P(0|−1) = diag(σ² I₄,
+    ``initial_velocity_std``² I₄), so x̂(0|0) = [y(0); 0].  ``outputs`` are the filtered positions
+    H x̂(k|k); ``covariance`` is P(k|k).
+    """
+
+    name = "ekf"
+    label = "EKF"
+    #: Default measurement noise σ, m and rad (R = σ² I₄).
+    DEFAULT_NOISE_STD = 0.002
+    #: Default σ of the unmodelled cart accelerations, m/s².
+    DEFAULT_CART_ACCEL_STD = 0.03
+    #: Default σ of the unmodelled pendulum accelerations, rad/s².
+    DEFAULT_POLE_ACCEL_STD = 0.1
+    #: Default σ of the positions' random walk per step, m and rad.
+    DEFAULT_POSITION_STD = 0.001
+    #: Default σ of the initial velocity estimate (zero), m/s and rad/s.
+    DEFAULT_INITIAL_VELOCITY_STD = 1.0
+    #: Default RK4 steps per control period.
+    DEFAULT_SUBSTEPS = 4
+
+    def __init__(self, plant: design.Plant, noise_std: float | None = DEFAULT_NOISE_STD,
+                 cart_accel_std: float | None = DEFAULT_CART_ACCEL_STD,
+                 pole_accel_std: float | None = DEFAULT_POLE_ACCEL_STD,
+                 position_std: float | None = DEFAULT_POSITION_STD,
+                 initial_velocity_std: float | None = DEFAULT_INITIAL_VELOCITY_STD,
+                 substeps: int | None = DEFAULT_SUBSTEPS) -> None:
+        def check(name: str, value: float | None, default: float, strict: bool = True, unit: str = "") -> float:
+            return real(name, default if value is None else value, low=0.0, strict_low=strict, unit=unit)
+
+        sigma = check("noise_std", noise_std, self.DEFAULT_NOISE_STD)
+        cart = check("cart_accel_std", cart_accel_std, self.DEFAULT_CART_ACCEL_STD, unit="m/s²")
+        pole = check("pole_accel_std", pole_accel_std, self.DEFAULT_POLE_ACCEL_STD, unit="rad/s²")
+        walk = check("position_std", position_std, self.DEFAULT_POSITION_STD, strict=False)
+        velocity = check("initial_velocity_std", initial_velocity_std, self.DEFAULT_INITIAL_VELOCITY_STD)
+        self.substeps = integer("substeps", self.DEFAULT_SUBSTEPS if substeps is None else substeps, low=1)
+        self.options: dict[str, Any] | None = {  # the values in effect
+            "noise_std": sigma, "cart_accel_std": cart, "pole_accel_std": pole, "position_std": walk,
+            "initial_velocity_std": velocity, "substeps": self.substeps}
+        self.Ts = Ts = plant.Ts
+        self.model = lagrangian.ScalarModel(plant.params)
+        gamma = np.vstack([0.5 * Ts**2 * np.eye(N_OUTPUTS), Ts * np.eye(N_OUTPUTS)])
+        self.Q = gamma @ np.diag(np.array([cart, pole, cart, pole]) ** 2) @ gamma.T
+        self.Q[:N_OUTPUTS, :N_OUTPUTS] += walk**2 * np.eye(N_OUTPUTS)
+        self.R = sigma**2 * np.eye(N_OUTPUTS)
+        self.P0 = np.diag(np.r_[np.full(N_OUTPUTS, sigma**2), np.full(N_STATES - N_OUTPUTS, velocity**2)])
+        self._A = np.zeros((N_STATES, N_STATES))  # A T_s, its lower half rewritten each step
+        self._A[:N_OUTPUTS, N_OUTPUTS:] = Ts * np.eye(N_OUTPUTS)
+        self._expm_work = (np.empty_like(self._A), np.empty_like(self._A), np.empty_like(self._A))
+        self._work = np.empty_like(self._A)  # for the products of P
+        self.reset()
+
+    @property
+    def disturbance(self) -> np.ndarray | None:
+        """None: this filter has no disturbance state."""
+        return None
+
+    @property
+    def covariance(self) -> np.ndarray:
+        """P(k|k), 8×8 (P(0|−1) before the first step)."""
+        return self._P.copy()
+
+    def reset(self) -> None:
+        self._x: np.ndarray | None = None
+        self._P = self.P0.copy()
+
+    def outputs(self, observation: Observation) -> np.ndarray:
+        assert self._x is not None, "outputs() follows make_step()"
+        return self._x[:N_OUTPUTS].copy()
+
+    def predict(self, x: ArrayLike, u: ArrayLike) -> np.ndarray:
+        """F(x, u): the model's state T_s after ``x`` under the constant input ``u`` (the filter's prediction)."""
+        u1, u2 = np.asarray(u, dtype=float).tolist()
+        return np.array(self.model.step(np.asarray(x, dtype=float).tolist(), u1, u2, self.Ts, self.substeps))
+
+    def make_step(self, observation: Observation, u_prev: np.ndarray) -> np.ndarray:
+        y = np.asarray(observation["measured"], dtype=float)
+        P, work = self._P, self._work
+        if self._x is None:
+            prior = np.concatenate([y, np.zeros(N_STATES - N_OUTPUTS)])
+        else:
+            x, (u1, u2) = self._x.tolist(), np.asarray(u_prev, dtype=float).tolist()
+            rows = self.model.jacobian_rows(x, u1, u2, self.Ts)  # the lower half of [A B] T_s, row-major 4×10
+            self._A[N_OUTPUTS:] = np.reshape(rows, (N_OUTPUTS, N_STATES + 2))[:, :N_STATES]
+            Phi = _expm(self._A, self._expm_work)
+            prior = np.array(self.model.step(x, u1, u2, self.Ts, self.substeps))
+            np.matmul(Phi, P, out=work)
+            np.matmul(work, Phi.T, out=P)
+            P += self.Q  # P(k|k−1)
+        S = P[:N_OUTPUTS, :N_OUTPUTS] + self.R
+        gain_T = np.linalg.solve(S, P[:N_OUTPUTS])  # Lᵀ = S⁻¹ H P (S and P symmetric)
+        self._x = prior + (y - prior[:N_OUTPUTS]) @ gain_T
+        np.matmul(gain_T.T, P[:N_OUTPUTS], out=work)
+        P -= work  # (I − L H) P
+        np.add(P, P.T, out=work)
+        np.multiply(work, 0.5, out=P)  # symmetric against round-off
+        return self._x.copy()
+
+
 def _covariance(name: str, value: ArrayLike, n: int) -> np.ndarray:
     """An n×n symmetric positive definite covariance (a number c means c·I), else an `InputError`."""
     if np.ndim(value) == 0:
@@ -187,7 +335,8 @@ def _covariance(name: str, value: ArrayLike, n: int) -> np.ndarray:
 
 #: The observers by name; the first is the default.
 OBSERVERS: dict[str, Callable[..., Observer]] = {
-    FullState.name: FullState, Kalman.name: Kalman, DisturbanceKalman.name: DisturbanceKalman}
+    FullState.name: FullState, Kalman.name: Kalman, DisturbanceKalman.name: DisturbanceKalman,
+    ExtendedKalman.name: ExtendedKalman}
 
 
 def describe_observer(name: str | None) -> dict[str, Any]:

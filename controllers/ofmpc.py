@@ -86,10 +86,13 @@ class MPCOptions:
     """
 
     def __init__(self, *, N: int, Nu: int, Q: ArrayLike | None, R: ArrayLike | None, terminal: str,
-                 tail: str | None, soft_penalty: float, slack_weight: float) -> None:
+                 tail: str | None, soft_penalty: float, slack_weight: float, input_horizon: int | None = None) -> None:
         self.N, self.Nu = integer("N", N, low=1), integer("Nu", Nu, low=1)
         if self.Nu > self.N:
             raise InputError(f"need horizons 1 <= Nu <= N, got N={N!r}, Nu={Nu!r}")
+        self.input_horizon = None if input_horizon is None else integer("input_horizon", input_horizon, low=1)
+        if self.input_horizon is not None and not self.Nu <= self.input_horizon <= self.N:
+            raise InputError(f"input_horizon must lie in Nu..N = {self.Nu}..{self.N}, got {input_horizon!r}")
         if terminal not in TERMINALS:
             raise InputError(f"terminal must be 'riccati' or 'output', got {terminal!r}")
         if tail is not None and tail not in TAILS:
@@ -105,15 +108,20 @@ def output_maps(pred: design.Prediction) -> tuple[np.ndarray, np.ndarray]:
     return np.vstack([pred.U_x[:N_INPUTS], pred.Y_x]), np.vstack([pred.U_c[:N_INPUTS], pred.Y_c])
 
 
+def input_rows(pred_N: int, Nu: int, tail: str, input_horizon: int | None) -> int:
+    """J, the moves the input limits hold over: ``input_horizon`` if given, else N_u for the paper's law
+    (``tail="zero"``, the inputs are constant after N_u) and N for any other tail."""
+    return input_horizon if input_horizon is not None else Nu if tail == "zero" else pred_N
+
+
 def build_qp(pred: design.Prediction, tail: str, *, u_max: float, x_max: float, soft_penalty: float,
-             slack_weight: float) -> tuple[ParametricQP, dict[str, slice]]:
+             slack_weight: float, input_horizon: int | None = None) -> tuple[ParametricQP, dict[str, slice]]:
     """The QP of the module docstring on the predictions ``pred``, in v = [c; ε] with s = [x̃; u(k−1); 1]:
     (H, A and the maps G_q, G_l, G_u of s, with the `output_maps` as its outputs; the ``rows`` of each block of
-    A: ``input``, ``cart_upper``, ``cart_lower``, ``slack``).  ``tail="zero"`` holds the input limits over
-    the N_u free moves, any other tail over the whole horizon."""
+    A: ``input``, ``cart_upper``, ``cart_lower``, ``slack``).  The input limits hold over `input_rows` moves."""
     m, N, ns = N_INPUTS, pred.N, N_S
     nc = m * pred.Nu
-    J = pred.Nu if tail == "zero" else N  # input rows: where u(k+j) can change
+    J = input_rows(N, pred.Nu, tail, input_horizon)  # input rows: where u(k+j) is limited
     sums = np.kron(np.tril(np.ones((J, N))), np.eye(m))  # u(k+j) − u(k−1) = Σ_{i≤j} Δu(k+i)
     In_x, In_c = sums @ pred.U_x, sums @ pred.U_c
     tiles = np.kron(np.ones((J, 1)), np.eye(m))
@@ -158,6 +166,7 @@ class VelocityMPC(Controller):
         self.N, self.Nu, self.terminal = options.N, options.Nu, options.terminal
         self.Q, self.R = options.Q, options.R
         self.soft_penalty, self.slack_weight = options.soft_penalty, options.slack_weight
+        self.input_horizon = options.input_horizon
         self.At, self.Bt, self.Ct = design.velocity_form(self.plant)
         Qx = self.Ct.T @ self.Q @ self.Ct
         P_riccati, K_riccati = design.riccati_terminal_weight(self.At, self.Bt, Qx, self.R)
@@ -189,7 +198,7 @@ class VelocityMPC(Controller):
     def _build_qp(self, pred: design.Prediction) -> tuple[ParametricQP, dict[str, slice]]:
         """`build_qp` on ``pred`` with this controller's tail, limits and penalties."""
         return build_qp(pred, self.tail, u_max=self.u_max, x_max=self.params.x_max, soft_penalty=self.soft_penalty,
-                        slack_weight=self.slack_weight)
+                        slack_weight=self.slack_weight, input_horizon=self.input_horizon)
 
     def _choose_tail(self, tail: str | None, K_riccati: np.ndarray) -> tuple[str, design.Prediction, float]:
         """(law, its prediction, its Hessian's condition number): the paper's unless too ill-conditioned."""
@@ -261,7 +270,7 @@ class VelocityMPC(Controller):
     def _control(self, x_hat: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, Diagnostics]:
         s = self._parameter(x_hat, y)
         x_tilde = s[S_X_TILDE]
-        s_scale = max(s.max(), -s.min())
+        s_scale = max(map(abs, s.tolist()))  # = max(s.max(), −s.min()), exactly (s is finite)
         if s_scale > MAX_PARAMETER:
             diag = Diagnostics(0.0, 0, f"state beyond the QP's range (|x̃| > {MAX_PARAMETER:.0e})")
             return self._fall_back(diag, x_tilde, x_hat)
@@ -300,10 +309,11 @@ class OfMPC(VelocityMPC):
     def __init__(self, *, params: Params | None = None, Ts: float | None = None, N: int = 10, Nu: int = 3,
                  Q: ArrayLike | None = None, R: ArrayLike | None = None, terminal: str = "riccati",
                  tail: str | None = None, soft_penalty: float = 1e4, slack_weight: float = 1.0,
-                 solver: str = "exact", solver_settings: Mapping[str, Any] | None = None,
-                 observer: str | None = None, observer_options: Mapping[str, Any] | None = None) -> None:
+                 input_horizon: int | None = None, solver: str = "exact",
+                 solver_settings: Mapping[str, Any] | None = None, observer: str | None = None,
+                 observer_options: Mapping[str, Any] | None = None) -> None:
         options = MPCOptions(N=N, Nu=Nu, Q=Q, R=R, terminal=terminal, tail=tail, soft_penalty=soft_penalty,
-                             slack_weight=slack_weight)
+                             slack_weight=slack_weight, input_horizon=input_horizon)
         if solver not in SOLVERS:
             raise InputError(f"solver must be one of {sorted(SOLVERS)}, got {solver!r}")
         super().__init__(options, params=params, Ts=Ts, observer=observer, observer_options=observer_options)

@@ -149,7 +149,7 @@ class ExactSolver:
 
     def __init__(self, qp: ParametricQP, settings: Mapping[str, Any] | None = None) -> None:
         self.qp = qp
-        self.settings = dict(settings or {})
+        self.settings = _settings(settings, "DAQP")
         known = set(daqp.Model().settings)
         if set(self.settings) - known:
             raise InputError(f"bad solver_settings {sorted(set(self.settings) - known)} for DAQP; "
@@ -199,7 +199,8 @@ class OSQPSolver:
 
     def __init__(self, qp: ParametricQP, settings: Mapping[str, Any] | None = None) -> None:
         self.qp = qp
-        self.settings = {**self.DEFAULTS, **(settings or {})}
+        self._given = _settings(settings, "OSQP")
+        self.settings = {**self.DEFAULTS, **self._given}
         self.reset()
 
     def reset(self) -> None:
@@ -211,6 +212,9 @@ class OSQPSolver:
                               l, u, **self.settings)
         except ValueError as error:  # OSQP names the unrecognised setting
             raise InputError(f"bad solver_settings: {error}") from None
+        except (TypeError, osqp.OSQPException) as error:  # a value of the wrong type, or one OSQP's checks refuse
+            raise InputError(f"bad solver_settings {self._given}: OSQP refused them ({type(error).__name__} "
+                             f"{error}; its message above names the setting)") from None
 
     def solve(self, s: np.ndarray, s_scale: float) -> Solution:
         q, l, u = self.qp.data(s)
@@ -227,6 +231,15 @@ class OSQPSolver:
             v = np.asarray(result.x, float)
             return Solution(v, "solved", int(info.iter), self.qp.outputs_of(v, s))
         return Solution(found[0], "solved", int(info.iter), found[1])
+
+
+def _settings(settings: Mapping[str, Any] | None, solver: str) -> dict[str, Any]:
+    """``solver_settings`` as a dict, else an `InputError`."""
+    if settings is None:
+        return {}
+    if not isinstance(settings, Mapping):
+        raise InputError(f"solver_settings must be a dict of {solver} settings, got {settings!r}")
+    return dict(settings)
 
 
 #: The backends by ``solver=`` name; each builds a `QPSolver` from (qp, settings).

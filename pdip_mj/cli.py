@@ -124,6 +124,11 @@ def _options(pairs: Iterable[str] | None, flag: str) -> dict:
 
 def runs_of(args: argparse.Namespace) -> tuple[list[Run], str]:
     """The runs a ``simulate`` or ``compare`` command asks for, each a checked `Run`, and the plots' title."""
+    if args.command == "compare":
+        names = [n for n in args.controllers.split(",") if n]
+        if len(names) < 2:
+            raise InputError(f"--controllers needs at least two comma-separated names, got {args.controllers!r}")
+        args.controller, args.compare = names[0], ",".join(names[1:])
     if args.scenario:
         base, title = scenarios.get(args.scenario), scenarios.DESCRIPTIONS[args.scenario]
     else:
@@ -265,10 +270,6 @@ def _summary_line(s: dict) -> str:
 
 
 def _compare(args: argparse.Namespace) -> int:
-    names = [n for n in args.controllers.split(",") if n]
-    if len(names) < 2:
-        raise InputError(f"--controllers needs at least two comma-separated names, got {args.controllers!r}")
-    args.controller, args.compare = names[0], ",".join(names[1:])
     return _simulate(args)
 
 

@@ -154,13 +154,15 @@ class PdipEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         q = state[:len(STATES) // 2]
         if self.render_mode is not None and self.camera == "follow":
             self._renderer().follow(q)
-        return {"state": state, "time": float(self.physics.time()), "fallen": self._fall(q),
+        time = float(self.physics.time())
+        return {"state": state, "time": time, "fallen": self._fall(time, q),
                 "off_rails": bool(np.max(np.abs(q[list(CART_OUTPUTS)])) > self._x_max)}
 
     def _renderer(self) -> render.SceneRenderer:
         if self._scene is None:
             self._scene = render.SceneRenderer(self.dm_env.task.params, self._size, self.camera, self.quality,
-                                               fps=self.metadata["render_fps"])
+                                               fps=self.metadata["render_fps"],
+                                               follow=render.follow_for(self.task_name))
         return self._scene
 
     def render(self) -> np.ndarray | None:

@@ -77,7 +77,7 @@ def plot_outputs(trajectories: Runs, path: _Path = None, title: str = "") -> Fig
     _mark_switches(axes, trajectories)
     _legend(fig, axes[0], len(trajectories))
     axes[-1].set_xlabel("t (s)")
-    fig.suptitle(title or "outputs")
+    fig.suptitle(_wrapped(title) or "outputs")
     return _save(fig, path, trajectories)
 
 
@@ -99,7 +99,7 @@ def plot_controls(trajectories: Runs, path: _Path = None, title: str = "") -> Fi
     _mark_switches(axes, trajectories)
     _legend(fig, axes[0], len(trajectories))
     axes[-1].set_xlabel("t (s)")
-    fig.suptitle(title or "control")
+    fig.suptitle(_wrapped(title) or "control")
     return _save(fig, path, trajectories)
 
 
@@ -129,7 +129,7 @@ def plot_estimation_error(trajectories: Runs, path: _Path = None, title: str = "
     axes[1, 0].set_ylabel("velocity error (m/s, rad/s)")
     if with_d:
         axes[2, 0].set_ylabel("estimated cart force (N)")
-    fig.suptitle(title or "estimation error")
+    fig.suptitle(_wrapped(title) or "estimation error")
     return _save(fig, path, trajectories)
 
 
@@ -406,6 +406,11 @@ def _mark_switches(axes: Any, trajectories: list[Trajectory]) -> None:
             axes[0].annotate(f"{switch['to']} at {switch['t']:.2f} s", (switch["t"], 1.0),
                              xycoords=("data", "axes fraction"), xytext=(3, -12), textcoords="offset points",
                              fontsize=8, color="0.25")
+
+
+def _wrapped(title: str, width: int = 70) -> str:
+    """A long title over two lines or more, so it fits the figure."""
+    return "\n".join(textwrap.wrap(title, width))
 
 
 def _legend(fig: Figure, ax: Axes, runs: int) -> None:

@@ -23,7 +23,7 @@ import json
 import os
 import pathlib
 from collections.abc import Iterable, Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import mujoco
 import numpy as np
@@ -33,15 +33,16 @@ from PIL.PngImagePlugin import PngInfo
 from pdip_mj import gl
 from pdip_mj.errors import InputError, real
 from pdip_mj.files import check_writable_dir, writable_dir
-from pdip_mj.model import CAMERA_TARGET, CAMERAS, COLOURS, build_model
+from pdip_mj.model import CAMERA_TARGET, CAMERAS, COLOURS, PIVOT_HEIGHT, build_model
 from pdip_mj.params import CART_OUTPUTS, OUTPUTS, Params, control_substeps
 from pdip_mj.progress import progress_bar
-from pdip_mj.task import Physics
+from pdip_mj.task import Physics, SwingUp, task_class
 from pdip_mj.trajectory import Trajectory
 
-__all__ = ["DEFAULT_CAMERA", "DEFAULT_FPS", "DEFAULT_QUALITY", "DEFAULT_SIZE", "FOLLOW", "POSTER_KEY", "QUALITY",
-           "VIDEO_CAMERAS", "Overlay", "Quality", "SceneRenderer", "check_settings", "check_video_args",
-           "frame_positions", "frame_times", "frames", "poster_metadata", "show", "write_video"]
+__all__ = ["DEFAULT_CAMERA", "DEFAULT_FPS", "DEFAULT_QUALITY", "DEFAULT_SIZE", "FOLLOW", "FOLLOW_SWING",
+           "POSTER_KEY", "QUALITY", "VIDEO_CAMERAS", "Follow", "Overlay", "Quality", "SceneRenderer",
+           "check_settings", "check_video_args", "follow_for", "frame_positions", "frame_times", "frames",
+           "poster_metadata", "show", "write_video"]
 
 DEFAULT_FPS = 30.0
 DEFAULT_SIZE = (640, 480)  # width, height of one panel, pixels
@@ -50,8 +51,27 @@ DEFAULT_CAMERA = "follow"
 DEFAULT_QUALITY = "fast"
 #: The renderer's own camera: (distance m, azimuth and elevation in degrees as in `pdip_mj.model.CAMERAS`,
 #: time constant s).  It looks at the system's centre of mass through a first-order lag, so the rig moves
+class Follow(NamedTuple):
+    """The renderer's own camera: distance from its aim (m), azimuth and elevation (degrees, as in
+    `pdip_mj.model.CAMERAS`), the time constant of its lag (s) and the height it aims at (m)."""
+
+    distance: float
+    azimuth: float
+    elevation: float
+    tau: float
+    height: float
+
+
+#: The ``follow`` camera: it looks at the system's centre of mass through a first-order lag, so the rig moves
 #: on screen when the carts travel and the view catches up within about a second.
-FOLLOW = (1.6, 26.0, 15.0, 1.0)
+FOLLOW = Follow(1.6, 26.0, 15.0, 1.0, CAMERA_TARGET[2])
+#: The ``follow`` camera of a swing-up: farther and aimed at the pivots, so a hanging pendulum is in view.
+FOLLOW_SWING = Follow(2.3, 26.0, 8.0, 1.0, PIVOT_HEIGHT - 0.1)
+
+
+def follow_for(task: str) -> Follow:
+    """The ``follow`` camera for runs of ``task``: `FOLLOW_SWING` for a swing-up, else `FOLLOW`."""
+    return FOLLOW_SWING if issubclass(task_class(task), SwingUp) else FOLLOW
 #: Every camera a video can use: the model's and ``follow``.
 VIDEO_CAMERAS = ("follow", *CAMERAS)
 
@@ -237,7 +257,7 @@ class SceneRenderer:
     """
 
     def __init__(self, params: Params | None = None, size: Sequence[int] = DEFAULT_SIZE, camera: str = DEFAULT_CAMERA,
-                 quality: str | Quality = DEFAULT_QUALITY, fps: float = DEFAULT_FPS) -> None:
+                 quality: str | Quality = DEFAULT_QUALITY, fps: float = DEFAULT_FPS, follow: Follow = FOLLOW) -> None:
         if camera not in VIDEO_CAMERAS:
             raise InputError(f"camera must be one of {sorted(VIDEO_CAMERAS)}, got {camera!r}")
         if isinstance(quality, str) and quality not in QUALITY:
@@ -258,10 +278,11 @@ class SceneRenderer:
         self.camera: str | mujoco.MjvCamera = camera
         #: The follow camera's look-at point at the last `follow` (None: not started).
         self.lookat: np.ndarray | None = None
-        self._gain = 1.0 - np.exp(-1.0 / (fps * FOLLOW[3]))
+        self._follow = follow
+        self._gain = 1.0 - np.exp(-1.0 / (fps * follow.tau))
         if camera == "follow":
             free = mujoco.MjvCamera()
-            distance, azimuth, elevation, _ = FOLLOW
+            distance, azimuth, elevation = follow.distance, follow.azimuth, follow.elevation
             free.type = mujoco.mjtCamera.mjCAMERA_FREE
             # MuJoCo's free camera: azimuth of the viewing direction (90: along +y), elevation negative looks down
             free.distance, free.azimuth, free.elevation = distance, 90.0 + azimuth, -elevation
@@ -269,10 +290,10 @@ class SceneRenderer:
 
     def _pose(self, q: np.ndarray) -> np.ndarray:
         """Set the scene to positions ``q`` (kinematics, centre of mass for ``track``, the spring's path) and
-        return the point ``follow`` aims at: the centre of mass at `CAMERA_TARGET`'s height."""
+        return the point ``follow`` aims at: the centre of mass at the camera's aim height."""
         self.data.qpos[:] = q
         mujoco.mj_fwdPosition(self.model, self.data)
-        return np.array([self.data.subtree_com[0][0], self.data.subtree_com[0][1], CAMERA_TARGET[2]])
+        return np.array([self.data.subtree_com[0][0], self.data.subtree_com[0][1], self._follow.height])
 
     def reset_follow(self) -> None:
         """Start the follow camera afresh: the next `follow` looks straight at its pose's centre of mass."""
@@ -307,7 +328,7 @@ class _Panel:
             raise gl.unavailable()
         self.trajectory = trajectory
         self.t, self.q = frame_positions(trajectory, fps)
-        self.scene = SceneRenderer(trajectory.params, size, camera, quality, fps)
+        self.scene = SceneRenderer(trajectory.params, size, camera, quality, fps, follow_for(trajectory.run.task))
         self.overlay = Overlay(size, trajectory)
         self.lookat = np.array([self.scene.follow(q) for q in self.q]) if camera == "follow" else None
 

@@ -138,7 +138,7 @@ def _simulate(run: Run, policy: Policy, progress: bool) -> Trajectory:
         measured.append(observation["measured"])
         if k == steps:
             break
-        if run.stop_on_fall and (fall(x[-1]) or _off_the_rails(x[-1], x_max)) and k:
+        if run.stop_on_fall and (fall(t[-1], x[-1]) or _off_the_rails(x[-1], x_max)) and k:
             stopped = t[-1]
             break
         action = policy(ts)

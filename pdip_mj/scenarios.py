@@ -55,7 +55,14 @@ def _beyond_paper() -> list[tuple[Run, str]]:
     return out
 
 
-_ALL = _paper_and_lqr() + _beyond_paper()
+def _swing_up() -> list[tuple[Run, str]]:
+    return [(Run("swingup", name="swingup", task="swingup", seed=0),
+             "the paper's future work: both pendulums from hanging, pumped in common mode, caught by the NMPC"),
+            (Run("swingup", name="swingup-ekf", task="swingup", observer="ekf", noise_std=0.002, seed=0),
+             "the swing-up from noisy positions only (2 mm / 2 mrad), estimated by the extended Kalman filter")]
+
+
+_ALL = _paper_and_lqr() + _beyond_paper() + _swing_up()
 #: The named scenarios: each a `Run` whose ``name`` is its key.
 SCENARIOS: dict[str, Run] = {run.name: run for run, _ in _ALL if run.name}
 #: What each scenario shows, as ``pdip-mj scenarios`` lists it.

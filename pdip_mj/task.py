@@ -56,10 +56,10 @@ from pdip_mj.params import (
     control_substeps,
 )
 
-__all__ = ["CATCH_ANGLE", "FALL_ANGLE", "JOINTS", "MAX_ANGLE", "MAX_SPEED", "NOISE_SNR_RANGE_DB", "SPARSE_CART",
-           "SPARSE_COSINE", "SUITE", "Balance", "CatchFallRule", "FallRule", "Physics", "SwingUp", "balance",
-           "check_action", "check_period", "check_state", "check_time_limit", "environment", "load", "registered",
-           "reusing_physics", "swingup", "swingup_sparse", "task_class", "wrap"]
+__all__ = ["CATCH_ANGLE", "CATCH_HOLD", "FALL_ANGLE", "JOINTS", "MAX_ANGLE", "MAX_SPEED", "NOISE_SNR_RANGE_DB",
+           "SPARSE_CART", "SPARSE_COSINE", "SUITE", "Balance", "CatchFallRule", "FallRule", "Physics", "SwingUp",
+           "balance", "check_action", "check_period", "check_state", "check_time_limit", "environment", "load",
+           "registered", "reusing_physics", "swingup", "swingup_sparse", "task_class", "wrap"]
 
 #: Joint names in ``qpos`` order: the generalised coordinates q of the paper.
 JOINTS = OUTPUTS
@@ -74,8 +74,9 @@ NOISE_SNR_RANGE_DB = (-100.0, 300.0)
 MAX_ANGLE, MAX_SPEED = 1e6, 1.0 / PHYSICS_TIMESTEP
 #: A pendulum at or past this angle from the upright (horizontal), rad, has fallen.
 FALL_ANGLE = np.pi / 2
-#: The swing-up's catch region: both pendulums within this angle of the upright (modulo 2π), rad.
-CATCH_ANGLE = 0.3
+#: The swing-up's catch region: both pendulums within this angle of the upright (modulo 2π), rad; held for
+#: `CATCH_HOLD`, s, it is a catch.
+CATCH_ANGLE, CATCH_HOLD = 0.3, 0.5
 #: The sparse swing-up reward's box, as dm_control's cartpole: |x_j| ≤ 0.25 m and cos θ_j ≥ 0.995.
 SPARSE_CART, SPARSE_COSINE = 0.25, 0.995
 
@@ -177,10 +178,11 @@ def wrap(theta: ArrayLike) -> np.ndarray:
 
 
 class FallRule:
-    """A run's fall, sample by sample: ``rule(y)`` is True from the first sample y = [x1, θ1, x2, θ2] at which
-    it has fallen; `at_end` says whether a run that ended without such a sample has fallen all the same."""
+    """A run's fall, sample by sample: ``rule(t, y)`` is True from the first sample (time t in s, positions
+    y = [x1, θ1, x2, θ2]) at which it has fallen; `at_end` says whether a run that ended without such a sample
+    has fallen all the same."""
 
-    def __call__(self, y: np.ndarray) -> bool:
+    def __call__(self, t: float, y: np.ndarray) -> bool:
         """The balance rule: a pendulum at or past `FALL_ANGLE` from the upright."""
         return bool(max(abs(y[POLE_OUTPUTS[0]]), abs(y[POLE_OUTPUTS[1]])) >= FALL_ANGLE)
 
@@ -190,15 +192,19 @@ class FallRule:
 
 class CatchFallRule(FallRule):
     """The swing-up rule: fallen once a pendulum leaves the upright region (|wrap θ_j| ≥ `FALL_ANGLE`) after
-    both have been caught (|wrap θ_j| ≤ `CATCH_ANGLE`), or at the end if they never were."""
+    both have been caught, held within `CATCH_ANGLE` of the upright for `CATCH_HOLD` (a swing through the
+    top is no catch), or at the end if they never were."""
 
     def __init__(self) -> None:
         self.caught = False
+        self._entered: float | None = None
 
-    def __call__(self, y: np.ndarray) -> bool:
+    def __call__(self, t: float, y: np.ndarray) -> bool:
         angles = np.abs(wrap(y[list(POLE_OUTPUTS)]))
         if not self.caught:
-            self.caught = bool(angles.max() <= CATCH_ANGLE)
+            inside = bool(angles.max() <= CATCH_ANGLE)
+            self._entered = (t if self._entered is None else self._entered) if inside else None
+            self.caught = self._entered is not None and t - self._entered >= CATCH_HOLD - 1e-9
             return False
         return bool(angles.max() >= FALL_ANGLE)
 

@@ -13,7 +13,7 @@ from numpy.typing import ArrayLike
 
 from pdip_mj.params import CART_OUTPUTS, OUTPUTS, POLE_OUTPUTS, STATES, Params
 from pdip_mj.run import Run
-from pdip_mj.task import CATCH_ANGLE, FALL_ANGLE, task_class
+from pdip_mj.task import CATCH_ANGLE, CATCH_HOLD, FALL_ANGLE, task_class
 
 __all__ = ["FALL_ANGLE", "SETTLING_BAND", "SETTLING_HOLD", "STEADY_WINDOW", "SUCCESS_DOC", "SUMMARY_DOC", "Trajectory"]
 
@@ -49,8 +49,8 @@ SUMMARY_DOC = {
     "diverged_at_s": "time at which MuJoCo found the physics diverged and the run was ended; null: it did not",
     "stopped_at_s": "time at which stop_on_fall ended the run (a pendulum fell or a cart left the rails)",
     "fell_at_s": f"first control step at which a pendulum is past horizontal, |theta_j| >= {FALL_ANGLE:.4f} rad "
-                 f"(swing-up: after both came within {CATCH_ANGLE:g} rad of upright, or the end if they never "
-                 "did); null: never",
+                 f"(swing-up: after both were held within {CATCH_ANGLE:g} rad of upright for {CATCH_HOLD:g} s, "
+                 "or the end if they never were); null: never",
     "stabilised": SUCCESS_DOC,
     "switches": "where a switching controller (the swing-up) changed law: {t (s), to (mode)}, its first included",
 }
@@ -140,7 +140,7 @@ class Trajectory:
         up), s; None if it did not fall."""
         rule = task_class(self.run.task).fall_rule()
         for k, y in enumerate(self.y):
-            if rule(y):
+            if rule(self.t[k], y):
                 return round(float(self.t[k]), 9)
         return round(float(self.t[-1]), 9) if rule.at_end() else None
 

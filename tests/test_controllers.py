@@ -329,3 +329,11 @@ def test_a_policy_without_diagnostics_runs():
 
     tr = pdip_mj.simulate(Still(), paper.X_BAR, duration=0.5)
     assert tr.label == "Still" and np.isnan(tr.solve_time).all() and tr.fallback == [None] * 10
+
+
+@pytest.mark.parametrize("settings, match", [("abc", "solver_settings must be a dict of OSQP settings"),
+                                             ({"max_iter": 0}, r"bad solver_settings \{'max_iter': 0\}: OSQP refused"),
+                                             ({"eps_abs": "x"}, r"bad solver_settings \{'eps_abs': 'x'\}")])
+def test_bad_osqp_settings_are_one_clear_error(settings, match):
+    with pytest.raises(pdip_mj.InputError, match=match):
+        controllers.make("ofmpc", solver="osqp", solver_settings=settings)

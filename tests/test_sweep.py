@@ -152,4 +152,7 @@ def test_a_killed_sweep_leaves_no_worker_behind(tmp_path):
     process.send_signal(signal.SIGKILL)
     process.wait()
     gone, alive = psutil.wait_procs(children, timeout=10)
-    assert not alive, [p.cmdline()[:3] for p in alive]
+    names = [p.name() for p in alive]
+    for orphan in alive:  # leave nothing running whatever the outcome
+        orphan.kill()
+    assert not alive, names

@@ -9,7 +9,7 @@ from dm_control.utils import containers
 from dm_env import test_utils
 
 import pdip_mj
-from pdip_mj import Params, paper
+from pdip_mj import Params, controllers, paper
 from pdip_mj.params import CONTROL_TIMESTEP, control_substeps
 
 
@@ -302,3 +302,28 @@ def test_observation_spec_inference_does_not_shift_the_noise():
     step_a, step_b = a.step(np.zeros(2)).observation, b.step(np.zeros(2)).observation
     np.testing.assert_array_equal(step_a["measured"], step_b["measured"])
     assert not np.array_equal(step_a["measured"] - step_a["position"], first_noise)  # a new draw per step
+
+
+def test_a_swing_up_falls_only_after_a_catch_or_if_never_caught():
+    """The swing-up's rule: hanging is no fall; a swing through the top is no catch; held 0.5 s within 0.3 rad
+    it is caught, and leaving the upright region after that is a fall.  A run never caught fell at its end."""
+    rule = pdip_mj.task.task_class("swingup").fall_rule()
+    hanging, top, low = [0, np.pi, 0, np.pi], [0, 2 * np.pi + 0.1, 0, -0.05], [0, 2 * np.pi + 1.8, 0, 0]
+    samples = [(0.0, hanging), (0.5, top), (0.55, low), (1.0, top), (1.3, top), (1.5, top), (1.6, low)]
+    assert [rule(t, np.array(y, float)) for t, y in samples] == [False] * 6 + [True]
+    hangs = pdip_mj.simulate(lambda ts: np.zeros(2), None, 2.0, task="swingup", seed=1)
+    assert hangs.fell_at == 2.0 and not hangs.stabilised() and hangs.summary()["fell"]
+    upright = pdip_mj.simulate(controllers.make("swingup"), [0.0, 2 * np.pi + 0.05, 0.0, -2 * np.pi], 3.0,
+                               task="swingup")
+    assert upright.fell_at is None and upright.settling_time() is not None  # a full turn is upright again
+    assert np.abs(upright.goal_error[-1]).max() < 0.01 and np.abs(upright.y[-1, 1]) > 6
+
+
+def test_the_swing_up_starts_hanging_as_cartpole_does():
+    starts = np.array([pdip_mj.load("swingup", task_kwargs={"random": s}).reset().observation["position"]
+                       for s in range(20)])
+    assert np.abs(starts[:, [1, 3]] - np.pi).max() < 0.04 and np.abs(starts[:, [0, 2]]).max() < 0.04
+    assert np.ptp(starts, axis=0).min() > 0  # 0.01 N(0, 1) on each
+    env = pdip_mj.load("swingup_sparse", task_kwargs={"initial_state": [0.2, 0.05, 0.3, 0.0]})
+    env.reset()
+    assert env.step(np.zeros(2)).reward == 0.0  # cart 2 outside the sparse box |x| <= 0.25 m

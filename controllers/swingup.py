@@ -1,0 +1,253 @@
+r"""Swing-up from hanging: energy pumping in common mode, then a switch to a balancing controller.
+
+**Pumping.**  With the pivot inertia :math:`J_{p,j} = J_j + m_j l_j^2` and the energy of pendulum j relative
+to the upright at rest
+
+.. math::  E_j = \tfrac12 J_{p,j} \dot\theta_j^2 + m_j g l_j (\cos\theta_j - 1),
+
+the pendulum row of :math:`M(q)\ddot q + C\dot q + K = Hu`, :math:`J_{p,j}\ddot\theta_j = m_j g l_j \sin\theta_j
++ m_j l_j \cos\theta_j\, \ddot x_j` (spring and friction aside), gives
+
+.. math::  \dot E_j = m_j l_j \cos\theta_j\, \dot\theta_j\, \ddot x_j :
+
+a cart accelerating along :math:`\dot\theta_j\cos\theta_j` feeds pendulum j energy.  The spring ties the
+pendulum tops together, so both carts are pumped with one common acceleration and kept together:
+
+.. math::
+
+   a_c = \operatorname{sat}_{a_{max}}\!\big(k_E\, g\, \tilde e\, \bar s\big)
+         - k_x \big(1 + \bar x^2 / x_r^2\big)\, \bar x - k_v \dot{\bar x},
+
+   \tilde e = -\tfrac12 \textstyle\sum_j \frac{E_j}{m_j g l_j}, \qquad
+   \bar s = \tfrac12 \textstyle\sum_j w_j \dot\theta_j \cos\theta_j, \qquad
+   w_j = \lvert\sin(\theta_j/2)\rvert \text{ if } \tilde e > 0, \text{ else } 1,
+
+   a_{1,2} = a_c \mp \delta, \qquad
+   \delta = \tfrac12 \big(k_{sx} (x_1 - x_2 - \kappa h (\sin\theta_1 - \sin\theta_2))
+            + k_{sv} (\dot x_1 - \dot x_2)\big).
+
+ẽ is the mean energy still missing, in units of m_j g l_j (2 hanging at rest, 0 upright at rest).  While
+energy is missing, the weight w_j (1 hanging, 0 upright) pumps hardest where the pendulum is low and not at all
+at the top, which leaves the carts slower at the catch; an excess is removed wherever it can be.  The rail
+term, on the carts' mean position x̄ and velocity, stiffer towards the rail ends (x_r), keeps the carts near
+the centre.  The synchronising term δ keeps the carts together, so the spring stays near its upright length;
+κ of the pendulum tops' offset h(sin θ1 − sin θ2) is added to the carts' separation, which brings pendulums
+that start apart back into step.  The desired accelerations become forces through the design model
+(`force_map`): the pendulum rows give θ̈_j for ẍ_j = a_j, the cart rows u_j, affine in a_j; a_c is clipped so
+both |u_j| ≤ u_max, so saturation slows the carts alike.
+
+**Switch.**  Pumping hands over to the balancer once both :math:`|\operatorname{wrap}\theta_j| \le`
+``catch_angle``, at the first such step at which the balancer's own step succeeds (no fallback: its QP was
+feasible), and takes over again if one leaves ``release_angle`` (> ``catch_angle``): a hysteresis, so the
+switch does not chatter.  The balancer (the NMPC by default) runs at the swing-up's T_s on the estimate x̂
+with the angles wrapped to [−π, π) (its own observer reads that state in full).  At the switch it is reset
+and primed: it first sees x̂(k−1) as its first step, then its u(k−1) is set to the input the pumping
+applied, so the velocity-form MPCs start from the true Δx̂(k) = x̂(k) − x̂(k−1) and u(k−1) rather than from
+rest at u = 0 (measured in ``bench/bench_swingup.py``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import dm_env
+import numpy as np
+
+from pdip_mj import lagrangian
+from pdip_mj.controllers.base import CLOSED_FORM, Controller, Diagnostics
+from pdip_mj.errors import InputError, real
+from pdip_mj.params import Params
+from pdip_mj.task import CATCH_ANGLE, wrap
+
+__all__ = ["BALANCER_Q", "PUMP_SHARE", "RELEASE_ANGLE", "SwingUp"]
+
+#: Default release angle, rad: the balancer hands back to pumping once a pendulum is farther from the upright.
+RELEASE_ANGLE = 0.8
+#: The balancer's output weight unless ``balancer_options`` are given: the paper's cart weights, the angles
+#: weighted 20× more, for the large angles a catch leaves (with the paper's 0.1 the NMPC can hold a mismatched
+#: plant at θ1 = −θ2 ≈ 0.05 rad; `bench/bench_swingup.py`).
+BALANCER_Q = ((1.5, 0.0, 0.0, 0.0), (0.0, 2.0, 0.0, 0.0), (0.0, 0.0, 1.5, 0.0), (0.0, 0.0, 0.0, 2.0))
+#: Default pumping acceleration a_max as a share of u_max / (M_j + m_j), the heavier cart's.
+PUMP_SHARE = 0.85
+#: Options of the balancer that the swing-up sets itself.
+_OWN_OPTIONS = ("params", "Ts", "observer", "observer_options")
+_POLES = [1, 3]
+
+
+class SwingUp(Controller):
+    """Energy-pumping swing-up in common mode, then a balancing controller; see the module docstring.
+
+    Args:
+      params: design model `Params` (default Table I), of the pumping and of the balancer; the plant may differ.
+      Ts: control period, s (default `pdip_mj.params.CONTROL_TIMESTEP`), the balancer's too.
+      catch_angle: both |wrap θ_j| within it hand over to the balancer, rad (default `pdip_mj.task.CATCH_ANGLE`).
+      release_angle: one |wrap θ_j| beyond it hands back to pumping, rad (> catch_angle; default 0.8).
+      balancer: a registered controller's name (default ``"nmpc"``).  balancer_options: its options, less
+        ``params``, ``Ts`` and the observer, which the swing-up sets; default ``{"Q": BALANCER_Q}`` and, for an
+        MPC, ``input_horizon`` = its N_u (the input limits held over its free moves only: held over the LQR
+        tail too, the QP was infeasible at 12 steps in 100 swing-ups from noisy outputs); ``{}`` for the
+        balancer's own defaults.
+      energy_gain: k_E, s.  max_acceleration: a_max, m/s² (default `PUMP_SHARE` u_max / (M_j + m_j)).
+      rail_gain, rail_damping, rail_range: k_x (1/s²), k_v (1/s), x_r (m).
+      sync_gain, sync_damping, top_share: k_sx (1/s²), k_sv (1/s), κ (0: the carts together, 1: the tops).
+      observer, observer_options: the state estimate (`pdip_mj.controllers.observer`; default the full state).
+    """
+
+    name = "swingup"
+    title = "Swing-up"
+
+    def __init__(self, *, params: Params | None = None, Ts: float | None = None, catch_angle: float = CATCH_ANGLE,
+                 release_angle: float = RELEASE_ANGLE, balancer: str = "nmpc",
+                 balancer_options: Mapping[str, Any] | None = None, energy_gain: float = 10.0,
+                 max_acceleration: float | None = None, rail_gain: float = 3.0, rail_damping: float = 2.0,
+                 rail_range: float = 0.3, sync_gain: float = 25.0, sync_damping: float = 10.0,
+                 top_share: float = 0.3, observer: str | None = None,
+                 observer_options: Mapping[str, Any] | None = None) -> None:
+        from pdip_mj import controllers  # the registry imports this module
+
+        super().__init__(params, Ts, observer, observer_options)
+        p = self.params
+        self.catch_angle = real("catch_angle", catch_angle, low=0.0, strict_low=True, high=math.pi, unit="rad")
+        self.release_angle = real("release_angle", release_angle, low=self.catch_angle, strict_low=True,
+                                  high=math.pi, unit="rad")
+        self.energy_gain = real("energy_gain", energy_gain, low=0.0, strict_low=True, unit="s")
+        a_max = PUMP_SHARE * p.u_max / max(p.M1 + p.m1, p.M2 + p.m2) if max_acceleration is None else max_acceleration
+        self.max_acceleration = real("max_acceleration", a_max, low=0.0, strict_low=True, unit="m/s²")
+        self.rail_gain = real("rail_gain", rail_gain, low=0.0, unit="1/s²")
+        self.rail_damping = real("rail_damping", rail_damping, low=0.0, unit="1/s")
+        self.rail_range = real("rail_range", rail_range, low=0.0, strict_low=True, unit="m")
+        self.sync_gain = real("sync_gain", sync_gain, low=0.0, unit="1/s²")
+        self.sync_damping = real("sync_damping", sync_damping, low=0.0, unit="1/s")
+        self.top_share = real("top_share", top_share, low=0.0, high=1.0)
+        if not isinstance(balancer, str) or balancer == self.name:
+            raise InputError(f"balancer must be the name of a balancing controller other than {self.name!r}, "
+                             f"got {balancer!r}")
+        if balancer_options is None:
+            options: dict[str, Any] = {"Q": np.array(BALANCER_Q)}
+            takes = controllers.describe(balancer)[1] if balancer in controllers.available() else {}
+            if "input_horizon" in takes:  # an MPC: input limits over its free moves only, so a catch is feasible
+                options["input_horizon"] = takes["Nu"]
+        elif isinstance(balancer_options, Mapping):
+            options = dict(balancer_options)
+        else:
+            raise InputError(f"balancer_options must be a dict of the balancer's options, got {balancer_options!r}")
+        own = sorted(set(options) & set(_OWN_OPTIONS))
+        if own:
+            raise InputError(f"balancer_options may not set {own}: the swing-up gives the balancer its design "
+                             "model, its Ts and the state estimate")
+        try:
+            self.balancer = controllers.make(balancer, params=p, Ts=self.Ts, **options)
+        except InputError as error:
+            raise InputError(f"balancer {balancer!r}: {error}") from None
+        if getattr(self.balancer, "Ts", self.Ts) != self.Ts:
+            raise InputError(f"balancer {balancer!r} runs at Ts = {self.balancer.Ts:g} s, not at the swing-up's "
+                             f"{self.Ts:g} s")
+        assert p.J1 is not None and p.J2 is not None  # Params fills them in
+        self._mgl = np.array([p.m1 * p.g * p.l1, p.m2 * p.g * p.l2])
+        self._Jp = np.array([p.J1 + p.m1 * p.l1**2, p.J2 + p.m2 * p.l2**2])
+        SwingUp.reset(self)
+
+    @property
+    def label(self) -> str:
+        """``Swing-up + NMPC``, and the observer's label unless the state is read in full."""
+        text = f"{self.title} + {getattr(self.balancer, 'title', self.balancer.name)}"
+        return text if self.observer.name == "full" else f"{text} + {self.observer.label}"
+
+    def reset(self) -> None:
+        """Pumping, and the balancer reset; no previous state."""
+        super().reset()
+        #: The law acting: ``"pump"`` or ``"balance"``.
+        self.mode = "pump"
+        self._x_prev: np.ndarray | None = None
+        if hasattr(self, "balancer"):
+            self.balancer.reset()
+
+    # --- pumping -------------------------------------------------------------------------------------
+    def energies(self, x: np.ndarray) -> np.ndarray:
+        """[E_1, E_2], J: each pendulum's energy relative to the upright at rest (module docstring)."""
+        theta, omega = x[_POLES], x[[5, 7]]
+        return 0.5 * self._Jp * omega**2 + self._mgl * (np.cos(theta) - 1.0)
+
+    def pump_accelerations(self, x: np.ndarray) -> tuple[float, float]:
+        """(a_c, δ), m/s²: the common acceleration and the synchronising half-difference of the pumping law
+        (module docstring); cart j is to accelerate at a_c ∓ δ."""
+        x1, t1, x2, t2, v1, w1, v2, w2 = x.tolist()
+        c1, c2 = math.cos(t1), math.cos(t2)
+        missing = -float(np.mean(self.energies(x) / self._mgl))
+        if missing > 0.0:  # pumping in: hardest low down, not at all at the top
+            s = 0.5 * (w1 * c1 * abs(math.sin(0.5 * t1)) + w2 * c2 * abs(math.sin(0.5 * t2)))
+        else:  # too much energy: removed wherever it can be
+            s = 0.5 * (w1 * c1 + w2 * c2)
+        a_max = self.max_acceleration
+        pump = min(max(self.energy_gain * self.params.g * missing * s, -a_max), a_max)
+        mean_x, mean_v = 0.5 * (x1 + x2), 0.5 * (v1 + v2)
+        rail = -self.rail_gain * (1.0 + (mean_x / self.rail_range) ** 2) * mean_x - self.rail_damping * mean_v
+        tops = self.top_share * self.params.h * (math.sin(t1) - math.sin(t2))
+        sync = 0.5 * (self.sync_gain * (x1 - x2 - tops) + self.sync_damping * (v1 - v2))
+        return pump + rail, sync
+
+    def force_map(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(α, β) with u_j = α_j ẍ_j + β_j on the design model: the pendulum row of M q̈ + C q̇ + K = H u gives
+        θ̈_j = −(M_θx ẍ_j + r_θ) / M_θθ, the cart row u_j = M_xx ẍ_j + M_xθ θ̈_j + r_x, with r = C q̇ + K."""
+        q, qdot = x[:4], x[4:]
+        M = lagrangian.mass_matrix(q, self.params)
+        r = lagrangian.coriolis_matrix(q, qdot, self.params) @ qdot + lagrangian.stiffness_vector(q, self.params)
+        alpha, beta = np.empty(2), np.empty(2)
+        for j, (cart, pole) in enumerate(((0, 1), (2, 3))):
+            alpha[j] = M[cart, cart] - M[cart, pole] * M[pole, cart] / M[pole, pole]
+            beta[j] = r[cart] - M[cart, pole] * r[pole] / M[pole, pole]
+        return alpha, beta
+
+    def cart_forces(self, x: np.ndarray, common: float, sync: float) -> np.ndarray:
+        """u for ẍ_j = a_c ∓ δ, a_c clipped to where both |u_j| ≤ u_max when there is such an a_c."""
+        alpha, beta = self.force_map(x)
+        offset = np.array([-sync, sync])
+        low = float(np.max((-self.u_max - beta) / alpha - offset))
+        high = float(np.min((self.u_max - beta) / alpha - offset))
+        if low <= high:
+            common = min(max(common, low), high)
+        return alpha * (common + offset) + beta
+
+    def _pump(self, x_hat: np.ndarray) -> tuple[np.ndarray, Diagnostics]:
+        self.mode = "pump"
+        return self.cart_forces(x_hat, *self.pump_accelerations(x_hat)), Diagnostics(0.0, 0, CLOSED_FORM, mode="pump")
+
+    # --- the switch ----------------------------------------------------------------------------------
+    @staticmethod
+    def _time_step(x: np.ndarray, step_type: dm_env.StepType) -> dm_env.TimeStep:
+        """The balancer's time step: the state x, the angles wrapped, read without noise."""
+        position = x[:4].copy()
+        position[_POLES] = wrap(position[_POLES])
+        observation = {"position": position, "velocity": x[4:].copy(), "measured": position}
+        return dm_env.TimeStep(step_type, None, None, observation)
+
+    def _balance(self, x_hat: np.ndarray, catching: bool) -> tuple[np.ndarray, Diagnostics]:
+        """The balancer's step on x̂; at the catch, the balancer reset and primed with x̂(k−1) and u(k−1), and
+        pumping kept for this step if the balancer falls back."""
+        if catching:
+            previous = x_hat if self._x_prev is None else self._x_prev
+            self.balancer(self._time_step(previous, dm_env.StepType.FIRST))
+            if hasattr(self.balancer, "u_prev"):
+                self.balancer.u_prev = self.u_prev.copy()
+        u = np.asarray(self.balancer(self._time_step(x_hat, dm_env.StepType.MID)), dtype=float)
+        inner = getattr(self.balancer, "diagnostics", None)
+        if catching and inner is not None and inner.fallback is not None:
+            return self._pump(x_hat)
+        self.mode = "balance"
+        if inner is None:
+            return u, Diagnostics(0.0, 0, "", mode="balance")
+        return u, Diagnostics(0.0, inner.iterations, inner.status, inner.fallback, inner.predicted_outputs,
+                              mode="balance")
+
+    def _control(self, x_hat: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, Diagnostics]:
+        farthest = float(np.abs(wrap(x_hat[_POLES])).max())
+        if self.mode == "pump" and farthest <= self.catch_angle:
+            u, diag = self._balance(x_hat, catching=True)
+        elif self.mode == "balance" and farthest <= self.release_angle:
+            u, diag = self._balance(x_hat, catching=False)
+        else:
+            u, diag = self._pump(x_hat)
+        self._x_prev = x_hat.copy()
+        return u, diag
