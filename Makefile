@@ -35,6 +35,9 @@ artefacts: demo
 	$(VENV)/bin/pdip-mj sweep --controllers lqr,ofmpc,nmpc --axis x1,-x2=-0.1:0.1:21 --axis theta1,-theta2=-0.2:0.2:21 \
 		--duration 8 --jobs 2 --out out/maps/antisymmetric --quiet
 	cp out/maps/antisymmetric/roa.png docs/maps/roa_antisymmetric.png
+	$(VENV)/bin/pdip-mj sweep --task swingup --controllers swingup --axis theta1=2.64:3.64:5 --axis theta2=2.64:3.64:5 \
+		--samples 4 --spread 0.1 --duration 10 --jobs 2 --out out/maps/swingup --quiet
+	cp out/maps/swingup/roa.png docs/maps/roa_swingup.png
 
 bench: $(STAMP)
 	$(PY) bench/bench_control.py
