@@ -114,7 +114,7 @@ def test_robustness_check_catches_a_broken_law(monkeypatch):
 
 def test_figs_8_9_settle_to_2_cm_but_the_1_cm_band_is_noise_limited():
     """ERRATA 14: from x̿ at 35 dB the Kalman OfMPC is inside 2 cm / 0.02 rad by 2.1 s on every seed 0-9
-    (measured 1.85-2.10 s), but the 1 cm / 0.01 rad band is reached late or only just (2.15-9.95 s)."""
+    (measured 1.85-2.10 s), but the 1 cm / 0.01 rad band, held 1 s, late or never (2.15-6.75 s; never on 3)."""
     run = scenarios.get("fig8-9")
     at_2cm, at_1cm = [], []
     for seed in range(10):
