@@ -32,7 +32,7 @@ from pdip_mj.params import OUTPUTS, STATES, Params
 from pdip_mj.run import Run
 from pdip_mj.runner import simulate
 from pdip_mj.sweep import BASE_RUN, Sweep
-from pdip_mj.task import SUITE
+from pdip_mj.task import SUITE, task_class
 from pdip_mj.trajectory import SETTLING_BAND, Trajectory
 from pdip_mj.version import __version__
 
@@ -133,7 +133,8 @@ def runs_of(args: argparse.Namespace) -> tuple[list[Run], str]:
         base, title = scenarios.get(args.scenario), scenarios.DESCRIPTIONS[args.scenario]
     else:
         task = args.task or Run().task
-        base, title = Run(task=task, initial_state=tuple(paper.X_BARBAR) if task == "balance" else None), ""
+        base, title = Run(task_class(task).default_controller, task=task,
+                          initial_state=tuple(paper.X_BARBAR) if task == Run().task else None), ""
     changes: dict = {} if args.seed is None else {"seed": args.seed}
     if args.task is not None:
         changes["task"] = args.task
@@ -300,7 +301,7 @@ def _sweep(args: argparse.Namespace) -> int:
     for name, entry in summary["controllers"].items():
         area = f", area {entry['area_stabilised']:.4g} {entry['area_units']}" if "area_stabilised" in entry else ""
         print(f"{name}: {entry['stabilised']}/{entry['runs']} stabilised ({entry['fraction_stabilised']:.1%}), "
-              f"{entry['fell']} fell{area}")
+              f"{entry['fell']} fell, {entry['off_rails']} off the rails{area}")
     print(f"  wrote {args.out}/results.csv, timings.csv, summary.json, roa.png")
     return 0
 
@@ -484,6 +485,9 @@ def main(argv: list[str] | None = None) -> int:
         return args.run(args)
     except InputError as error:  # bad input: one clear line, no traceback
         parser.exit(2, f"pdip-mj: error: {error}\n")
+    except BrokenPipeError:  # the output piped into a reader that stopped (`| head`): not an error of ours
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except BaseException:
         # Ctrl-C in a terminal reaches ffmpeg too, so a write may fail before the interrupt is raised here:
         # whatever the order, the cleanup has run and the signal, not its side effect, is what to report.

@@ -75,8 +75,9 @@ PARAMETERS = tuple(f.name for f in dataclasses.fields(Params) if f.name not in (
 #: What a Monte-Carlo study varies unless told otherwise.
 DEFAULT_VARY = ("M1", "M2", "m1", "m2", "ks")
 #: Outcome columns of results.csv, after the inputs.
-OUTCOMES = ("success", "settling_time_s", "fell", "fell_at_s", "fallbacks", "max_abs_u_N", "max_abs_x_m")
-FORMAT_VERSION = 2
+OUTCOMES = ("success", "settling_time_s", "fell", "fell_at_s", "off_rails_at_s", "fallbacks", "max_abs_u_N",
+            "max_abs_x_m")
+FORMAT_VERSION = 3
 
 
 @dataclasses.dataclass(frozen=True)
@@ -293,7 +294,8 @@ class Sweep:
             mine = [r for r in ordered if r["controller"] == name]
             fraction = sum(r["success"] for r in mine) / len(mine)
             entry = {"runs": len(mine), "stabilised": sum(r["success"] for r in mine), "fraction_stabilised": fraction,
-                     "fell": sum(r["fell"] for r in mine)}
+                     "fell": sum(r["fell"] for r in mine),
+                     "off_rails": sum(r.get("off_rails_at_s") is not None for r in mine)}
             if len(self.axes) == 2 and not self.params and not self.samples:
                 a, b = self.axes
                 cell = ((a.stop - a.start) / max(1, a.count - 1)) * ((b.stop - b.start) / max(1, b.count - 1))
@@ -411,6 +413,7 @@ def run_one(row: dict) -> dict:
     complete = abs(tr.t[-1] - run.duration) < 1e-9
     return {"key": row["key"], "inputs": row["inputs"], "controller": run.controller,
             "success": summary["stabilised"], "settling_time_s": summary["settling_time_s"] if complete and not fell
-            else None, "fell": fell, "fell_at_s": summary["fell_at_s"], "fallbacks": summary["fallback_count"],
+            else None, "fell": fell, "fell_at_s": summary["fell_at_s"], "off_rails_at_s": summary["off_rails_at_s"],
+            "fallbacks": summary["fallback_count"],
             "max_abs_u_N": summary["max_abs_u_N"], "max_abs_x_m": summary["max_abs_x_m"], "wall_s": wall,
             "solve_median_us": summary["solve_time_us"]["median"]}

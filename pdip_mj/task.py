@@ -215,6 +215,8 @@ class CatchFallRule(FallRule):
 class Balance(base.Task):
     """Keep both pendulums upright and both carts centred.
 
+    ``default_controller``: the registered controller the CLI runs on this task unless told otherwise.
+
     Args:
       params: the `Params` of the plant; only checked here (the physics is built from them by `balance`).
       initial_state: 8 values x0 = [x1, θ1, x2, θ2, ẋ1, θ̇1, ẋ2, θ̇2]; default a small random
@@ -248,6 +250,8 @@ class Balance(base.Task):
         #: The environment's control period, s (set by `environment`; None: not known, not checked).
         self.control_timestep: float | None = None
         super().__init__(random=random)
+
+    default_controller = "ofmpc"
 
     @property
     def params(self) -> Params:
@@ -350,6 +354,8 @@ class SwingUp(Balance):
     upright again); ``sparse=True``: 1 when both |x_j| ≤ `SPARSE_CART` and cos θ_j ≥ `SPARSE_COSINE`, else 0.
     Angles count modulo 2π (`goal_error`), and a run falls as `CatchFallRule` says.
     """
+
+    default_controller = "swingup"
 
     def __init__(self, sparse: bool = False, **kwargs: Any) -> None:
         if not isinstance(sparse, bool):

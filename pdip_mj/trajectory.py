@@ -218,18 +218,21 @@ class Trajectory:
 
     #: The columns of trajectory.csv.
     COLUMNS = ("t", *STATES, *(f"{o}_measured" for o in OUTPUTS), "u1", "u2", "solve_time_s", "iterations",
-               "status", "fallback", *(f"{s}_hat" for s in STATES), "d1_hat", "d2_hat")
+               "status", "fallback", "mode", *(f"{s}_hat" for s in STATES), "d1_hat", "d2_hat")
 
     def to_csv(self, path: str | os.PathLike[str]) -> pathlib.Path:
-        """One row per control step: t, the 8 states, the 4 measured outputs, u1, u2, solve time, status, and the
-    controller's estimates x̂ (``x1_hat`` …) and d̂ (``d1_hat``, ``d2_hat``; ``nan`` where there are none)."""
+        """One row per control step (`COLUMNS`): t, the 8 states, the 4 measured outputs, u1, u2, solve time,
+        status, fallback, the law that acted (``mode``: ``pump``/``balance`` for the swing-up, else empty), and the
+        controller's estimates x̂ (``x1_hat`` …) and d̂ (``d1_hat``, ``d2_hat``; ``nan`` where there are none)."""
         path = pathlib.Path(path)
         with path.open("w", newline="") as f:
             writer = csv.writer(f)
             writer.writerow(self.COLUMNS)
             per_step = len(self.COLUMNS) - 1 - len(STATES) - len(OUTPUTS)  # empty on the last sample
             for k, t in enumerate(self.t):
+                mode = self.mode[k] if k < len(self.mode) else None
                 step = ([*self.u[k], self.solve_time[k], self.iterations[k], self.status[k], self.fallback[k] or "",
+                         mode or "",
                          *(f"{v:.10g}" for v in self.x_hat[k]), *(f"{v:.10g}" for v in self.d_hat[k])]
                         if k < len(self.u) else [""] * per_step)
                 writer.writerow([f"{t:.4f}", *(f"{v:.10g}" for v in self.x[k]),

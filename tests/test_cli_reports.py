@@ -148,7 +148,9 @@ def test_the_sweep_line_counts_falls(tmp_path, capsys):
                  "--out", str(tmp_path), "--quiet"]) == 0
     rows = list(csv.DictReader((tmp_path / "results.csv").open()))
     fell, held = (sum(row[key] == "true" for row in rows) for key in ("fell", "success"))
-    assert fell == 2 and f"lqr: {held}/3 stabilised ({held / 3:.1%}), {fell} fell" in capsys.readouterr().out
+    off = sum(row["off_rails_at_s"] != "" for row in rows)
+    assert fell == 2 and f"lqr: {held}/3 stabilised ({held / 3:.1%}), {fell} fell, {off} off the rails" in \
+        capsys.readouterr().out
 
 
 def test_no_environment_leaks_a_display_requirement_without_video(tmp_path):
@@ -158,3 +160,22 @@ def test_no_environment_leaks_a_display_requirement_without_video(tmp_path):
                              "--out", str(tmp_path)], capture_output=True, text=True, env=env, timeout=120)
     assert result.returncode == 0 and "Traceback" not in result.stderr, result.stderr
     assert np.isfinite(json.loads((tmp_path / "summary.json").read_text())["max_abs_u_N"])
+
+
+def test_the_task_picks_its_own_controller_and_the_csv_records_the_mode(tmp_path, capsys):
+    """`--task swingup` runs the swing-up controller (the task's own, as `--scenario swingup` does); each row of
+    trajectory.csv says which law acted."""
+    assert main(["simulate", "--task", "swingup", "--duration", "5", "--quiet", "--out", str(tmp_path)]) == 0
+    assert capsys.readouterr().out.startswith("Swing-up + NMPC:")
+    rows = list(csv.DictReader((tmp_path / "trajectory.csv").open()))
+    modes = [row["mode"] for row in rows[:-1]]
+    assert modes[0] == "pump" and modes[-1] == "balance" and rows[-1]["mode"] == ""
+    switch = json.loads((tmp_path / "summary.json").read_text())["switches"][1]
+    assert float(rows[modes.index("balance")]["t"]) == pytest.approx(switch["t"])
+
+
+def test_a_reader_that_stops_early_is_no_error(tmp_path):
+    """`pdip-mj ... | head -1`: the closed pipe ends the command quietly, not with a traceback."""
+    result = subprocess.run(f"{sys.executable} -m pdip_mj controllers | head -1", shell=True, capture_output=True,
+                            text=True, timeout=120)
+    assert result.stdout.count("\n") == 1 and "Traceback" not in result.stderr
