@@ -400,15 +400,7 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--initial-state", type=_floats,
                     help="the states no axis sets (default: the task's nominal start, upright or hanging)")
     sw.add_argument("--duration", type=float, help=f"seconds per run (default {BASE_RUN.duration:g})")
-    sw.add_argument("--observer", choices=list(OBSERVERS), help="state estimate (default: full state)")
-    noise = sw.add_mutually_exclusive_group()
-    noise.add_argument("--noise-snr-db", "--noise-snr", dest="noise_snr_db", type=float,
-                       help="measurement noise SNR in dB")
-    noise.add_argument("--noise-std", type=float, help="measurement noise standard deviation (m and rad)")
-    sw.add_argument("--option", action="append", metavar="NAME=VALUE",
-                    help="a controller option for every controller, e.g. N=20 (repeatable)")
-    sw.add_argument("--observer-option", action="append", metavar="NAME=VALUE",
-                    help="an observer option, e.g. Qd=1e5 (repeatable)")
+    _add_estimate_options(sw)
     sw.add_argument("--seed", type=int, default=BASE_RUN.seed,
                     help="noise seed (and Monte-Carlo seed) (default %(default)s)")
     sw.add_argument("--jobs", type=int, default=1, help="local worker processes (default 1)")
@@ -424,18 +416,25 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _add_run_options(sim: argparse.ArgumentParser) -> None:
-    """Options shared by `simulate` and `compare`."""
-    sim.add_argument("--task", choices=list(SUITE), help=f"the task (default {Run().task}, or the scenario's)")
-    sim.add_argument("--observer", choices=list(OBSERVERS), help="state estimate (default: full state)")
-    noise = sim.add_mutually_exclusive_group()
+def _add_estimate_options(parser: argparse.ArgumentParser) -> None:
+    """The flags of the controller, its observer and the sensor noise, shared by `simulate`, `compare` and
+    `sweep` (each controller of a command takes the same options)."""
+    parser.add_argument("--observer", choices=list(OBSERVERS), help="state estimate (default: full state)")
+    noise = parser.add_mutually_exclusive_group()
     noise.add_argument("--noise-snr-db", "--noise-snr", dest="noise_snr_db", type=float,
                        help="measurement noise SNR in dB (e.g. 35)")
     noise.add_argument("--noise-std", type=float, help="measurement noise standard deviation (m and rad)")
-    sim.add_argument("--option", action="append", metavar="NAME=VALUE",
-                     help="a controller option, e.g. N=20 or terminal=output (repeatable; see `pdip-mj controllers`)")
-    sim.add_argument("--observer-option", action="append", metavar="NAME=VALUE",
-                     help="an observer option, e.g. Qd=1e5 (repeatable)")
+    parser.add_argument("--option", action="append", metavar="NAME=VALUE",
+                        help="a controller option, e.g. N=20 or terminal=output (repeatable; see "
+                             "`pdip-mj controllers`)")
+    parser.add_argument("--observer-option", action="append", metavar="NAME=VALUE",
+                        help="an observer option, e.g. Qd=1e5 (repeatable)")
+
+
+def _add_run_options(sim: argparse.ArgumentParser) -> None:
+    """Options shared by `simulate` and `compare`."""
+    sim.add_argument("--task", choices=list(SUITE), help=f"the task (default {Run().task}, or the scenario's)")
+    _add_estimate_options(sim)
     sim.add_argument("--initial-state", type=_floats, help="x1,θ1,x2,θ2 (m, rad) or all 8 states (default x̿)")
     sim.add_argument("--scenario", help="a named scenario (see `pdip-mj scenarios`)")
     sim.add_argument("--duration", type=float,

@@ -402,7 +402,8 @@ def run_one(row: dict) -> dict:
     run: Run = row["run"]
     with threadpool_limits(1):
         built = _worker.__dict__.setdefault("controllers", {})
-        key = json.dumps([run.controller, run.to_dict()["options"], run.observer, run.to_dict()["observer_options"]])
+        facts = run.to_dict()
+        key = json.dumps([run.controller, facts["options"], run.observer, facts["observer_options"]])
         if key not in built:  # built once per worker thread, reset by every run's first step
             built[key] = run.make_controller()
         start = time.perf_counter()

@@ -13,6 +13,7 @@ from pdip_mj import InputError, controllers, paper, render
 from pdip_mj.cli import main
 from pdip_mj.gym import make_env
 from pdip_mj.sweep import Sweep
+from tests.stepping import step_by_hand
 
 PERIODS = (0.01, 0.025, 0.05, 0.1, 0.2)
 
@@ -56,10 +57,7 @@ def test_stepping_by_hand_at_the_controllers_period_equals_simulate():
     env = pdip_mj.load(task_kwargs={"initial_state": paper.X_BARBAR, "time_limit": 2.0},
                        environment_kwargs={"control_timestep": 0.1})
     assert env.control_timestep() == pytest.approx(0.1)
-    ts, states = env.reset(), [env.physics.state()]
-    while not ts.last():
-        ts = env.step(c(ts))
-        states.append(env.physics.state())
+    _, states = step_by_hand(env, c)
     assert len(states) == 21
     tr = pdip_mj.simulate(controllers.make("lqr", Ts=0.1), paper.X_BARBAR, 2.0)
     np.testing.assert_array_equal(tr.x, states)

@@ -10,6 +10,7 @@ from dm_control.utils import rewards
 import pdip_mj
 from pdip_mj import Disturbance, Params, controllers, paper
 from pdip_mj.cli import main
+from tests.stepping import step_by_hand
 
 
 def test_noise_definition_and_seed():
@@ -128,13 +129,7 @@ def test_simulate_equals_stepping_the_dm_control_environment(kind):
     kwargs = dict(initial_state=paper.X_BARBAR, duration=1.5, noise_snr_db=35, seed=4, disturbance=dist)
     tr = pdip_mj.simulate(controllers.make("ofmpc", observer="disturbance"), **kwargs)
     c = controllers.make("ofmpc", observer="disturbance")
-    env = pdip_mj.runner.environment(tr.run)
-    ts, states, inputs = env.reset(), [], []
-    states.append(env.physics.state())
-    while not ts.last():
-        inputs.append(c(ts))
-        ts = env.step(inputs[-1])
-        states.append(env.physics.state())
+    inputs, states = step_by_hand(pdip_mj.runner.environment(tr.run), c)
     np.testing.assert_array_equal(tr.u, inputs)
     np.testing.assert_array_equal(tr.x, states)
 

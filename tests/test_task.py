@@ -11,6 +11,7 @@ from dm_env import test_utils
 import pdip_mj
 from pdip_mj import Params, controllers, paper
 from pdip_mj.params import CONTROL_TIMESTEP, control_substeps
+from tests.stepping import step_by_hand
 
 
 def _rollout(env, actions):
@@ -249,12 +250,7 @@ def test_every_task_simulate_equals_stepping_the_environment(name):
     """pdip_mj.simulate of a run of the task is what env.step gives, bit for bit (noise and observer too)."""
     run = pdip_mj.Run("lqr", observer="kalman", task=name, duration=1.0, noise_std=0.002, seed=3)
     tr = pdip_mj.simulate(run)
-    env, c = pdip_mj.runner.environment(run), run.make_controller()
-    ts, states, inputs = env.reset(), [env.physics.state()], []
-    while not ts.last():
-        inputs.append(c(ts))
-        ts = env.step(inputs[-1])
-        states.append(env.physics.state())
+    inputs, states = step_by_hand(pdip_mj.runner.environment(run), run.make_controller())
     np.testing.assert_array_equal(tr.u, inputs)
     np.testing.assert_array_equal(tr.x, states)
 
