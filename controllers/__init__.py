@@ -5,7 +5,9 @@
 ``"nmpc"`` (`pdip_mj.controllers.nmpc.NMPC`), ``"nmpc-rti"`` (its real-time-iteration split,
 `pdip_mj.controllers.nmpc.RTINMPC`), ``"lqr"`` (`pdip_mj.controllers.lqr.LQR`) and ``"swingup"``
 (`pdip_mj.controllers.swingup.SwingUp`).  Third parties
-register theirs through the entry-point group ``pdip_mj.controllers`` (``name = "package.module:Class"``).
+register theirs through the entry-point group ``pdip_mj.controllers`` (``name = "package.module:Class"``), or
+name it directly as ``"module:Class"`` (imported on use, as Gymnasium's ``"module:Env-v0"`` ids are; a
+sweep's spawned workers import it too, so the module must be importable there: on ``PYTHONPATH``).
 A controller is a `Policy`: ``action = controller(time_step)`` with ``name``, ``label`` and ``reset()``; a
 plain callable works too (`as_policy`).
 """
@@ -47,7 +49,14 @@ def _load(target: str) -> Any:
 
 
 def _factory(name: str) -> Any:
-    """The class (or function) registered as ``name``, else an `InputError` listing the registered ones."""
+    """The class (or function) registered as ``name``, or named by ``"module:Class"``, else an `InputError`
+    listing the registered ones."""
+    if isinstance(name, str) and ":" in name and name not in _BUILTIN:
+        try:
+            return _load(name)
+        except (ImportError, AttributeError, ValueError) as error:
+            raise InputError(f"controller {name!r}: cannot import it ({error}); a 'module:Class' name needs the "
+                             f"module importable (installed, or on PYTHONPATH)") from None
     registry = _BUILTIN if name in _BUILTIN else _registry()  # the entry-point scan costs ~2 ms: only when needed
     if name not in registry:
         raise InputError(f"unknown controller {name!r}; available: {', '.join(sorted(registry))}")

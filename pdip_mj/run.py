@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from pdip_mj import controllers
+from pdip_mj.controllers.base import as_policy
 from pdip_mj.controllers.observer import OBSERVERS
 from pdip_mj.disturbance import Disturbance
 from pdip_mj.errors import InputError, integer, real
@@ -161,7 +162,7 @@ class Run:
         return dataclasses.replace(self, **changes)
 
     def make_controller(self) -> Policy:
-        """The controller this run names, built with its options (`pdip_mj.controllers.make`)."""
+        """The controller this run names, built with its options (`pdip_mj.controllers.make`), as a `Policy`."""
         if self.options is None:
             raise InputError(f"this run's controller {self.controller!r} was an object that cannot be rebuilt by "
                              "name (no options recorded); simulate it with that object")
@@ -172,7 +173,7 @@ class Run:
             options["observer_options"] = self.observer_options
         if "params" in options:
             options["params"] = as_params(options["params"])
-        return controllers.make(self.controller, **options)
+        return as_policy(controllers.make(self.controller, **options))
 
     def task_kwargs(self) -> dict:
         """The keyword arguments of the task's factory (`pdip_mj.load`): the run's facts, under dm_control's

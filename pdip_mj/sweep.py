@@ -156,10 +156,8 @@ class Sweep:
             object.__setattr__(self, name, tuple(getattr(self, name)))
         if not self.controllers:
             raise InputError("a sweep needs at least one controller")
-        known = controllers.available()
         for name in self.controllers:
-            if name not in known:
-                raise InputError(f"unknown controller {name!r}; available: {', '.join(known)}")
+            controllers.describe(name)  # an unknown name: InputError listing the registered ones
         for kind, group in (("state", self.axes), ("parameter", self.params)):
             seen = [n for a in group for n in a.names]
             if len(seen) != len(set(seen)):

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import pdip_mj
-from pdip_mj import InputError, controllers, paper
+from pdip_mj import InputError, Run, controllers, paper
 from pdip_mj.cli import main
 from pdip_mj.controllers import design
 from pdip_mj.controllers.lqr import LQR
@@ -15,6 +15,7 @@ from pdip_mj.controllers.nmpc import NMPC
 from pdip_mj.controllers.observer import OBSERVERS, DisturbanceKalman, Observer, describe_observer, make_observer
 from pdip_mj.controllers.ofmpc import OfMPC
 from pdip_mj.controllers.qp import SOLVERS, QPSolver, Solution
+from pdip_mj.sweep import Sweep
 
 
 def test_printed_terminal_weight_is_unstable_riccati_is_stable():
@@ -297,6 +298,22 @@ def test_third_party_entry_point(monkeypatch, tmp_path):
     # from the CLI too, where a plug-in without an observer option gets none
     assert main(["simulate", "--controller", "zero", "--duration", "0.5", "--out", str(tmp_path), "--quiet"]) == 0
     assert (tmp_path / "summary.json").exists()
+
+
+def test_a_module_colon_class_name_runs_unregistered(tmp_path):
+    """A plug-in named "module:Class" needs no entry point: simulate, the CLI and a sweep (spawned workers, which
+    import it again) run it; an unimportable one is one clear error."""
+    name = "tests.zero_controller:Zero"
+    tr = pdip_mj.simulate(Run(controller=name, initial_state=paper.X_BAR, duration=0.5))
+    assert np.all(tr.u == 0) and tr.label == "zero"
+    assert main(["simulate", "--controller", name, "--duration", "0.5", "--out", str(tmp_path / "one"),
+                 "--quiet"]) == 0
+    summary = Sweep.build(name, ["theta1=-0.05:0.05:2"], duration=0.5).run(tmp_path / "sweep", jobs=2,
+                                                                          progress=False)
+    assert summary["controllers"][name]["runs"] == 2
+    for bad in ("tests.no_such_module:Zero", "tests.zero_controller:NoSuchClass"):
+        with pytest.raises(InputError, match="cannot import it"):
+            controllers.make(bad)
 
 
 def test_a_plain_function_is_a_policy():
