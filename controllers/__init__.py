@@ -23,9 +23,11 @@ from typing import Any
 import numpy as np
 
 from pdip_mj.controllers.base import Controller, Diagnostics, Policy, as_policy
+from pdip_mj.controllers.presets import PRESETS, preset_options
 from pdip_mj.errors import InputError
 
-__all__ = ["ENTRY_POINT_GROUP", "Controller", "Diagnostics", "Policy", "as_policy", "available", "describe", "make"]
+__all__ = ["ENTRY_POINT_GROUP", "PRESETS", "Controller", "Diagnostics", "Policy", "as_policy", "available", "describe",
+           "make"]
 
 ENTRY_POINT_GROUP = "pdip_mj.controllers"
 _BUILTIN = {"ofmpc": "pdip_mj.controllers.ofmpc:OfMPC", "lqr": "pdip_mj.controllers.lqr:LQR",
@@ -65,23 +67,37 @@ def _factory(name: str) -> Any:
 
 def describe(name: str) -> tuple[str, dict[str, Any]]:
     """(first line of its docstring, {option: default}) of controller ``name``; a required option's default is
-    `inspect.Parameter.empty`.  ``pdip-mj controllers`` prints these."""
+    `inspect.Parameter.empty`.  A controller with `PRESETS` also takes ``preset`` (default None).
+    ``pdip-mj controllers`` prints these."""
     factory = _factory(name)
     doc = (inspect.getdoc(factory) or "").splitlines()
     options = {option: p.default for option, p in inspect.signature(factory).parameters.items()
                if p.kind not in (p.VAR_KEYWORD, p.VAR_POSITIONAL)}
+    if name in PRESETS:
+        options["preset"] = None
     return (doc[0] if doc else ""), options
 
 
-def make(name: str, **options: Any) -> Any:
+def make(name: str, *, preset: str | None = None, **options: Any) -> Any:
     """Build controller ``name`` with ``options`` (e.g. ``params=``, ``Ts=``, ``N=``, ``observer="kalman"``): a
     `Controller` for the built-in ones, whatever its factory returns for a plug-in (`as_policy` takes it).
 
+    preset: a named configuration of `PRESETS` (``"paper"``, ``"robust"``) whose options, its observer
+    included, are the defaults under ``options``: an option given here wins (another ``observer`` drops the
+    preset's ``observer_options``), but ``params`` is the rig's nominal model, which the preset's design scales
+    apply to (`pdip_mj.controllers.presets`).
+
     Raises:
-      InputError: unknown name (the message lists the registered ones), or an option the controller does
-        not take (the message lists those it does), or a bad option value.
+      InputError: unknown name (the message lists the registered ones), unknown preset (the message lists the
+        controller's), or an option the controller does not take (the message lists those it does), or a bad
+        option value.
     """
     factory = _factory(name)
+    if preset is not None:
+        defaults = preset_options(name, preset, options.pop("params", None))
+        if options.get("observer", defaults.get("observer")) != defaults.get("observer"):
+            defaults.pop("observer_options", None)  # the preset's observer's covariances fit no other observer
+        options = {**defaults, **options}
     parameters = inspect.signature(factory).parameters
     if not any(p.kind is p.VAR_KEYWORD for p in parameters.values()):
         unknown = set(options) - set(parameters)
@@ -92,7 +108,8 @@ def make(name: str, **options: Any) -> Any:
     try:  # what summary.json records, so that a run can be repeated (`pdip_mj.runner.rerun`)
         bound = inspect.signature(factory).bind(**options)
         bound.apply_defaults()
-        settings = {"name": name, **{k: _jsonable(v) for k, v in bound.arguments.items()}}
+        settings = {"name": name, **({"preset": preset} if preset is not None else {}),
+                    **{k: _jsonable(v) for k, v in bound.arguments.items()}}
         # the values in effect where an option was left to its default
         for key, value in (("Q", getattr(controller, "Q", None)), ("R", getattr(controller, "R", None)),
                            ("tail", getattr(controller, "tail", None)),

@@ -16,6 +16,8 @@ r"""State estimators, one verb for all: ``x_hat = estimator.make_step(observatio
   Pendulum torques are not estimated (`bench/bench_observer.py` compares the model that estimates them).
 * `ExtendedKalman` is an extended Kalman filter (filter form) on the nonlinear model of `pdip_mj.lagrangian`,
   for states far from the upright (a swing-up, pendulums turning through 2π) where the linear model is wrong.
+* `DisturbanceEKF` is that filter with the constant cart forces of `DisturbanceKalman`: nonlinear and
+  unbiased under pushes and model errors.
 
 The first estimate is x̂(0|−1) = [y(0); 0] (measured positions, zero velocities, no disturbance), so
 x̂(0|0) = [y(0); 0] too (its innovation is zero).
@@ -39,7 +41,8 @@ from pdip_mj.controllers import design
 from pdip_mj.controllers.design import N_OUTPUTS, N_STATES
 from pdip_mj.errors import InputError, integer, real
 
-__all__ = ["OBSERVERS", "DisturbanceKalman", "ExtendedKalman", "FullState", "Kalman", "Observer", "describe_observer",
+__all__ = ["OBSERVERS", "DisturbanceEKF", "DisturbanceKalman", "ExtendedKalman", "FullState", "Kalman", "Observer",
+           "describe_observer",
            "make_observer"]
 
 #: An observation as the task returns it: ``position``, ``velocity`` and ``measured`` arrays.
@@ -240,6 +243,9 @@ class ExtendedKalman:
     #: Default RK4 steps per control period.
     DEFAULT_SUBSTEPS = 4
 
+    #: Disturbance states appended to x (0 here; `DisturbanceEKF` has the two cart forces).
+    n_d = 0
+
     def __init__(self, plant: design.Plant, noise_std: float | None = DEFAULT_NOISE_STD,
                  cart_accel_std: float | None = DEFAULT_CART_ACCEL_STD,
                  pole_accel_std: float | None = DEFAULT_POLE_ACCEL_STD,
@@ -265,8 +271,9 @@ class ExtendedKalman:
         self.Q[:N_OUTPUTS, :N_OUTPUTS] += walk**2 * np.eye(N_OUTPUTS)
         self.R = sigma**2 * np.eye(N_OUTPUTS)
         self.P0 = np.diag(np.r_[np.full(N_OUTPUTS, sigma**2), np.full(N_STATES - N_OUTPUTS, velocity**2)])
-        self._A = np.zeros((N_STATES, N_STATES))  # A T_s, its lower half rewritten each step
-        self._A[:N_OUTPUTS, N_OUTPUTS:] = Ts * np.eye(N_OUTPUTS)
+        n = N_STATES + self.n_d
+        self._A = np.zeros((n, n))  # A T_s, its rows of q̈ rewritten each step (with ∂q̈/∂d = ∂q̈/∂u)
+        self._A[:N_OUTPUTS, N_OUTPUTS:N_STATES] = Ts * np.eye(N_OUTPUTS)
         self._expm_work = (np.empty_like(self._A), np.empty_like(self._A), np.empty_like(self._A))
         self._work = np.empty_like(self._A)  # for the products of P
         self.reset()
@@ -289,6 +296,11 @@ class ExtendedKalman:
         assert self._x is not None, "outputs() follows make_step()"
         return self._x[:N_OUTPUTS].copy()
 
+    def _forces(self, x: list[float], u_prev: np.ndarray) -> tuple[float, float]:
+        """The cart forces the model is driven by over the coming step: u(k−1)."""
+        u1, u2 = np.asarray(u_prev, dtype=float).tolist()
+        return u1, u2
+
     def predict(self, x: ArrayLike, u: ArrayLike) -> np.ndarray:
         """F(x, u): the model's state T_s after ``x`` under the constant input ``u`` (the filter's prediction)."""
         u1, u2 = np.asarray(u, dtype=float).tolist()
@@ -298,13 +310,14 @@ class ExtendedKalman:
         y = np.asarray(observation["measured"], dtype=float)
         P, work = self._P, self._work
         if self._x is None:
-            prior = np.concatenate([y, np.zeros(N_STATES - N_OUTPUTS)])
+            prior = np.concatenate([y, np.zeros(N_STATES - N_OUTPUTS + self.n_d)])
         else:
-            x, (u1, u2) = self._x.tolist(), np.asarray(u_prev, dtype=float).tolist()
-            rows = self.model.jacobian_rows(x, u1, u2, self.Ts)  # the lower half of [A B] T_s, row-major 4×10
-            self._A[N_OUTPUTS:] = np.reshape(rows, (N_OUTPUTS, N_STATES + 2))[:, :N_STATES]
+            x = self._x.tolist()
+            u1, u2 = self._forces(x, u_prev)
+            rows = self.model.jacobian_rows(x[:N_STATES], u1, u2, self.Ts)  # [A B] T_s's rows of q̈, 4×10
+            self._A[N_OUTPUTS:N_STATES] = np.reshape(rows, (N_OUTPUTS, N_STATES + 2))[:, :N_STATES + self.n_d]
             Phi = _expm(self._A, self._expm_work)
-            prior = np.array(self.model.step(x, u1, u2, self.Ts, self.substeps))
+            prior = np.array(self.model.step(x[:N_STATES], u1, u2, self.Ts, self.substeps) + x[N_STATES:])
             np.matmul(Phi, P, out=work)
             np.matmul(work, Phi.T, out=P)
             P += self.Q  # P(k|k−1)
@@ -315,7 +328,67 @@ class ExtendedKalman:
         P -= work  # (I − L H) P
         np.add(P, P.T, out=work)
         np.multiply(work, 0.5, out=P)  # symmetric against round-off
-        return self._x.copy()
+        return self._x[:N_STATES].copy()
+
+
+class DisturbanceEKF(ExtendedKalman):
+    r"""`ExtendedKalman` on the nonlinear model augmented with a constant force d_j on each cart, entering like
+    the input (as `DisturbanceKalman` does on the linear model): z = [x; d],
+
+    .. math::  \dot x = g(x, u + d), \qquad d(k+1) = d(k) + w_d, \quad w_d \sim N(0, q_d I_2)
+
+    so ∂ż/∂d = ∂g/∂u, and Φ = e^{A_z T_s} of the 10×10 Jacobian.  Its estimate is unbiased under constant
+    pushes and model errors that d absorbs, far from the upright too (where the linear filter's model is
+    wrong), which keeps the NMPC offset-free and its region of attraction with noisy outputs only.
+    Options: those of `ExtendedKalman`, and ``disturbance_std`` = √q_d, N per step (default
+    `DEFAULT_DISTURBANCE_STD`), ``initial_disturbance_std`` (N, default 1).  ``disturbance``: d̂ (N).
+    """
+
+    name = "disturbance-ekf"
+    label = "disturbance EKF"
+    n_d = 2
+    #: Default σ of each cart force's random-walk step, N.
+    DEFAULT_DISTURBANCE_STD = 0.05
+    #: Default σ of the initial force estimate (zero), N.
+    DEFAULT_INITIAL_DISTURBANCE_STD = 1.0
+
+    def __init__(self, plant: design.Plant, noise_std: float | None = ExtendedKalman.DEFAULT_NOISE_STD,
+                 cart_accel_std: float | None = ExtendedKalman.DEFAULT_CART_ACCEL_STD,
+                 pole_accel_std: float | None = ExtendedKalman.DEFAULT_POLE_ACCEL_STD,
+                 position_std: float | None = ExtendedKalman.DEFAULT_POSITION_STD,
+                 initial_velocity_std: float | None = ExtendedKalman.DEFAULT_INITIAL_VELOCITY_STD,
+                 substeps: int | None = ExtendedKalman.DEFAULT_SUBSTEPS,
+                 disturbance_std: float | None = DEFAULT_DISTURBANCE_STD,
+                 initial_disturbance_std: float | None = DEFAULT_INITIAL_DISTURBANCE_STD) -> None:
+        super().__init__(plant, noise_std, cart_accel_std, pole_accel_std, position_std, initial_velocity_std,
+                         substeps)
+        walk = real("disturbance_std", self.DEFAULT_DISTURBANCE_STD if disturbance_std is None else disturbance_std,
+                    low=0.0, strict_low=True, unit="N")
+        start = real("initial_disturbance_std", self.DEFAULT_INITIAL_DISTURBANCE_STD
+                     if initial_disturbance_std is None else initial_disturbance_std, low=0.0, strict_low=True,
+                     unit="N")
+        assert self.options is not None
+        self.options.update(disturbance_std=walk, initial_disturbance_std=start)
+        self.Q = scipy.linalg.block_diag(self.Q, walk**2 * np.eye(self.n_d))
+        self.P0 = scipy.linalg.block_diag(self.P0, start**2 * np.eye(self.n_d))
+        self._expm_work = (np.empty_like(self._A), np.empty_like(self._A), np.empty_like(self._A))
+        self._work = np.empty_like(self._A)
+        self.reset()
+
+    @property
+    def disturbance(self) -> np.ndarray | None:
+        """d̂(k) = [d1, d2], N (None until the first step)."""
+        return None if self._x is None else self._x[N_STATES:].copy()
+
+    @property
+    def covariance(self) -> np.ndarray:
+        """P(k|k), 10×10 (P(0|−1) before the first step)."""
+        return self._P.copy()
+
+    def _forces(self, x: list[float], u_prev: np.ndarray) -> tuple[float, float]:
+        """u(k−1) + d̂: the input and the estimated push act alike on the carts."""
+        u1, u2 = np.asarray(u_prev, dtype=float).tolist()
+        return u1 + x[N_STATES], u2 + x[N_STATES + 1]
 
 
 def _covariance(name: str, value: ArrayLike, n: int) -> np.ndarray:
@@ -336,7 +409,7 @@ def _covariance(name: str, value: ArrayLike, n: int) -> np.ndarray:
 #: The observers by name; the first is the default.
 OBSERVERS: dict[str, Callable[..., Observer]] = {
     FullState.name: FullState, Kalman.name: Kalman, DisturbanceKalman.name: DisturbanceKalman,
-    ExtendedKalman.name: ExtendedKalman}
+    ExtendedKalman.name: ExtendedKalman, DisturbanceEKF.name: DisturbanceEKF}
 
 
 def describe_observer(name: str | None) -> dict[str, Any]:

@@ -40,6 +40,12 @@ applies the non-solution and never folds it into u(k−1).  It falls back, and r
 1. ``"shifted_plan"``: the next move of the last solved plan, while that plan has moves left;
 2. ``"lqr"``: the saturated LQR of `controllers.lqr` on the same model and weights.
 
+**Two forms** (``form``).  ``"velocity"`` (default) is this module's, the paper's.  ``"disturbance"`` is the
+standard disturbance-model offset-free MPC on the same QP machinery: an observer of integrating
+disturbances and a steady-state target (`controllers.offset_free`, which also shows that the velocity form
+is one particular disturbance model and observer).  ``cost`` is the form's: the velocity form's is
+``"moves"`` (outputs and Δu); the disturbance form's is ``"target"`` (x − x_s and u − u_s) or ``"moves"``.
+
 **Parts shared with the NMPC** (`controllers.nmpc`): `MPCOptions` checks the options; `VelocityMPC` holds the
 design on the upright model, the parameter s and the fallbacks; `build_qp` makes the QP of any
 `controllers.design.Prediction`.  The OfMPC solves its one QP with a backend; the NMPC builds and solves one
@@ -48,8 +54,9 @@ per step.
 
 from __future__ import annotations
 
+import inspect
 import warnings
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
@@ -63,8 +70,8 @@ from pdip_mj.controllers.qp import INFINITY, SOLVERS, ParametricQP
 from pdip_mj.errors import InputError, integer, real
 from pdip_mj.params import CART_OUTPUTS, Params
 
-__all__ = ["MAX_CONDITION", "MAX_PARAMETER", "REFUSED_CONDITION", "TAILS", "TERMINALS", "MPCOptions", "OfMPC",
-           "VelocityMPC", "build_qp", "output_maps"]
+__all__ = ["COSTS", "FORMS", "MAX_CONDITION", "MAX_PARAMETER", "REFUSED_CONDITION", "TAILS", "TERMINALS",
+           "MPCOptions", "OfMPC", "VelocityMPC", "build_qp", "choose_tail", "input_rows", "output_maps", "soft_qp"]
 
 #: ``tail=None`` uses the paper's law while its Hessian's condition number is at most this.
 MAX_CONDITION = 1e7
@@ -76,6 +83,10 @@ MAX_PARAMETER = 1e12
 TAILS = ("zero", "lqr")
 #: The terminal weights: the Riccati-recursion weight, or the printed S = Q.
 TERMINALS = ("riccati", "output")
+#: The OfMPC's forms: the paper's velocity form, or the disturbance-model form (`controllers.offset_free`).
+FORMS = ("velocity", "disturbance")
+#: The costs: on the outputs and the moves Δu (the velocity form's), or on x − x_s and u − u_s (a target's).
+COSTS = ("moves", "target")
 
 
 class MPCOptions:
@@ -118,38 +129,86 @@ def build_qp(pred: design.Prediction, tail: str, *, u_max: float, x_max: float, 
              slack_weight: float, input_horizon: int | None = None) -> tuple[ParametricQP, dict[str, slice]]:
     """The QP of the module docstring on the predictions ``pred``, in v = [c; ε] with s = [x̃; u(k−1); 1]:
     (H, A and the maps G_q, G_l, G_u of s, with the `output_maps` as its outputs; the ``rows`` of each block of
-    A: ``input``, ``cart_upper``, ``cart_lower``, ``slack``).  The input limits hold over `input_rows` moves."""
-    m, N, ns = N_INPUTS, pred.N, N_S
-    nc = m * pred.Nu
+    A: ``input``, ``cart_upper``, ``cart_lower``, ``slack``).  The input limits hold over `input_rows` moves.
+    Any state whose moves are Δu serves as x̃: the disturbance form's [x̂; d̂; u(k−1)] (`controllers.offset_free`)."""
+    m, N = N_INPUTS, pred.N
     J = input_rows(N, pred.Nu, tail, input_horizon)  # input rows: where u(k+j) is limited
     sums = np.kron(np.tril(np.ones((J, N))), np.eye(m))  # u(k+j) − u(k−1) = Σ_{i≤j} Δu(k+i)
-    In_x, In_c = sums @ pred.U_x, sums @ pred.U_c
     tiles = np.kron(np.ones((J, 1)), np.eye(m))
     cart = [i * N_OUTPUTS + c for i in range(N) for c in CART_OUTPUTS]
-    Y_x, Y_c = pred.Y_x[cart], pred.Y_c[cart]
-    n_in, n_cart = m * J, len(cart)
+
+    def of_s(x_part: np.ndarray, u_part: np.ndarray | None = None) -> np.ndarray:
+        """A map of s = [x̃; u(k−1); 1] from its x̃ and u(k−1) parts."""
+        rows = len(x_part)
+        return np.hstack([x_part, np.zeros((rows, m)) if u_part is None else u_part, np.zeros((rows, 1))])
+
+    Ox, Oc = output_maps(pred)
+    return soft_qp(pred.H, of_s(pred.F.T), (of_s(sums @ pred.U_x, tiles), sums @ pred.U_c),
+                   (of_s(pred.Y_x[cart]), pred.Y_c[cart]), (of_s(Ox), Oc), u_max=u_max, x_max=x_max,
+                   soft_penalty=soft_penalty, slack_weight=slack_weight)
+
+
+def soft_qp(H_c: np.ndarray, Gq_c: np.ndarray, inputs: tuple[np.ndarray, np.ndarray],
+            carts: tuple[np.ndarray, np.ndarray], outputs: tuple[np.ndarray, np.ndarray], *, u_max: float,
+            x_max: float, soft_penalty: float, slack_weight: float) -> tuple[ParametricQP, dict[str, slice]]:
+    """The soft-constrained QP of the module docstring from its pieces, in v = [c; ε], with every map affine in a
+    parameter s whose last entry is 1: the cost ½ cᵀ H_c c + (G_q,c s)ᵀ c; the limited inputs
+    u = I_s s + I_c c (``inputs``); the predicted cart positions Y_s s + Y_c c (``carts``); the reported
+    ``outputs`` O_s s + O_c c.  Returns the `ParametricQP` and its ``rows`` (as `build_qp`)."""
+    (I_s, I_c), (Y_s, Y_c), (O_s, O_c) = inputs, carts, outputs
+    nc, ns = Gq_c.shape
+    n_in, n_cart = len(I_c), len(Y_c)
     zeros = np.zeros
-    H = scipy.linalg.block_diag(pred.H, slack_weight)
-    A = np.block([[In_c, zeros((n_in, 1))],
+
+    def constant(rows: int, value: float) -> np.ndarray:
+        """value times the last entry of s (which is 1)."""
+        column = zeros((rows, ns))
+        column[:, -1] = value
+        return column
+
+    H = scipy.linalg.block_diag(H_c, slack_weight)
+    A = np.block([[I_c, zeros((n_in, 1))],
                   [Y_c, -np.ones((n_cart, 1))],
                   [Y_c, np.ones((n_cart, 1))],
                   [zeros((1, nc)), np.ones((1, 1))]])
-    Gq = np.block([[pred.F.T, zeros((nc, m + 1))], [zeros((1, ns - 1)), np.full((1, 1), soft_penalty)]])
-    column = np.full  # a constant column: the last entry of s is 1
-    Gl = np.block([[-In_x, -tiles, column((n_in, 1), -u_max)],
-                   [zeros((n_cart, ns - 1)), column((n_cart, 1), -INFINITY)],
-                   [-Y_x, zeros((n_cart, m)), column((n_cart, 1), -x_max)],
-                   [zeros((1, ns))]])
-    Gu = np.block([[-In_x, -tiles, column((n_in, 1), u_max)],
-                   [-Y_x, zeros((n_cart, m)), column((n_cart, 1), x_max)],
-                   [zeros((n_cart, ns - 1)), column((n_cart, 1), INFINITY)],
-                   [zeros((1, ns - 1)), column((1, 1), INFINITY)]])
+    Gq = np.vstack([Gq_c, constant(1, soft_penalty)])
+    Gl = np.vstack([constant(n_in, -u_max) - I_s, constant(n_cart, -INFINITY), constant(n_cart, -x_max) - Y_s,
+                    zeros((1, ns))])
+    Gu = np.vstack([constant(n_in, u_max) - I_s, constant(n_cart, x_max) - Y_s, constant(n_cart, INFINITY),
+                    constant(1, INFINITY)])
     rows = {"input": slice(0, n_in), "cart_upper": slice(n_in, n_in + n_cart),
             "cart_lower": slice(n_in + n_cart, n_in + 2 * n_cart), "slack": slice(n_in + 2 * n_cart, None)}
-    Ox, Oc = output_maps(pred)
-    O_s = np.hstack([Ox, zeros((len(Ox), m + 1))])  # the outputs, as maps of s and v = [c; ε]
-    O_v = np.hstack([Oc, zeros((len(Oc), 1))])
-    return ParametricQP(H, A, Gq, Gl, Gu, outputs=(O_s, O_v)), rows
+    return ParametricQP(H, A, Gq, Gl, Gu, outputs=(O_s, np.hstack([O_c, zeros((len(O_c), 1))]))), rows
+
+
+def choose_tail(tail: str | None, predict: Callable[[np.ndarray | None], design.Prediction], K_tail: np.ndarray,
+                title: str, horizons: str, stacklevel: int) -> tuple[str, design.Prediction, float]:
+    """(law, its prediction, its Hessian's condition number) for ``tail`` (`TAILS` or None, see the module):
+    ``predict(K)`` makes the predictions with tail gain K (None: the paper's law), ``K_tail`` is the LQR
+    tail's gain.  The messages name the controller's ``title`` and ``horizons`` ("N=10, Nu=3"); the warning
+    points ``stacklevel`` frames up.
+
+    Raises:
+      InputError: ``tail="zero"`` with a condition number beyond `REFUSED_CONDITION`.
+    """
+    def conditioned(K: np.ndarray | None) -> tuple[design.Prediction, float]:
+        pred = predict(K)
+        return pred, float(np.linalg.cond(pred.H))
+
+    if tail == "lqr":
+        return (tail, *conditioned(K_tail))
+    paper, condition = conditioned(None)
+    if tail == "zero":
+        if condition > REFUSED_CONDITION:
+            raise InputError(f"tail='zero' (the paper's law) at {horizons}: the QP Hessian's "
+                             f"condition number is {condition:.1e} (> {REFUSED_CONDITION:.0e}); use tail='lqr'")
+        return tail, paper, condition
+    if condition <= MAX_CONDITION:
+        return "zero", paper, condition
+    warnings.warn(f"{title} {horizons}: the paper's law (Δu = 0 after Nu moves) has a QP Hessian with condition "
+                  f"number {condition:.1e}; using pre-stabilised predictions (tail='lqr') instead. Pass tail='lqr' to "
+                  "choose it, or tail='zero' to insist.", stacklevel=stacklevel)
+    return ("lqr", *conditioned(K_tail))
 
 
 class VelocityMPC(Controller):
@@ -202,25 +261,8 @@ class VelocityMPC(Controller):
 
     def _choose_tail(self, tail: str | None, K_riccati: np.ndarray) -> tuple[str, design.Prediction, float]:
         """(law, its prediction, its Hessian's condition number): the paper's unless too ill-conditioned."""
-        def predict(K: np.ndarray | None = None) -> tuple[design.Prediction, float]:
-            pred = self._predict(self.At, self.Bt, self.Ct, K)
-            return pred, float(np.linalg.cond(pred.H))
-
-        if tail == "lqr":
-            return (tail, *predict(K_riccati))
-        paper, condition = predict()
-        if tail == "zero":
-            if condition > REFUSED_CONDITION:
-                raise InputError(f"tail='zero' (the paper's law) at N={self.N}, Nu={self.Nu}: the QP Hessian's "
-                                 f"condition number is {condition:.1e} (> {REFUSED_CONDITION:.0e}); use tail='lqr'")
-            return tail, paper, condition
-        if condition <= MAX_CONDITION:
-            return "zero", paper, condition
-        # stacklevel 5: the line that called controllers.make
-        warnings.warn(f"{self.title} N={self.N}, Nu={self.Nu}: the paper's law (Δu = 0 after Nu moves) has a QP "
-                      f"Hessian with condition number {condition:.1e}; using pre-stabilised predictions "
-                      "(tail='lqr') instead. Pass tail='lqr' to choose it, or tail='zero' to insist.", stacklevel=5)
-        return ("lqr", *predict(K_riccati))
+        return choose_tail(tail, lambda K: self._predict(self.At, self.Bt, self.Ct, K), K_riccati,
+                           self.title, f"N={self.N}, Nu={self.Nu}", stacklevel=6)
 
     def qp_data(self, x_tilde: np.ndarray, u_prev: np.ndarray) -> dict[str, Any]:
         """The design QP (`qp`) for x̃ and u(k−1), for reference solvers: H, q, A, l, u (dense) and the ``rows``
@@ -301,17 +343,35 @@ class OfMPC(VelocityMPC):
       soft_penalty: ρ, the exact penalty on the cart-limit slack; slack_weight: w, its small quadratic.
       solver: ``"exact"`` (default) or ``"osqp"``; solver_settings: that solver's settings.
       observer: ``"full"`` (default), ``"kalman"`` or ``"disturbance"``; observer_options: its covariances.
+      form: ``"velocity"`` (default, this class) or ``"disturbance"``: then the controller built is a
+        `controllers.offset_free.DisturbanceMPC` with these options (its observers are its own).
+      cost: None (the form's default) or one of `COSTS`; the velocity form's is ``"moves"``, the disturbance
+        form's default ``"target"``.
     """
 
     name = "ofmpc"
     title = "OfMPC"
+
+    def __new__(cls, *args: Any, form: str = "velocity", **options: Any) -> Any:
+        """An `OfMPC` for ``form="velocity"``; for ``form="disturbance"`` the `DisturbanceMPC` of ``options``."""
+        if form == "disturbance":
+            from pdip_mj.controllers.offset_free import DisturbanceMPC  # it builds on this module
+
+            return DisturbanceMPC(*args, **options)
+        if form != "velocity":
+            raise InputError(f"form must be one of {', '.join(map(repr, FORMS))}, got {form!r}")
+        return super().__new__(cls)
 
     def __init__(self, *, params: Params | None = None, Ts: float | None = None, N: int = 10, Nu: int = 3,
                  Q: ArrayLike | None = None, R: ArrayLike | None = None, terminal: str = "riccati",
                  tail: str | None = None, soft_penalty: float = 1e4, slack_weight: float = 1.0,
                  input_horizon: int | None = None, solver: str = "exact",
                  solver_settings: Mapping[str, Any] | None = None, observer: str | None = None,
-                 observer_options: Mapping[str, Any] | None = None) -> None:
+                 observer_options: Mapping[str, Any] | None = None, form: str = "velocity",
+                 cost: str | None = None) -> None:
+        if cost not in (None, "moves"):
+            raise InputError(f"the velocity form's cost is 'moves' (outputs and Δu), got cost={cost!r}; "
+                             "cost='target' needs form='disturbance'")
         options = MPCOptions(N=N, Nu=Nu, Q=Q, R=R, terminal=terminal, tail=tail, soft_penalty=soft_penalty,
                              slack_weight=slack_weight, input_horizon=input_horizon)
         if solver not in SOLVERS:
@@ -330,3 +390,8 @@ class OfMPC(VelocityMPC):
         if solution.v is None:
             return None, None, diag
         return solution.v[:-1], solution.outputs, diag
+
+
+# `controllers.describe` and `controllers.make` read the options from the constructor's signature; `__new__`
+# only dispatches on ``form``, so the signature is `__init__`'s.
+OfMPC.__new__.__signature__ = inspect.signature(OfMPC.__init__)  # type: ignore[attr-defined]

@@ -22,8 +22,8 @@ from typing import Any, NoReturn
 
 import numpy as np
 
-from pdip_mj import checks, controllers, files, gl, lagrangian, paper, plots, render, scenarios
-from pdip_mj.controllers import design
+from pdip_mj import checks, controllers, files, gl, lagrangian, paper, plots, render, robustness, scenarios
+from pdip_mj.controllers import design, presets
 from pdip_mj.controllers import observer as observers
 from pdip_mj.controllers.observer import OBSERVERS
 from pdip_mj.errors import InputError
@@ -31,9 +31,9 @@ from pdip_mj.model import export
 from pdip_mj.params import OUTPUTS, STATES, Params
 from pdip_mj.run import Run
 from pdip_mj.runner import simulate
-from pdip_mj.sweep import BASE_RUN, Sweep
+from pdip_mj.sweep import BASE_RUN, Sweep, check_preset
 from pdip_mj.task import SUITE, task_class
-from pdip_mj.trajectory import SETTLING_BAND, Trajectory
+from pdip_mj.trajectory import SETTLING_BAND, SETTLING_HOLD, STEADY_WINDOW, Trajectory, band_text
 from pdip_mj.version import __version__
 
 __all__ = ["build_parser", "main", "runs_of", "sweep_of"]
@@ -138,6 +138,8 @@ def runs_of(args: argparse.Namespace) -> tuple[list[Run], str]:
     changes: dict = {} if args.seed is None else {"seed": args.seed}
     if args.task is not None:
         changes["task"] = args.task
+    if args.preset is not None:  # the preset's observer, unless --observer names another
+        changes.update(observer=None, observer_options=None)
     if args.observer is not None:
         changes["observer"] = args.observer
     if args.observer_option:
@@ -156,6 +158,9 @@ def runs_of(args: argparse.Namespace) -> tuple[list[Run], str]:
     if twice:
         raise InputError(f"controller(s) {', '.join(twice)} named twice: each controller of a comparison runs once")
     options = _options(args.option, "--option")
+    if args.preset is not None:
+        check_preset(names, {"preset": args.preset})
+        options["preset"] = args.preset
     runs = [base.replace(controller=n, options={**(base.options or {}), **options}, **changes) for n in names]
     x0 = runs[0].initial_state
     return runs, title or f"{', '.join(names)} from x0 = " + ("random" if x0 is None else str(np.round(x0, 4).tolist()))
@@ -165,6 +170,7 @@ def _simulate(args: argparse.Namespace) -> int:
     runs, title = runs_of(args)
     policies = [_make(run) for run in runs]  # every option checked before any output exists
     band = _band(args.band)
+    hold = _hold(args.hold, min(run.duration for run in runs), SETTLING_HOLD)
     out = pathlib.Path(args.out or _default_folder(args, runs))
     records = [run.to_dict() for run in runs]
     files.check_claim(out, records, args.overwrite)
@@ -186,8 +192,8 @@ def _simulate(args: argparse.Namespace) -> int:
     names = [f"{stem}{kind}" for stem in stems for kind in ("trajectory.csv", "summary.json")] + list(figures)
     files.claim(out, records, names, args.overwrite)  # the folder now holds these runs' outputs only
     for tr, stem in zip(trajectories, stems):
-        paths = tr.save(out, stem, band)
-        print(f"{tr.label}: {_summary_line(tr.summary(band))}")
+        paths = tr.save(out, stem, band, hold)
+        print(f"{tr.label}: {_summary_line(tr.summary(band, hold))}")
         print(f"  wrote {paths['trajectory']} and {paths['summary']}")
     if len(trajectories) > 1:  # every run compared, not only the scenario's own controller
         title = f"{title}: {' vs '.join(tr.label for tr in trajectories)}"
@@ -220,6 +226,15 @@ def _band(text: str | None) -> np.ndarray:
     if len(values) not in (1, len(OUTPUTS)) or not all(np.isfinite(v) and v > 0 for v in values):
         raise InputError(f"--band takes 1 or 4 positive numbers (m, rad), got {text!r}")
     return np.broadcast_to(np.array(values), SETTLING_BAND.shape).copy()
+
+
+def _hold(value: float | None, duration: float, default: float) -> float:
+    """``--hold``: seconds >= 0, at most the runs' duration; default ``default``."""
+    if value is None:
+        return default
+    if not (np.isfinite(value) and 0 <= value <= duration):
+        raise InputError(f"--hold takes seconds in [0, {duration:g}] (the runs' duration), got {value:g}")
+    return float(value)
 
 
 def _default_folder(args: argparse.Namespace, runs: list[Run]) -> str:
@@ -262,8 +277,10 @@ def _summary_line(s: dict) -> str:
     first (FELL, OFF THE RAILS, DIVERGED, each with its time), then the numbers."""
     events = [f"{word} at {s[key]:g} s" for word, key in (("FELL", "fell_at_s"), ("OFF THE RAILS", "off_rails_at_s"),
                                                           ("DIVERGED", "diverged_at_s")) if s.get(key) is not None]
-    band = s["settling_band"]
-    within = "" if np.allclose(band, SETTLING_BAND) else f" (band {', '.join(f'{b:g}' for b in sorted(set(band)))})"
+    band, hold = s["settling_band"], s["settling_hold_s"]
+    shown = ([] if np.allclose(band, SETTLING_BAND) else [f"band {', '.join(f'{b:g}' for b in sorted(set(band)))}"]) + \
+        ([] if hold == SETTLING_HOLD else [f"held {hold:g} s"])
+    within = f" ({', '.join(shown)})" if shown else ""
     settle = "never" if s["settling_time_s"] is None else f"{s['settling_time_s']:.2f} s"
     return ("".join(f"{e}, " for e in events) + f"settling{within} {settle}, max|u| {s['max_abs_u_N']:.3f} N, "
             f"max|x| {s['max_abs_x_m']:.3f} m, offset {s['max_abs_steady_state_offset']:.2e}, "
@@ -289,25 +306,32 @@ def sweep_of(args: argparse.Namespace) -> Sweep:
     """The `Sweep` a ``sweep`` command describes, every input checked."""
     facts = {"task": args.task, "duration": args.duration, "initial_state": _initial_state(args.initial_state),
              "observer": args.observer, "noise_snr_db": args.noise_snr_db, "noise_std": args.noise_std,
-             "seed": args.seed, "options": _options(args.option, "--option") or None,
+             "seed": args.seed, "options": {**_options(args.option, "--option"),
+                                            **({"preset": args.preset} if args.preset else {})} or None,
              "observer_options": _options(args.observer_option, "--observer-option") or None}
+    duration = args.duration if args.duration is not None else BASE_RUN.duration
     return Sweep.build(args.controllers, args.axis or (), args.param or (), samples=args.samples, vary=args.vary,
-                       spread=args.spread, **facts)
+                       spread=args.spread, band=tuple(_band(args.band).tolist()),
+                       hold=_hold(args.hold, duration, STEADY_WINDOW), **facts)
 
 
 def _sweep(args: argparse.Namespace) -> int:
     sweep = sweep_of(args)
     summary = sweep.run(args.out, jobs=args.jobs, scheduler=args.scheduler, progress=not args.quiet)
+    default = np.allclose(sweep.band, SETTLING_BAND) and sweep.window == STEADY_WINDOW
+    within = "" if default else f" within {band_text(sweep.band)} over the last {sweep.window:g} s"
     for name, entry in summary["controllers"].items():
         area = f", area {entry['area_stabilised']:.4g} {entry['area_units']}" if "area_stabilised" in entry else ""
-        print(f"{name}: {entry['stabilised']}/{entry['runs']} stabilised ({entry['fraction_stabilised']:.1%}), "
-              f"{entry['fell']} fell, {entry['off_rails']} off the rails{area}")
+        also = "" if default else (f" ({entry['stabilised_1cm_1s']}/{entry['runs']} within 1 cm / 0.01 rad over "
+                                   f"the last 1 s, {entry['fraction_stabilised_1cm_1s']:.1%})")
+        print(f"{name}: {entry['stabilised']}/{entry['runs']} stabilised{within} ({entry['fraction_stabilised']:.1%})"
+              f"{also}, {entry['fell']} fell, {entry['off_rails']} off the rails{area}")
     print(f"  wrote {args.out}/results.csv, timings.csv, summary.json, roa.png")
     return 0
 
 
 #: Controller arguments with a flag of their own (or none: a Params object cannot be typed).
-_OWN_FLAGS = ("params", "observer", "observer_options")
+_OWN_FLAGS = ("params", "observer", "observer_options", "preset")
 
 
 def _resolved_defaults(name: str, options: dict) -> dict:
@@ -347,6 +371,12 @@ def _controllers(args: argparse.Namespace) -> int:
                 text = ("required" if default is inspect.Parameter.empty else
                         _value(resolved.get(option)) if default is None else repr(default))
                 print(f"    --option {option}=…  (default {text})")
+        for preset, values in controllers.PRESETS.get(name, {}).items():
+            shown = [f"{k}={_value(v) if not isinstance(v, str) else v}" for k, v in values.items()]
+            scales = getattr(presets, "DESIGN_SCALES", {}).get((name, preset), {})
+            if scales:
+                shown.append("design model " + ", ".join(f"{k} x{v:g}" for k, v in scales.items()))
+            print(f"    --preset {preset}  ({', '.join(shown) or 'the defaults'})")
     print("observers (--observer NAME, --observer-option KEY=VALUE; a covariance c means c*I):")
     for name in observers.OBSERVERS:
         options = observers.describe_observer(name)
@@ -403,12 +433,19 @@ def build_parser() -> argparse.ArgumentParser:
     _add_estimate_options(sw)
     sw.add_argument("--seed", type=int, default=BASE_RUN.seed,
                     help="noise seed (and Monte-Carlo seed) (default %(default)s)")
+    sw.add_argument("--band", metavar="B", help="success: every output within this band over the last --hold s: one "
+                                                "number for all four outputs (m and rad), or 4 comma-separated "
+                                                "(default 0.01; results.csv also gives the 1 cm / 1 s verdict)")
+    sw.add_argument("--hold", type=float, metavar="S",
+                    help=f"success: the band holds over the last S seconds (default {STEADY_WINDOW:g})")
     sw.add_argument("--jobs", type=int, default=1, help="local worker processes (default 1)")
     sw.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler, e.g. tcp://host:8786, instead of --jobs")
     sw.add_argument("--out", required=True, help="results folder (reused: only missing runs are computed)")
     sw.add_argument("--quiet", action="store_true", help="no progress bar")
     sw.set_defaults(run=_sweep)
-    ctl = sub.add_parser("controllers", help="list the registered controllers with their options and defaults")
+    _add_robustness(sub)
+    ctl = sub.add_parser("controllers", help="list the registered controllers with their options, defaults and "
+                                             "presets")
     ctl.set_defaults(run=_controllers)
     scen = sub.add_parser("scenarios", help="list the named scenarios")
     scen.add_argument("--run", dest="run_all", action="store_true", help="run every scenario and print a table")
@@ -416,10 +453,64 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _add_robustness(sub: Any) -> None:
+    """The ``robustness`` subcommand (`pdip_mj.robustness`)."""
+    defaults: dict[str, Any] = {f.name: f.default for f in dataclasses.fields(robustness.Report)}
+    rob = sub.add_parser("robustness", help="the robustness report: one parameter at a time, a joint Monte-Carlo, "
+                                            "the mass-scale limits, per controller and observer",
+                         description=robustness.__doc__.split("\n\n")[0] + " Writes report.md and report.json "
+                         "into --out (one sweep folder per study and configuration: rerunning resumes).")
+    rob.add_argument("--out", required=True, help="report folder (reused: only missing runs are computed)")
+    rob.add_argument("--configs", default=",".join(robustness.DEFAULT_CONFIGS),
+                     help="CONTROLLER[:PRESET][+OBSERVER], comma-separated (default %(default)s)")
+    rob.add_argument("--seeds", type=int, default=defaults["seeds"],
+                     help="noise seeds per case, one at a time and mass scale (default %(default)s)")
+    rob.add_argument("--samples", type=int, default=defaults["samples"],
+                     help="joint Monte-Carlo plants; 0: none (default %(default)s)")
+    rob.add_argument("--params", default=",".join(robustness.DEFAULT_PARAMS),
+                     help="the one-at-a-time parameters (default %(default)s; also d, lo)")
+    rob.add_argument("--steps", type=int, default=defaults["steps"],
+                     help="values per parameter, over x0.5 .. x1.5 or the dry friction's range (default %(default)s)")
+    rob.add_argument("--spread", type=float, default=defaults["spread"],
+                     help="joint Monte-Carlo: relative spread of M1, M2, m1, m2, ks (default %(default)s)")
+    rob.add_argument("--duration", type=float, default=defaults["duration"],
+                     help="seconds per run (default %(default)s)")
+    rob.add_argument("--noise-snr-db", "--noise-snr", dest="noise_snr_db", type=float,
+                     default=defaults["noise_snr_db"],
+                     help="measurement noise SNR, dB (default %(default)s)")
+    rob.add_argument("--seed", type=int, default=defaults["seed"],
+                     help="first noise seed (and Monte-Carlo seed) (default %(default)s)")
+    rob.add_argument("--band", default=str(defaults["band"]), metavar="B",
+                     help="the report's band: one number (m and rad) or 4 comma-separated (default %(default)s); "
+                          "the 1 cm / 1 s verdict is always reported too")
+    rob.add_argument("--hold", type=float, default=defaults["hold"], metavar="S",
+                     help="the band holds over the last S seconds (default %(default)s)")
+    rob.add_argument("--mass-step", type=float, default=defaults["mass_step"],
+                     help="grid step of the mass-scale search (default %(default)s)")
+    low, high = defaults["mass_range"]
+    rob.add_argument("--mass-range", default=f"{low:g}:{high:g}", metavar="LOW:HIGH",
+                     help="the mass-scale search stays within (default %(default)s)")
+    rob.add_argument("--jobs", type=int, default=1, help="local worker processes (default 1)")
+    rob.add_argument("--quiet", action="store_true", help="no progress bar")
+    rob.set_defaults(run=_robustness)
+
+
+def _robustness(args: argparse.Namespace) -> int:
+    report = robustness.report_of(args)
+    result = report.run(args.out, jobs=args.jobs, progress=not args.quiet)
+    print(robustness.summary_table(result), end="")
+    print(f"  wrote {args.out}/report.md and report.json")
+    return 0
+
+
 def _add_estimate_options(parser: argparse.ArgumentParser) -> None:
     """The flags of the controller, its observer and the sensor noise, shared by `simulate`, `compare` and
     `sweep` (each controller of a command takes the same options)."""
-    parser.add_argument("--observer", choices=list(OBSERVERS), help="state estimate (default: full state)")
+    parser.add_argument("--observer", choices=list(OBSERVERS), help="state estimate (default: full state, or the "
+                                                                     "preset's)")
+    parser.add_argument("--preset", metavar="NAME",
+                        help="a named configuration of each controller, e.g. paper or robust (see `pdip-mj "
+                             "controllers`); --option and --observer override its values")
     noise = parser.add_mutually_exclusive_group()
     noise.add_argument("--noise-snr-db", "--noise-snr", dest="noise_snr_db", type=float,
                        help="measurement noise SNR in dB (e.g. 35)")
@@ -444,6 +535,8 @@ def _add_run_options(sim: argparse.ArgumentParser) -> None:
                                                f"{Run().seed}); with a given start and no noise it changes nothing")
     sim.add_argument("--band", metavar="B", help="report settling within this band instead: one number for all four "
                                                  "outputs (m and rad), or 4 comma-separated (default 0.01)")
+    sim.add_argument("--hold", type=float, metavar="S",
+                     help=f"settled: inside the band for at least the last S seconds (default {SETTLING_HOLD:g})")
     sim.add_argument("--overwrite", action="store_true",
                      help="replace the outputs of other runs in --out whole (default: refuse)")
     sim.add_argument("--out", help="output folder, holding one run's or one comparison's outputs (default "

@@ -104,11 +104,12 @@ def simulate(controller: Run | Policy | Callable, initial_state: ArrayLike | Non
 
 def _options(policy: Policy) -> dict | None:
     """The options a controller made by `pdip_mj.controllers.make` was built with, as in effect (its
-    ``settings``, less its name and observer); None for an object that cannot be rebuilt by name."""
+    ``settings``, less its name, its preset (whose values are among them) and observer); None for an object
+    that cannot be rebuilt by name."""
     settings = getattr(policy, "settings", None)
     if not isinstance(settings, Mapping):
         return None
-    options = {k: v for k, v in settings.items() if k not in ("name", "observer", "observer_options")}
+    options = {k: v for k, v in settings.items() if k not in ("name", "preset", "observer", "observer_options")}
     if "Ts" in options and getattr(policy, "Ts", None) is not None:
         options["Ts"] = policy.Ts  # type: ignore[attr-defined]  # optional in the Policy protocol: checked above
     return options

@@ -11,11 +11,21 @@ hanging for the swing-up).  A parameter axis does the same for `Params` fields (
 
 **Monte-Carlo** (``samples=N``): sample i draws each of ``vary`` (default the masses and k_s) as
 nominal × (1 + U(−spread, spread)), independently, and the noise seed ``seed + i``, from
-``numpy.random.default_rng([seed, i])``; so sample i is the same whatever else the sweep holds.
+``numpy.random.default_rng([seed, i])``; so sample i is the same whatever else the sweep holds.  With
+``vary`` empty (``vary=()``, ``--vary ""``) the samples are noise seeds only: every sample runs the same
+plant with the noise seed ``seed + i``.
 
-**Success** (`SUCCESS_DOC`, `pdip_mj.Trajectory.stabilised`): the run lasts its whole duration, the pendulums
-never fall, no cart passes the rail end, and every output stays within the settling band over the last
-`pdip_mj.trajectory.STEADY_WINDOW`.
+**Success** (`pdip_mj.Trajectory.stabilised`, `pdip_mj.trajectory.success_doc`): the run lasts its whole
+duration, the pendulums never fall, no cart passes the rail end, and every output stays within the sweep's
+``band`` (m and rad: one number for all four outputs, or 4) over its last ``hold`` s; by default 1 cm /
+0.01 rad over the last 1 s (`SUCCESS_DOC`: `pdip_mj.trajectory.SETTLING_BAND`, `STEADY_WINDOW`).  Under
+measurement noise that band is noise-limited (ERRATA 14): ``band=0.02, hold=2.0`` is the band of Figs 8–9.
+Every row also records the default verdict (``success_1cm_1s``) from the same run, so one sweep gives both.
+
+**Presets.** A base run whose options name a ``preset`` (``options={"preset": "robust"}``, ``--preset``)
+gives every controller of the sweep that preset (`pdip_mj.controllers.PRESETS`; one a controller lacks is an
+`InputError` before anything runs); sweep.json records the presets' options, so a folder made with other
+contents of a preset is not silently resumed.
 
 **Results in the sweep's folder:**
 
@@ -24,13 +34,15 @@ never fall, no cart passes the rail end, and every output stays within the settl
   nothing finished and a rerun computes only what is missing;
 * ``results.csv``: one row per run, sorted by its inputs, the same bytes whatever the worker count,
   backend or completion order; ``timings.csv``: wall and solve times, which vary from run to run;
-* ``summary.json``: per controller, the fraction stabilised and, on a grid, the area stabilised;
+* ``summary.json``: per controller, the fraction stabilised (the sweep's band and hold, and 1 cm / 1 s) and,
+  on a grid, the area stabilised;
 * ``roa.png``: every run in one cell (`pdip_mj.plots.plot_roa`), one block of panels per controller.
 
 **Parallel.** ``jobs=N`` runs N local worker processes (spawned, each dying with the sweep's process);
 ``scheduler="tcp://…"`` sends the runs to a Dask cluster instead (``pip install pdip-mj[cluster]``).  Each
 worker builds each controller once and resets it per run (bit-for-bit a fresh one), reuses its physics, and
-uses one BLAS thread.
+uses one BLAS thread.  `run_sweeps` runs several sweeps, each into its own folder, through one pool of
+workers (the robustness report's studies, `pdip_mj.robustness`).
 """
 
 from __future__ import annotations
@@ -49,13 +61,14 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from threadpoolctl import threadpool_limits
 
 from pdip_mj import controllers, plots
+from pdip_mj.controllers.presets import PRESETS, preset_options
 from pdip_mj.errors import InputError, integer, real
 from pdip_mj.files import writable_dir
 from pdip_mj.params import STATES, Params
@@ -63,21 +76,24 @@ from pdip_mj.progress import progress_bar
 from pdip_mj.run import Run
 from pdip_mj.runner import simulate
 from pdip_mj.task import task_class
-from pdip_mj.trajectory import SUCCESS_DOC
+from pdip_mj.trajectory import SETTLING_BAND, STEADY_WINDOW, SUCCESS_DOC, as_band, success_doc
 
-if TYPE_CHECKING:  # for the annotations only: dask is optional (pdip-mj[cluster])
+if TYPE_CHECKING:  # for the annotations only: dask is optional (pdip-mj[cluster]), tqdm loaded with a bar
     from dask.distributed import Client
+    from tqdm import tqdm
 
-__all__ = ["Axis", "BASE_RUN", "DEFAULT_VARY", "OUTCOMES", "PARAMETERS", "SUCCESS_DOC", "Sweep", "run_one"]
+__all__ = ["Axis", "BASE_RUN", "DEFAULT_VARY", "OUTCOMES", "PARAMETERS", "SUCCESS_DOC", "Sweep", "check_preset",
+           "run_one", "run_sweeps"]
 
 #: Fields of `Params` a parameter axis or a Monte-Carlo draw may set (J1, J2 follow m and l).
 PARAMETERS = tuple(f.name for f in dataclasses.fields(Params) if f.name not in ("J1", "J2"))
 #: What a Monte-Carlo study varies unless told otherwise.
 DEFAULT_VARY = ("M1", "M2", "m1", "m2", "ks")
-#: Outcome columns of results.csv, after the inputs.
-OUTCOMES = ("success", "settling_time_s", "fell", "fell_at_s", "off_rails_at_s", "fallbacks", "max_abs_u_N",
-            "max_abs_x_m")
-FORMAT_VERSION = 3
+#: Outcome columns of results.csv, after the inputs: ``success`` is the sweep's verdict (its band and hold),
+#: ``success_1cm_1s`` the default one (`SUCCESS_DOC`) of the same run; ``settling_time_s`` is for the sweep's band.
+OUTCOMES = ("success", "success_1cm_1s", "settling_time_s", "fell", "fell_at_s", "off_rails_at_s", "fallbacks",
+            "max_abs_u_N", "max_abs_x_m")
+FORMAT_VERSION = 4
 
 
 @dataclasses.dataclass(frozen=True)
@@ -138,9 +154,12 @@ BASE_RUN = Run(duration=8.0, stop_on_fall=True)
 class Sweep:
     """A sweep: controllers × the grid of ``axes`` (states) × ``params`` (plant) × ``samples``; see the module.
 
-    base: the facts every row shares (duration, start, plant, observer, noise, seed, task); each row is this
-    `Run` with its controller, the states and parameters its axes set, and, for sample i, the draws and the
-    seed ``base.seed + i``.  Every field is checked here; `build` takes the text forms the CLI gives.
+    base: the facts every row shares (duration, start, plant, observer, noise, seed, task; a ``preset`` in its
+    options); each row is this `Run` with its controller, the states and parameters its axes set, and, for
+    sample i, the draws and the seed ``base.seed + i``.  band: the settling band of ``success`` (m and rad, one
+    number or 4; default 1 cm / 0.01 rad); hold: over the last how many seconds it must hold (default 1 s, or
+    the whole run if shorter; a longer one given is refused).
+    Every field is checked here; `build` takes the text forms the CLI gives.
     """
 
     controllers: tuple[str, ...]
@@ -150,6 +169,8 @@ class Sweep:
     vary: tuple[str, ...] = DEFAULT_VARY
     spread: float = 0.2
     base: Run = BASE_RUN
+    band: float | tuple[float, ...] = tuple(SETTLING_BAND.tolist())
+    hold: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("controllers", "axes", "params", "vary"):
@@ -171,6 +192,18 @@ class Sweep:
         object.__setattr__(self, "spread", real("spread", self.spread, low=0.0, high=0.9))
         if not isinstance(self.base, Run):
             raise InputError(f"base must be a pdip_mj.Run, got {type(self.base).__name__}")
+        check_preset(self.controllers, self.base.options)
+        try:
+            band = as_band(self.band)
+        except (TypeError, ValueError):
+            raise InputError(f"band must be 1 or 4 positive numbers (m, rad), got {self.band!r}") from None
+        object.__setattr__(self, "band", tuple(band.tolist()))
+        if self.hold is None:  # the default window, or the whole run if that is shorter
+            object.__setattr__(self, "hold", min(STEADY_WINDOW, self.base.duration))
+        hold = real("hold", self.hold, low=0.0, unit="s")
+        if hold > self.base.duration:
+            raise InputError(f"hold {hold:g} s is longer than the runs' duration {self.base.duration:g} s")
+        object.__setattr__(self, "hold", hold)
         if not self.axes and not self.params and not self.samples:
             raise InputError("a sweep needs an --axis, a --param or --samples")
         self.runs()  # every row's Run checked (starts on the rails, plants buildable) before anything runs
@@ -189,20 +222,39 @@ class Sweep:
         axes = tuple(a if isinstance(a, Axis) else Axis.parse(a, STATES, "state") for a in axes)
         params = tuple(a if isinstance(a, Axis) else Axis.parse(a, PARAMETERS, "parameter") for a in params)
         own = {f.name for f in dataclasses.fields(cls)} - {"controllers", "axes", "params", "base"}
-        kwargs = {k: v for k, v in fields.items() if k in own}
+        kwargs = {k: v for k, v in fields.items() if k in own and v is not None}
         if isinstance(kwargs.get("vary"), str):
-            kwargs["vary"] = tuple(kwargs["vary"].split(","))
+            kwargs["vary"] = tuple(v.strip() for v in kwargs["vary"].split(",") if v.strip())
         facts = {k: v for k, v in fields.items() if k not in own and v is not None}
         if not names:
             raise InputError("a sweep needs at least one controller")
+        check_preset(names, facts.get("options"))  # before any Run is made: the clearer message
         return cls(names, axes, params, base=BASE_RUN.replace(controller=names[0], **facts), **kwargs)
 
+    @property
+    def window(self) -> float:
+        """``hold`` as resolved at construction, s."""
+        assert self.hold is not None
+        return self.hold
+
+    @property
+    def bounds(self) -> tuple[float, ...]:
+        """The band as the 4 bounds of [x1, θ1, x2, θ2] (m, rad)."""
+        return tuple(as_band(self.band).tolist())
+
     def spec(self) -> dict:
-        """What the sweep is, as saved in sweep.json (and compared when a folder is reused)."""
-        return {"format": FORMAT_VERSION, "controllers": list(self.controllers),
+        """What the sweep is, as saved in sweep.json (and compared when a folder is reused): its rows, its band
+        and hold, and the options of the preset each controller runs with (so that a folder is not resumed
+        once a preset changed)."""
+        preset = (self.base.options or {}).get("preset")
+        presets = ({name: preset_options(name, preset) for name in self.controllers} if preset is not None else {})
+        spec = {"format": FORMAT_VERSION, "controllers": list(self.controllers),
                 "axes": [a.text() for a in self.axes], "params": [a.text() for a in self.params],
                 "samples": self.samples, "vary": list(self.vary) if self.samples else [],
-                "spread": self.spread if self.samples else None, "base": self.base.to_dict(), "success": SUCCESS_DOC}
+                "spread": self.spread if self.samples else None, "base": self.base.to_dict(),
+                "presets": presets, "band": list(self.bounds), "hold": self.window,
+                "success": success_doc(self.band, self.window), "success_1cm_1s": SUCCESS_DOC}
+        return dict(json.loads(json.dumps(spec, default=_jsonable)))  # as sweep.json reads back
 
     def columns(self) -> list:
         """Input columns of results.csv: every state or parameter an axis sets, then controller and seed."""
@@ -238,39 +290,31 @@ class Sweep:
                                params=base.params.replace(**plant), seed=seed)
             values = {**state, **plant, "sample": sample, "controller": controller, "seed": seed}
             inputs = [values[c] for c in self.columns()]
-            out.append({"run": run, "inputs": inputs, "key": json.dumps(inputs)})
+            out.append({"run": run, "inputs": inputs, "key": json.dumps(inputs), "band": list(self.bounds),
+                        "hold": self.window})
         return out
 
     def run(self, out_dir: str | os.PathLike[str], jobs: int = 1, scheduler: str | None = None,
-            progress: bool = True) -> dict:
-        """Run what is missing in ``out_dir``, then write results.csv, timings.csv, summary.json, roa.png.
+            progress: bool = True, plot: bool = True) -> dict:
+        """Run what is missing in ``out_dir``, then write results.csv, timings.csv, summary.json and (``plot``)
+        roa.png.
 
         Returns the summary.  Rows reach runs.jsonl as runs finish (see the module docstring).
         """
-        jobs = integer("jobs", jobs, low=1)
-        out = pathlib.Path(out_dir)
-        spec = self.spec()
-        _check_folder(out, spec)
-        client = _dask_client(scheduler) if scheduler else None  # unreachable: refused before anything is written
-        out = writable_dir(out)
-        (out / "sweep.json").write_text(json.dumps(spec, indent=2) + "\n")
-        log_path = out / "runs.jsonl"
-        done = _read_log(log_path)
-        rows = self.runs()
-        todo = [r for r in rows if r["key"] not in done]
-        try:
-            with log_path.open("a") as log:
-                if log_path.stat().st_size and not log_path.read_bytes().endswith(b"\n"):
-                    log.write("\n")  # a line cut short by a kill: the next row starts on its own line
-                for row in _execute(todo, jobs, client, progress, len(rows) - len(todo)):
-                    log.write(json.dumps(row) + "\n")
-                    log.flush()
-        finally:
-            if client is not None:
-                client.close()
-        return self._write_results(out, _read_log(log_path))
+        return run_sweeps([(self, out_dir)], jobs, scheduler, progress, plot)[0]
 
-    def _write_results(self, out: pathlib.Path, done: dict) -> dict:
+    def results(self, out_dir: str | os.PathLike[str]) -> list[dict]:
+        """The finished rows of runs.jsonl in ``out_dir`` (what `run_one` returns), in the order of `runs`;
+        an `InputError` if the folder holds another sweep or misses some."""
+        out = pathlib.Path(out_dir)
+        _check_folder(out, self.spec())
+        done = _read_log(out / "runs.jsonl")
+        missing = [r["key"] for r in self.runs() if r["key"] not in done]
+        if missing:
+            raise InputError(f"{str(out)!r} misses {len(missing)} of the sweep's runs; run it to complete them")
+        return [done[r["key"]] for r in self.runs()]
+
+    def _write_results(self, out: pathlib.Path, done: dict, plot: bool = True) -> dict:
         ordered = [done[r["key"]] for r in self.runs()]
         columns = self.columns()
         lines = [",".join(columns + list(OUTCOMES))]
@@ -283,15 +327,17 @@ class Sweep:
         (out / "timings.csv").write_text("\n".join(timings) + "\n")
         summary = self._summary(ordered)
         (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-        plots.plot_roa(self, ordered, out / "roa.png")  # every sweep: maps, strips, small multiples or one cell each
+        if plot:
+            plots.plot_roa(self, ordered, out / "roa.png")  # maps, strips, small multiples or one cell each
         return summary
 
     def _summary(self, ordered: list) -> dict:
         per = {}
         for name in self.controllers:
             mine = [r for r in ordered if r["controller"] == name]
-            fraction = sum(r["success"] for r in mine) / len(mine)
-            entry = {"runs": len(mine), "stabilised": sum(r["success"] for r in mine), "fraction_stabilised": fraction,
+            held, held_default = sum(r["success"] for r in mine), sum(r["success_1cm_1s"] for r in mine)
+            entry = {"runs": len(mine), "stabilised": held, "fraction_stabilised": held / len(mine),
+                     "stabilised_1cm_1s": held_default, "fraction_stabilised_1cm_1s": held_default / len(mine),
                      "fell": sum(r["fell"] for r in mine),
                      "off_rails": sum(r.get("off_rails_at_s") is not None for r in mine)}
             if len(self.axes) == 2 and not self.params and not self.samples:
@@ -300,7 +346,86 @@ class Sweep:
                 entry["area_stabilised"] = abs(cell) * entry["stabilised"]
                 entry["area_units"] = f"({a.label}) x ({b.label})"
             per[name] = entry
-        return {"sweep": self.spec(), "controllers": per, "success": SUCCESS_DOC}
+        return {"sweep": self.spec(), "controllers": per, "band": list(self.bounds), "hold_s": self.window,
+                "success": success_doc(self.band, self.window), "success_1cm_1s": SUCCESS_DOC}
+
+
+def check_preset(names: Iterable[str], options: dict | None) -> None:
+    """An `InputError` unless every controller of ``names`` has the preset ``options`` names (if any)."""
+    preset = (options or {}).get("preset")
+    if preset is None:
+        return
+    for name in names:
+        if name not in PRESETS:
+            raise InputError(f"controller {name!r} has no presets (--preset {preset}); controllers with presets: "
+                             f"{', '.join(PRESETS)}")
+        preset_options(name, preset)  # InputError listing the controller's presets
+
+
+def run_sweeps(studies: Sequence[tuple[Sweep, str | os.PathLike[str]]], jobs: int = 1, scheduler: str | None = None,
+               progress: bool = True, plot: bool = True, bar: tqdm | None = None) -> list[dict]:
+    """Run what is missing of several sweeps, each into its own folder, through one pool of workers; then
+    write each folder's results (as `Sweep.run`).  Returns their summaries, in order.
+
+    Every folder is checked before anything is written.  bar: a progress bar to use instead of one of its own
+    (these sweeps' runs are added to its total, those already done counted at once; it is left open).
+    """
+    jobs = integer("jobs", jobs, low=1)
+    outs = [pathlib.Path(out) for _, out in studies]
+    if len({o.resolve() for o in outs}) != len(outs):
+        raise InputError("two sweeps given the same folder")
+    specs = [sweep.spec() for sweep, _ in studies]
+    for out, spec in zip(outs, specs):
+        _check_folder(out, spec)
+    client = _dask_client(scheduler) if scheduler else None  # unreachable: refused before anything is written
+    todo: list[tuple[int, dict]] = []
+    logs, total = [], 0
+    for i, ((sweep, _), out, spec) in enumerate(zip(studies, outs, specs)):
+        out = writable_dir(out)
+        (out / "sweep.json").write_text(json.dumps(spec, indent=2) + "\n")
+        log_path = out / "runs.jsonl"
+        logs.append(log_path)
+        done = _read_log(log_path)
+        rows = sweep.runs()
+        total += len(rows)
+        todo += [(i, r) for r in rows if r["key"] not in done]
+    handles: dict[int, Any] = {}
+    own = bar is None
+    if bar is None:
+        bar = progress_bar(total, progress, "sweep", "run")
+    else:  # the caller's bar: these runs join its total
+        bar.total = (bar.total or 0) + total
+        bar.refresh()
+    bar.update(total - len(todo))
+    try:
+        for i, row in _execute([r for _, r in todo], [i for i, _ in todo], jobs, client, bar):
+            log = handles.get(i)
+            if log is None:
+                log = handles[i] = logs[i].open("a")
+                if logs[i].stat().st_size and not logs[i].read_bytes().endswith(b"\n"):
+                    log.write("\n")  # a line cut short by a kill: the next row starts on its own line
+            log.write(json.dumps(row) + "\n")
+            log.flush()
+    finally:
+        for log in handles.values():
+            log.close()
+        if client is not None:
+            client.close()
+        if own:
+            bar.close()
+    return [sweep._write_results(out, _read_log(log), plot) for (sweep, _), out, log in zip(studies, outs, logs)]
+
+
+def _jsonable(value: Any) -> Any:
+    """For json.dumps: arrays and numpy numbers as plain lists and numbers, a dataclass (`Params`, a design
+    model) as its fields, anything else as its text."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return dataclasses.asdict(value)
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    return str(value)
 
 
 def _text(value: Any) -> str:
@@ -350,34 +475,35 @@ def _dask_client(address: str) -> Client:
         raise InputError(f"cannot reach the Dask scheduler {address!r}: {error}") from None
 
 
-def _execute(todo: list, jobs: int, client: Client | None, progress: bool, already: int) -> Iterator[dict]:
-    """Yield each run's row as it finishes: in this process, in local worker processes, or on a Dask cluster."""
-    bar = progress_bar(len(todo) + already, progress, "sweep", "run")
-    bar.update(already)
-    try:
-        if client is not None:
-            from dask.distributed import as_completed  # optional: pdip-mj[cluster]
+def _execute(todo: list, tags: list, jobs: int, client: Client | None, bar: tqdm) -> Iterator[tuple[Any, dict]]:
+    """Yield (tag, row) for each run of ``todo`` (tagged ``tags``) as it finishes: in this process, in local
+    worker processes, or on a Dask cluster; ``bar`` advances by one a run."""
+    if not todo:
+        return
+    if client is not None:
+        from dask.distributed import as_completed  # optional: pdip-mj[cluster]
 
-            results = (f.result() for f in as_completed(client.map(run_one, todo, pure=False)))
-        elif jobs == 1:
-            results = (run_one(r) for r in todo)
-        else:
-            context = multiprocessing.get_context("spawn")  # a fresh interpreter: no state forked from the caller's
-            with concurrent.futures.ProcessPoolExecutor(jobs, mp_context=context, initializer=_start_worker,
-                                                        initargs=(os.getpid(),)) as pool:
-                futures = [pool.submit(run_one, r) for r in todo]
-                try:
-                    for future in concurrent.futures.as_completed(futures):
-                        bar.update(1)
-                        yield future.result()
-                finally:
-                    pool.shutdown(wait=True, cancel_futures=True)
-                return
-        for row in results:
+        futures = client.map(run_one, todo, pure=False)
+        where = {f.key: tag for f, tag in zip(futures, tags)}
+        for future in as_completed(futures):
             bar.update(1)
-            yield row
-    finally:
-        bar.close()
+            yield where[future.key], future.result()
+    elif jobs == 1:
+        for row, tag in zip(todo, tags):
+            result = run_one(row)
+            bar.update(1)
+            yield tag, result
+    else:
+        context = multiprocessing.get_context("spawn")  # a fresh interpreter: no state forked from the caller's
+        with concurrent.futures.ProcessPoolExecutor(jobs, mp_context=context, initializer=_start_worker,
+                                                    initargs=(os.getpid(),)) as pool:
+            submitted = {pool.submit(run_one, r): tag for r, tag in zip(todo, tags)}
+            try:
+                for future in concurrent.futures.as_completed(submitted):
+                    bar.update(1)
+                    yield submitted[future], future.result()
+            finally:
+                pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _start_worker(parent: int) -> None:
@@ -407,11 +533,13 @@ def run_one(row: dict) -> dict:
         start = time.perf_counter()
         tr = simulate(run, policy=built[key])
         wall = time.perf_counter() - start
-    summary = tr.summary()
+    band, hold = row.get("band", SETTLING_BAND), row.get("hold", STEADY_WINDOW)
+    summary = tr.summary(band, hold)
     fell = summary["fell"] or tr.diverged
     complete = abs(tr.t[-1] - run.duration) < 1e-9
     return {"key": row["key"], "inputs": row["inputs"], "controller": run.controller,
-            "success": summary["stabilised"], "settling_time_s": summary["settling_time_s"] if complete and not fell
+            "success": summary["stabilised"], "success_1cm_1s": tr.stabilised(),
+            "settling_time_s": summary["settling_time_s"] if complete and not fell
             else None, "fell": fell, "fell_at_s": summary["fell_at_s"], "off_rails_at_s": summary["off_rails_at_s"],
             "fallbacks": summary["fallback_count"],
             "max_abs_u_N": summary["max_abs_u_N"], "max_abs_x_m": summary["max_abs_x_m"], "wall_s": wall,

@@ -11,11 +11,13 @@ import pathlib
 import numpy as np
 from numpy.typing import ArrayLike
 
+from pdip_mj.errors import InputError, real
 from pdip_mj.params import CART_OUTPUTS, OUTPUTS, POLE_OUTPUTS, STATES, Params
 from pdip_mj.run import Run
 from pdip_mj.task import CATCH_ANGLE, CATCH_HOLD, FALL_ANGLE, task_class
 
-__all__ = ["FALL_ANGLE", "SETTLING_BAND", "SETTLING_HOLD", "STEADY_WINDOW", "SUCCESS_DOC", "SUMMARY_DOC", "Trajectory"]
+__all__ = ["FALL_ANGLE", "SETTLING_BAND", "SETTLING_HOLD", "STEADY_WINDOW", "SUCCESS_DOC", "SUMMARY_DOC", "Trajectory",
+           "as_band", "band_text", "success_doc"]
 
 #: Settling band: every output within 1 cm (carts) and 0.01 rad (pendulums) of zero.
 SETTLING_BAND = np.array([0.01, 0.01, 0.01, 0.01])
@@ -25,10 +27,36 @@ STEADY_WINDOW = 1.0
 #: whose last sample alone is inside has not settled).
 SETTLING_HOLD = 1.0
 
-_BAND = f"{SETTLING_BAND[CART_OUTPUTS[0]]:g} m / {SETTLING_BAND[POLE_OUTPUTS[0]]:g} rad"
-#: What `Trajectory.stabilised` means: the success of a sweep's run.
-SUCCESS_DOC = (f"ran its whole duration, never fell (|theta_j| < {FALL_ANGLE:.4f} rad), no cart past the rail end "
-               f"(|x_j| <= x_max), and every output within {_BAND} over the last {STEADY_WINDOW:g} s")
+
+
+def as_band(band: ArrayLike) -> np.ndarray:
+    """A settling band as the four bounds of [x1, θ1, x2, θ2] (m, rad): one number is all four."""
+    out = np.broadcast_to(np.asarray(band, dtype=float), SETTLING_BAND.shape).copy()
+    if not np.all(np.isfinite(out) & (out > 0)):
+        raise InputError(f"a settling band is 1 or 4 positive numbers (m, rad), got {np.asarray(band).tolist()}")
+    return out
+
+
+def band_text(band: ArrayLike = SETTLING_BAND) -> str:
+    """``0.01 m / 0.01 rad`` (each output's bound when they differ: ``x1 0.01 m, theta1 0.02 rad, ...``)."""
+    b = as_band(band)
+    carts, poles = b[list(CART_OUTPUTS)], b[list(POLE_OUTPUTS)]
+    if np.all(carts == carts[0]) and np.all(poles == poles[0]):
+        return f"{carts[0]:g} m / {poles[0]:g} rad"
+    return ", ".join(f"{name} {v:g} {'m' if i in CART_OUTPUTS else 'rad'}" for i, (name, v) in
+                     enumerate(zip(OUTPUTS, b)))
+
+
+def success_doc(band: ArrayLike = SETTLING_BAND, hold: float = STEADY_WINDOW) -> str:
+    """What `Trajectory.stabilised` means for ``band`` (m, rad) held over the last ``hold`` s."""
+    return (f"ran its whole duration, never fell (|theta_j| < {FALL_ANGLE:.4f} rad), no cart past the rail end "
+            f"(|x_j| <= x_max), and every output within {band_text(band)} over the last {hold:g} s")
+
+
+_BAND = band_text(SETTLING_BAND)
+#: What `Trajectory.stabilised` means with its defaults (1 cm / 0.01 rad over the last 1 s): the success of a
+#: sweep's run unless the sweep gives another band or hold (`success_doc`).
+SUCCESS_DOC = success_doc()
 
 SUMMARY_DOC = {
     "settling_time_s": "earliest t after which every output stays within settling_band (m, rad) of the goal until "
@@ -144,15 +172,15 @@ class Trajectory:
                 return round(float(self.t[k]), 9)
         return round(float(self.t[-1]), 9) if rule.at_end() else None
 
-    def settling_time(self, band: ArrayLike = SETTLING_BAND) -> float | None:
+    def settling_time(self, band: ArrayLike = SETTLING_BAND, hold: float = SETTLING_HOLD) -> float | None:
         """Earliest t after which every output stays within ±band of the goal until the end, for at least
-        `SETTLING_HOLD` (None: never, held too short, or diverged)."""
-        outside = np.any(np.abs(self.goal_error) > band, axis=1)
+        ``hold`` s (default `SETTLING_HOLD`) (None: never, held too short, or diverged)."""
+        outside = np.any(np.abs(self.goal_error) > as_band(band), axis=1)
         if outside[-1] or self.diverged:
             return None
         last = np.flatnonzero(outside)
         settled = round(float(self.t[last[-1] + 1]), 9) if last.size else 0.0
-        return settled if self.t[-1] - settled >= SETTLING_HOLD - 1e-9 else None
+        return settled if self.t[-1] - settled >= _hold(hold) - 1e-9 else None
 
     @property
     def off_rails_at(self) -> float | None:
@@ -160,19 +188,24 @@ class Trajectory:
         off = np.flatnonzero(np.abs(self.x[:, list(CART_OUTPUTS)]).max(axis=1) > self.params.x_max)
         return round(float(self.t[off[0]]), 9) if off.size else None
 
-    def stabilised(self) -> bool:
-        """The run held and settled: see `SUCCESS_DOC`."""
+    def stabilised(self, band: ArrayLike = SETTLING_BAND, hold: float = STEADY_WINDOW) -> bool:
+        """The run held and settled: it ran its whole duration, never fell, kept its carts on the rails, and
+        every output was within ``band`` (m, rad; one number or 4) over the last ``hold`` s
+        (`success_doc`; defaults `SUCCESS_DOC`: 1 cm / 0.01 rad over the last 1 s)."""
         complete = abs(self.t[-1] - self.run.duration) < 1e-9
         carts = np.abs(self.x[:, list(CART_OUTPUTS)]).max(axis=1)
-        inside = np.all(np.abs(self.goal_error[self.t >= self.t[-1] - STEADY_WINDOW]) <= SETTLING_BAND)
+        window = self.t >= self.t[-1] - _hold(hold) - 1e-9
+        inside = np.all(np.abs(self.goal_error[window]) <= as_band(band))
         return bool(complete and not self.diverged and self.fell_at is None
                     and not np.any(carts > self.params.x_max) and inside)
 
-    def summary(self, band: ArrayLike = SETTLING_BAND) -> dict:
+    def summary(self, band: ArrayLike = SETTLING_BAND, hold: float = SETTLING_HOLD) -> dict:
         """The numbers a reader of the paper asks for; definitions in the keys' docs (`SUMMARY_DOC`).
 
-        band: the settling band (m and rad; a number for all four outputs), default `SETTLING_BAND`."""
-        band = np.broadcast_to(np.asarray(band, dtype=float), SETTLING_BAND.shape)
+        band: the settling band (m and rad; a number for all four outputs), default `SETTLING_BAND`.  hold: how
+        long, s, the outputs must stay in it before the end, both for ``settling_time_s`` and ``stabilised``
+        (default `SETTLING_HOLD`)."""
+        band, hold = as_band(band), _hold(hold)
         p, dt = self.params, np.diff(self.t)
         y = self.y[:-1]
         steady = self.goal_error[self.t >= self.t[-1] - STEADY_WINDOW]
@@ -190,16 +223,16 @@ class Trajectory:
             "diverged_at_s": self.diverged_at_s,
             "divergence": self.divergence,
             "stopped_at_s": self.stopped_at_s,
-            "settling_time_s": self.settling_time(band),
+            "settling_time_s": self.settling_time(band, hold),
             "settling_band": band.tolist(),
-            "settling_hold_s": SETTLING_HOLD,
+            "settling_hold_s": hold,
             "max_abs_u_N": float(np.abs(self.u).max(initial=0.0)),
             "max_abs_x_m": float(carts.max()),
             "max_abs_theta_rad": float(np.abs(self.x[:, list(POLE_OUTPUTS)]).max()),
             "fell": fell_at is not None,
             "fell_at_s": fell_at,
             "off_rails_at_s": self.off_rails_at,
-            "stabilised": self.stabilised(),
+            "stabilised": self.stabilised(band, hold),
             "switches": self.switches,
             "input_violations": int(np.sum(np.abs(self.u) > p.u_max + 1e-9)),
             "cart_limit_violations": int(np.sum(np.any(carts > p.x_max, axis=1))),
@@ -213,7 +246,7 @@ class Trajectory:
             "fallback_count": len(fallbacks),
             "fallbacks": {name: fallbacks.count(name) for name in sorted(set(fallbacks))},
             "finite": bool(np.isfinite(self.x).all() and np.isfinite(self.u).all()),
-            "definitions": SUMMARY_DOC,
+            "definitions": {**SUMMARY_DOC, "stabilised": success_doc(band, hold)},
         }
 
     #: The columns of trajectory.csv.
@@ -246,12 +279,18 @@ class Trajectory:
         return (f"<Trajectory {self.label}, {self.run.task}, {len(self.u)} steps of {self.Ts:g} s, "
                 f"{outcome}>")
 
-    def save(self, out_dir: str | os.PathLike[str], stem: str = "", band: ArrayLike = SETTLING_BAND) -> dict:
-        """Write ``{stem}trajectory.csv`` and ``{stem}summary.json`` (its settling for ``band``) under
-        ``out_dir``; return their paths."""
+    def save(self, out_dir: str | os.PathLike[str], stem: str = "", band: ArrayLike = SETTLING_BAND,
+             hold: float = SETTLING_HOLD) -> dict:
+        """Write ``{stem}trajectory.csv`` and ``{stem}summary.json`` (its settling for ``band`` held ``hold`` s)
+        under ``out_dir``; return their paths."""
         out = pathlib.Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         csv_path = self.to_csv(out / f"{stem}trajectory.csv")
         json_path = out / f"{stem}summary.json"
-        json_path.write_text(json.dumps(self.summary(band), indent=2) + "\n")
+        json_path.write_text(json.dumps(self.summary(band, hold), indent=2) + "\n")
         return {"trajectory": csv_path, "summary": json_path}
+
+
+def _hold(hold: float) -> float:
+    """A hold (window) in s: a number >= 0."""
+    return real("hold", hold, low=0.0, unit="s")

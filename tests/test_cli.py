@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from pdip_mj import checks
+from pdip_mj import checks, controllers
 from pdip_mj.cli import main
 
 
@@ -75,5 +75,50 @@ def test_controller_and_observer_options_and_noise_std_reach_the_run(tmp_path):
 def test_bad_options_are_one_line(argv, message, capsys, tmp_path):
     with pytest.raises(SystemExit) as exit_info:
         main(["simulate", *argv, "--out", str(tmp_path / "o"), "--quiet"])
+    err = capsys.readouterr().err
+    assert exit_info.value.code == 2 and message in err and not (tmp_path / "o").exists()
+
+
+def test_controllers_lists_the_presets(capsys):
+    from pdip_mj.controllers import PRESETS
+
+    assert main(["controllers"]) == 0
+    out = capsys.readouterr().out
+    for name, presets in PRESETS.items():
+        block = ("\n" + out).split(f"\n{name}: ")[1].split("\n")[1:]
+        block = block[:next((i for i, line in enumerate(block) if not line.startswith(" ")), len(block))]
+        assert [line.split()[1] for line in block if line.strip().startswith("--preset")] == list(presets), name
+    assert "--preset paper  (observer=kalman)" in out
+
+
+def test_a_preset_through_the_cli(tmp_path, capsys):
+    assert main(["simulate", "--preset", "paper", "--duration", "0.5", "--quiet", "--out", str(tmp_path / "a")]) == 0
+    summary = json.loads((tmp_path / "a" / "summary.json").read_text())
+    assert summary["label"] == "OfMPC + Kalman" and summary["run"]["options"] == {"preset": "paper"}
+    assert summary["run"]["observer"] is None and summary["controller_settings"]["observer"] == "kalman"
+    assert capsys.readouterr().out.startswith("OfMPC + Kalman: ")
+    # another observer wins over the preset's; a scenario's observer gives way to the preset's
+    assert main(["simulate", "--preset", "paper", "--observer", "disturbance", "--duration", "0.5", "--quiet",
+                 "--out", str(tmp_path / "b")]) == 0
+    assert json.loads((tmp_path / "b" / "summary.json").read_text())["controller_settings"]["observer"] == "disturbance"
+    assert main(["compare", "--controllers", "ofmpc,lqr", "--scenario", "fig8-9", "--preset", "robust",
+                 "--duration", "0.5", "--quiet", "--out", str(tmp_path / "c")]) == 0
+    for stem in ("", "lqr_"):
+        s = json.loads((tmp_path / "c" / f"{stem}summary.json").read_text())
+        assert s["run"]["options"]["preset"] == "robust" and s["run"]["observer"] is None
+        assert s["controller_settings"]["observer"] == controllers.PRESETS[s["run"]["controller"]]["robust"]["observer"]
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["simulate", "--preset", "fast"], "controller 'ofmpc' has no preset 'fast'; its presets: paper, robust"),
+    (["simulate", "--controller", "swingup", "--task", "swingup", "--preset", "robust"],
+     "controller 'swingup' has no presets"),
+    (["compare", "--controllers", "ofmpc,swingup", "--preset", "paper"], "controller 'swingup' has no presets"),
+    (["sweep", "--controllers", "ofmpc,lqr", "--samples", "1", "--preset", "fast"], "has no preset 'fast'"),
+    (["simulate", "--hold", "20"], "--hold takes seconds in [0, 10]"),
+])
+def test_a_preset_a_controller_lacks_is_one_line_and_writes_nothing(argv, message, capsys, tmp_path):
+    with pytest.raises(SystemExit) as exit_info:
+        main([*argv, "--out", str(tmp_path / "o"), "--quiet"])
     err = capsys.readouterr().err
     assert exit_info.value.code == 2 and message in err and not (tmp_path / "o").exists()

@@ -252,7 +252,7 @@ def test_describe_lists_each_controllers_own_defaults():
     assert summary.startswith("Successive-linearisation")
     assert (ofmpc["N"], ofmpc["Nu"], ofmpc["tail"]) == (10, 3, None)
     assert (nmpc["N"], nmpc["Nu"], nmpc["tail"]) == (30, 8, "lqr")
-    assert set(ofmpc) - set(nmpc) == {"solver", "solver_settings"} and set(nmpc) <= set(ofmpc)
+    assert set(ofmpc) - set(nmpc) == {"solver", "solver_settings", "form", "cost"} and set(nmpc) <= set(ofmpc)
 
 
 def test_observer_options_come_from_the_signatures():

@@ -9,6 +9,7 @@ import pytest
 import pdip_mj
 from pdip_mj import InputError, Params, controllers, sweep
 from pdip_mj.cli import main
+from pdip_mj.controllers.presets import preset_options
 
 GRID = dict(controllers="ofmpc,lqr", axes=["theta1=-0.2:0.2:3", "x1,-x2=-0.03:0.03:3"], duration=6.0)
 
@@ -156,3 +157,36 @@ def test_a_killed_sweep_leaves_no_worker_behind(tmp_path):
     for orphan in alive:  # leave nothing running whatever the outcome
         orphan.kill()
     assert not alive, names
+
+
+def test_samples_without_vary_are_noise_seeds_only():
+    s = sweep.Sweep.build("lqr", samples=3, vary="", seed=5)
+    assert s.vary == () and s.columns() == ["sample", "controller", "seed"]
+    assert [(r["run"].seed, r["run"].params) for r in s.runs()] == [(5 + i, Params()) for i in range(3)]
+
+
+def test_band_and_hold_are_checked_and_recorded():
+    s = sweep.Sweep.build("lqr", samples=1, band=0.02, hold=2.0)
+    assert s.band == (0.02,) * 4 and s.spec()["band"] == [0.02] * 4 and s.spec()["hold"] == 2.0
+    assert "within 0.02 m / 0.02 rad over the last 2 s" in s.spec()["success"]
+    assert sweep.Sweep.build("lqr", samples=1, band=(0.01, 0.02, 0.01, 0.02)).spec()["band"] == [0.01, 0.02] * 2
+    with pytest.raises(InputError, match="band must be 1 or 4 positive"):
+        sweep.Sweep.build("lqr", samples=1, band=0.0)
+    with pytest.raises(InputError, match="longer than the runs' duration"):
+        sweep.Sweep.build("lqr", samples=1, hold=9.0, duration=8.0)
+
+
+def test_a_preset_reaches_every_controller_and_a_changed_one_is_not_resumed(tmp_path, monkeypatch):
+    s = sweep.Sweep.build("ofmpc,lqr", samples=1, duration=1.0, options={"preset": "robust"})
+    assert {r["run"].controller: r["run"].options["preset"] for r in s.runs()} == {"ofmpc": "robust", "lqr": "robust"}
+    resolved = {n: preset_options(n, "robust") for n in ("ofmpc", "lqr")}  # the design model's scales included
+    assert s.spec()["presets"] == json.loads(json.dumps(resolved, default=sweep._jsonable))
+    s.run(tmp_path, progress=False, plot=False)
+    assert not (tmp_path / "roa.png").exists()
+    monkeypatch.setitem(controllers.PRESETS["lqr"], "robust", {"observer": "kalman"})
+    with pytest.raises(InputError, match="different sweep"):
+        sweep.Sweep.build("ofmpc,lqr", samples=1, duration=1.0, options={"preset": "robust"}).run(tmp_path)
+    with pytest.raises(InputError, match="controller 'swingup' has no presets"):
+        sweep.Sweep.build("ofmpc,swingup", samples=1, options={"preset": "robust"})
+    with pytest.raises(InputError, match="has no preset 'fast'"):
+        sweep.Sweep.build("ofmpc", samples=1, options={"preset": "fast"})
