@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from pdip_mj.controllers.base import Controller, Diagnostics, Policy, as_policy
-from pdip_mj.controllers.presets import PRESETS, preset_options
+from pdip_mj.controllers.presets import OBSERVER_BOUND, PRESETS, preset_options
 from pdip_mj.errors import InputError
 
 __all__ = ["ENTRY_POINT_GROUP", "PRESETS", "Controller", "Diagnostics", "Policy", "as_policy", "available", "describe",
@@ -83,9 +83,9 @@ def make(name: str, *, preset: str | None = None, **options: Any) -> Any:
     `Controller` for the built-in ones, whatever its factory returns for a plug-in (`as_policy` takes it).
 
     preset: a named configuration of `PRESETS` (``"paper"``, ``"robust"``) whose options, its observer
-    included, are the defaults under ``options``: an option given here wins (another ``observer`` drops the
-    preset's ``observer_options``), but ``params`` is the rig's nominal model, which the preset's design scales
-    apply to (`pdip_mj.controllers.presets`).
+    included, are the defaults under ``options``: an option given here wins, ``observer_options`` key by key
+    (another ``observer`` drops the preset's settings of its own, `OBSERVER_BOUND`), and ``params`` is the
+    rig's nominal model, which the preset's design scales apply to (`pdip_mj.controllers.presets`).
 
     Raises:
       InputError: unknown name (the message lists the registered ones), unknown preset (the message lists the
@@ -96,7 +96,10 @@ def make(name: str, *, preset: str | None = None, **options: Any) -> Any:
     if preset is not None:
         defaults = preset_options(name, preset, options.pop("params", None))
         if options.get("observer", defaults.get("observer")) != defaults.get("observer"):
-            defaults.pop("observer_options", None)  # the preset's observer's covariances fit no other observer
+            for key in OBSERVER_BOUND:  # the preset's settings of its observer fit no other observer
+                defaults.pop(key, None)
+        elif options.get("observer_options") is not None and "observer_options" in defaults:
+            options["observer_options"] = {**defaults["observer_options"], **options["observer_options"]}
         options = {**defaults, **options}
     parameters = inspect.signature(factory).parameters
     if not any(p.kind is p.VAR_KEYWORD for p in parameters.values()):

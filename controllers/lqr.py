@@ -22,7 +22,7 @@ from numpy.typing import ArrayLike
 
 from pdip_mj.controllers import design
 from pdip_mj.controllers.base import CLOSED_FORM, Controller, Diagnostics
-from pdip_mj.controllers.observer import DisturbanceKalman
+from pdip_mj.controllers.observer import DisturbanceEKF, DisturbanceKalman
 from pdip_mj.errors import InputError
 from pdip_mj.params import Params
 
@@ -39,7 +39,7 @@ class LQR(Controller):
       observer: ``"full"`` (default, true state), ``"kalman"`` or ``"disturbance"`` (noisy ``measured``
         positions); observer_options: its covariances (`pdip_mj.controllers.observer`).
       cancel_disturbance: subtract the observer's d̂ from the input (module docstring); needs an observer
-        that estimates it (``"disturbance"``).
+        that estimates it (``"disturbance"`` or ``"disturbance-ekf"``).
 
     Raises:
       InputError: ``cancel_disturbance`` with an observer that estimates no disturbance.
@@ -54,9 +54,9 @@ class LQR(Controller):
         super().__init__(params, Ts, observer, observer_options)
         if not isinstance(cancel_disturbance, bool):
             raise InputError(f"cancel_disturbance must be True or False, got {cancel_disturbance!r}")
-        if cancel_disturbance and not isinstance(self.observer, DisturbanceKalman):
+        if cancel_disturbance and not isinstance(self.observer, (DisturbanceKalman, DisturbanceEKF)):
             raise InputError(f"cancel_disturbance=True needs an observer that estimates the push d̂ "
-                             f"(observer='disturbance'), not {self.observer.name!r}")
+                             f"(observer='disturbance' or 'disturbance-ekf'), not {self.observer.name!r}")
         self.cancel_disturbance = cancel_disturbance
         self.Q, self.R = design.weights(Q, R)
         self.K, self.P = design.output_lqr(self.plant, self.Q, self.R)

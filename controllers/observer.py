@@ -371,8 +371,6 @@ class DisturbanceEKF(ExtendedKalman):
         self.options.update(disturbance_std=walk, initial_disturbance_std=start)
         self.Q = scipy.linalg.block_diag(self.Q, walk**2 * np.eye(self.n_d))
         self.P0 = scipy.linalg.block_diag(self.P0, start**2 * np.eye(self.n_d))
-        self._expm_work = (np.empty_like(self._A), np.empty_like(self._A), np.empty_like(self._A))
-        self._work = np.empty_like(self._A)
         self.reset()
 
     @property
@@ -389,6 +387,12 @@ class DisturbanceEKF(ExtendedKalman):
         """u(k−1) + d̂: the input and the estimated push act alike on the carts."""
         u1, u2 = np.asarray(u_prev, dtype=float).tolist()
         return u1 + x[N_STATES], u2 + x[N_STATES + 1]
+
+    def predict(self, x: ArrayLike, u: ArrayLike) -> np.ndarray:
+        """F(z, u) for z = [x; d] (10 numbers): the model's state T_s later under u + d, and d unchanged."""
+        z = np.asarray(x, dtype=float)
+        return np.concatenate([super().predict(z[:N_STATES], np.asarray(u, dtype=float) + z[N_STATES:]),
+                               z[N_STATES:]])
 
 
 def _covariance(name: str, value: ArrayLike, n: int) -> np.ndarray:

@@ -153,8 +153,13 @@ class DeadbeatDisturbance:
 
     def make_step(self, observation: Observation, u_prev: np.ndarray) -> np.ndarray:
         x = np.concatenate([observation["position"], observation["velocity"]])
-        previous = x if self._x is None else self._x  # at the first step the plant is taken at rest
-        self._r = x - self.A @ previous - self.B @ u_prev
+        if self._x is not None:
+            self._r = x - self.A @ self._x - self.B @ u_prev
+        elif self.options is not None and self.options["model"] == "state":
+            # the velocity form's first step: the plant taken at rest, x(−1) = x(0) (its equivalence needs it)
+            self._r = x - self.A @ x - self.B @ u_prev
+        else:  # no residual before a second state: no push is invented from the start's own motion
+            self._r = np.zeros(N_STATES)
         self._x = x
         return x.copy()
 

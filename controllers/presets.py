@@ -44,7 +44,10 @@ import numpy as np
 from pdip_mj.errors import InputError
 from pdip_mj.params import Params, as_params
 
-__all__ = ["DESIGN_SCALES", "PRESETS", "preset_options"]
+__all__ = ["DESIGN_SCALES", "OBSERVER_BOUND", "PRESETS", "preset_options"]
+
+#: A preset's options that belong to its observer: dropped when another observer is asked for.
+OBSERVER_BOUND = ("observer_options", "cancel_disturbance")
 
 _PAPER = {"observer": "kalman"}
 _PENDULUM_WEIGHT = 30.0
@@ -68,8 +71,8 @@ DESIGN_SCALES: dict[tuple[str, str], dict[str, float]] = {
 
 
 def preset_options(name: str, preset: str, params: Params | None = None) -> dict[str, Any]:
-    """The options of controller ``name``'s ``preset`` (copies), its design model ``params`` scaled by its
-    `DESIGN_SCALES` when it has some (``params``: the rig's nominal model, default Table I).
+    """The options of controller ``name``'s ``preset`` (copies), with the design model: ``params`` (the rig's
+    nominal model, default Table I) scaled by the preset's `DESIGN_SCALES` (given unscaled if it has none).
 
     Raises:
       InputError: the controller has no presets, or none of that name (the message lists them).
@@ -80,8 +83,8 @@ def preset_options(name: str, preset: str, params: Params | None = None) -> dict
     if preset not in mine:
         raise InputError(f"controller {name!r} has no preset {preset!r}; its presets: {', '.join(mine)}")
     options = {key: (dict(value) if isinstance(value, dict) else value) for key, value in mine[preset].items()}
-    scales = DESIGN_SCALES.get((name, preset))
-    if scales:
+    scales = DESIGN_SCALES.get((name, preset), {})
+    if scales or params is not None:
         nominal = as_params(params)
         options["params"] = nominal.replace(**{field: getattr(nominal, field) * k for field, k in scales.items()})
     return options

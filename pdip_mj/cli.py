@@ -312,7 +312,7 @@ def sweep_of(args: argparse.Namespace) -> Sweep:
     duration = args.duration if args.duration is not None else BASE_RUN.duration
     return Sweep.build(args.controllers, args.axis or (), args.param or (), samples=args.samples, vary=args.vary,
                        spread=args.spread, band=tuple(_band(args.band).tolist()),
-                       hold=_hold(args.hold, duration, STEADY_WINDOW), **facts)
+                       hold=None if args.hold is None else _hold(args.hold, duration, STEADY_WINDOW), **facts)
 
 
 def _sweep(args: argparse.Namespace) -> int:

@@ -24,7 +24,7 @@ from matplotlib.patches import Patch
 from pdip_mj import paper
 from pdip_mj.params import CART_OUTPUTS, POLE_OUTPUTS, STATES, UNITS
 from pdip_mj.render import POSTER_KEY
-from pdip_mj.trajectory import Trajectory
+from pdip_mj.trajectory import Trajectory, band_text
 
 if TYPE_CHECKING:  # for the annotations only: pdip_mj.sweep imports this module to draw its map
     from pdip_mj.sweep import Axis, Sweep
@@ -245,7 +245,8 @@ def plot_roa(sweep: Sweep, rows: list[dict[str, Any]], path: _Path = None) -> Fi
     what = (f"each cell pools {runs_per_cell} Monte-Carlo samples" if pooled else
             "one run per cell, its plant drawn as Monte-Carlo sample 0" if sweep.samples else "one run per cell")
     fig.suptitle(f"where each controller stabilises: {_count(total, every)}\n"
-                 f"{sweep.base.duration:g} s runs, {what}", fontsize=11)
+                 f"{sweep.base.duration:g} s runs, {what}; stabilised: within {band_text(sweep.band)} over the "
+                 f"last {sweep.window:g} s", fontsize=11)
     if path is not None:  # the PNG says which sweep it maps, so the command that made it can be checked
         fig.savefig(pathlib.Path(path), dpi=110, metadata={POSTER_KEY: json.dumps(sweep.spec())})
     return fig

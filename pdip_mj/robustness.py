@@ -427,6 +427,13 @@ def _table(header: Sequence[str], rows: Iterable[Sequence[str]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _short_band(settings: dict) -> str:
+    """The report's band in a table header: ``2 cm`` (its cart bound) when the angle bound is the same number in
+    rad, else the whole band."""
+    b = as_band(settings["band"])
+    return f"{100 * b[0]:g} cm" if np.all(b == b[0]) else band_text(b)
+
+
 def _band_words(settings: dict) -> tuple[str, str]:
     return (f"{band_text(settings['band'])} over the last {settings['hold_s']:g} s",
             "1 cm / 0.01 rad over the last 1 s")
@@ -469,10 +476,11 @@ def summary_table(report: dict) -> str:
         row += ["×1 does not hold" if m["up"]["holds_to"] is None else
                 f"{_mass_text(m['down'], -1)} … {_mass_text(m['up'], 1)}"]
         rows.append(row)
-    header = ["configuration", "controller + observer", "one at a time, the five: in 2 cm / 1 cm band",
-              "fell (in ×[0.7, 1.3])", "every scaled parameter: in 2 cm / 1 cm", "fell (in ×[0.7, 1.3])",
-              "dry friction: in 2 cm", f"joint ±{100 * settings['spread']:g} %: in 2 cm / 1 cm", "fell",
-              "masses × s: every seed in 2 cm"]
+    b = _short_band(settings)
+    header = ["configuration", "controller + observer", f"one at a time, the five: in {b} / 1 cm band",
+              "fell (in ×[0.7, 1.3])", f"every scaled parameter: in {b} / 1 cm", "fell (in ×[0.7, 1.3])",
+              f"dry friction: in {b}", f"joint ±{100 * settings['spread']:g} %: in {b} / 1 cm", "fell",
+              f"masses × s: every seed in {b}"]
     return _table(header, rows)
 
 
@@ -534,14 +542,16 @@ def markdown(report: dict) -> str:
                                    _pct(t["stabilised_1cm_1s"], t["runs"]), str(t["fell"]),
                                    "–" if t["fell_inner"] is None else str(t["fell_inner"]),
                                    f"{t['cases_held']}/{t['cases']}"])
-        lines += ["Totals:", "", _table(["parameters", "cases", "runs", "in 2 cm band", "in 1 cm band", "fell",
-                                          "fell in ×[0.7, 1.3]", "cases every seed in 2 cm"], total_rows)]
+        b = _short_band(s)
+        lines += ["Totals:", "", _table(["parameters", "cases", "runs", f"in {b} band", "in 1 cm band", "fell",
+                                          "fell in ×[0.7, 1.3]", f"cases every seed in {b}"], total_rows)]
     if s["samples"]:
         lines += ["## Joint Monte-Carlo", "",
                   f"{s['samples']} plants, each drawing {', '.join(s['joint_vary'])} as nominal × (1 + U(−"
                   f"{s['spread']:g}, {s['spread']:g})) independently, sample i with noise seed {s['seed']} + i "
                   "(`pdip-mj sweep --samples`).", "",
-                  _table(["configuration", "controller + observer", "samples", "in 2 cm band", "in 1 cm band", "fell",
+                  _table(["configuration", "controller + observer", "samples", f"in {_short_band(s)} band",
+                          "in 1 cm band", "fell",
                           "off the rails"],
                          [[f"`{t}`", c["label"], str(c["joint"]["runs"]),
                            f"{c['joint']['stabilised']} ({_pct(c['joint']['stabilised'], c['joint']['runs'])})",

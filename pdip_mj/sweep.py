@@ -206,7 +206,9 @@ class Sweep:
         object.__setattr__(self, "hold", hold)
         if not self.axes and not self.params and not self.samples:
             raise InputError("a sweep needs an --axis, a --param or --samples")
-        self.runs()  # every row's Run checked (starts on the rails, plants buildable) before anything runs
+        rows = self.runs()  # every row's Run checked (starts on the rails, plants buildable) before anything runs
+        for name in self.controllers:  # and each controller built once: a bad option fails now, not in a worker
+            next(r["run"] for r in rows if r["run"].controller == name).make_controller()
 
     # axes, params: `| tuple[Axis, ...]` adds no type, but gives mypy the type of their parsed tuples below
     @classmethod

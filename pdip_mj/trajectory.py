@@ -24,8 +24,8 @@ SETTLING_BAND = np.array([0.01, 0.01, 0.01, 0.01])
 #: Window at the end of a run over which the steady-state offset is averaged, s.
 STEADY_WINDOW = 1.0
 #: A run has settled only if its outputs stay in the band for at least this long before its end, s (a run
-#: whose last sample alone is inside has not settled).
-SETTLING_HOLD = 1.0
+#: whose last sample alone is inside has not settled): the same window, so that settled and stabilised agree.
+SETTLING_HOLD = STEADY_WINDOW
 
 
 

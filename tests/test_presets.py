@@ -124,3 +124,31 @@ def test_the_disturbance_ekf_estimates_the_push_and_keeps_the_nmpc_offset_free()
     assert np.isnan(results["ekf"][1]).all()
     with pytest.raises(InputError, match="disturbance_std"):
         controllers.make("nmpc", observer="disturbance-ekf", observer_options={"disturbance_std": -1})
+
+
+def test_a_preset_keeps_the_given_design_model_and_the_observer_options_key_by_key():
+    """``params`` with any preset is the design model (scaled only by a preset that has scales); another
+    observer drops the preset's settings of its own (the LQR's cancel_disturbance too); observer options given
+    are merged into the preset's, key by key."""
+    rig = P0.replace(M1=2.0)
+    for name in PRESETS:
+        assert controllers.make(name, preset="paper", params=rig).params.M1 == 2.0
+    assert controllers.make("lqr", preset="robust", observer="kalman").label == "LQR + Kalman"
+    nmpc = controllers.make("nmpc", preset="robust", observer_options={"noise_std": 0.003})
+    assert nmpc.observer.options["noise_std"] == 0.003
+    assert nmpc.observer.options["disturbance_std"] == PRESETS["nmpc"]["robust"]["observer_options"]["disturbance_std"]
+
+
+def test_a_sweep_with_a_bad_option_is_refused_before_it_runs(tmp_path):
+    from pdip_mj.sweep import Sweep
+
+    with pytest.raises(InputError, match="N must be an integer"):
+        Sweep.build("ofmpc", samples=1, options={"preset": "robust", "N": "abc"})
+
+
+def test_the_disturbance_ekf_predicts_with_its_push():
+    c = controllers.make("nmpc", observer="disturbance-ekf")
+    z = np.r_[paper.X_BAR, 0.5, 0.0]
+    pushed = c.observer.predict(z, [0.0, 0.0])
+    np.testing.assert_allclose(pushed[:8], c.observer.predict(np.r_[paper.X_BAR, 0.0, 0.0], [0.5, 0.0])[:8])
+    np.testing.assert_array_equal(pushed[8:], [0.5, 0.0])
