@@ -8,11 +8,11 @@ Each change was measured on the MuJoCo plant from x̿ at 35 dB, one parameter at
 (`pdip_mj.robustness`, ``pdip-mj robustness``), and by the spectral radius of the linear loop (plant, observer
 and the unconstrained law) over the same range:
 
-* **A design model at the heavy, soft end** (`DESIGN_SCALES`): cart masses ×1.5 (×1.25 for the LQR) and k_s
-  ×0.8 (×0.65 for the NMPC, nominal for the LQR) of the nominal, or of the ``params`` given.  A plant with
-  heavier carts than its model gets less acceleration than predicted, saturates from x̿ and falls (the
-  paper's design falls at M_j ×1.3 even with the full state); one with lighter carts only gets a higher loop
-  gain, which costs noise.
+* **A design model at the heavy, soft end** (`DESIGN_SCALES`): cart masses ×1.5 (×1.3 for the NMPC, ×1.25 for
+  the LQR) and k_s ×0.8 (×0.65 for the NMPC, nominal for the LQR) of the nominal, or of the ``params`` given.
+  A plant with heavier carts than its model gets less acceleration than predicted, saturates from x̿ and
+  falls (the paper's design falls at M_j ×1.3 even with the full state); one with lighter carts only gets a
+  higher loop gain, which costs noise.
 * **The OfMPC and the LQR: pendulum weight** Q = diag(q_x, 30, q_x, 30) (the paper's 0.1 on θ_j, ×300).  The
   paper's weights leave the linear loop unstable (spectral radius up to 1.03) for k_s ≤ 0.7 k_s,nominal even
   with the full state: an antisymmetric limit cycle of ±0.024 rad.  With this weight every case is stable.
@@ -65,7 +65,7 @@ PRESETS: dict[str, dict[str, dict[str, Any]]] = {
 #: (controller, preset) → the factors its design model's `Params` fields are scaled by.
 DESIGN_SCALES: dict[tuple[str, str], dict[str, float]] = {
     ("ofmpc", "robust"): {"M1": 1.5, "M2": 1.5, "ks": 0.8},
-    ("nmpc", "robust"): {"M1": 1.5, "M2": 1.5, "ks": 0.65},
+    ("nmpc", "robust"): {"M1": 1.3, "M2": 1.3, "ks": 0.65},
     ("lqr", "robust"): {"M1": 1.25, "M2": 1.25},
 }
 
