@@ -289,14 +289,19 @@ class Report:
                 "mass_step": self.mass_step, "mass_range": list(self.mass_range)}
 
     def command(self) -> str:
-        """The ``pdip-mj robustness`` command line of these settings (less --out, --jobs)."""
+        """The ``pdip-mj robustness`` command line of these settings (less --out, --jobs), numbers exact."""
+        def num(x: float) -> str:  # the shortest text that reads back as the same float
+            text = repr(float(x))
+            return text[:-2] if text.endswith(".0") else text
+
         band = sorted(set(self.bounds))
         return (f"pdip-mj robustness --configs {','.join(c.text for c in self.configs)} --seeds {self.seeds} "
                 f"--samples {self.samples} --params {','.join(self.params)} --steps {self.steps} "
-                f"--spread {self.spread:g} --duration {self.duration:g} --noise-snr-db {self.noise_snr_db:g} "
-                f"--seed {self.seed} --band {','.join(f'{b:g}' for b in (band if len(band) == 1 else self.bounds))} "
-                f"--hold {self.hold:g} --mass-step {self.mass_step:g} "
-                f"--mass-range {self.mass_range[0]:g}:{self.mass_range[1]:g}")
+                f"--spread {num(self.spread)} --duration {num(self.duration)} "
+                f"--noise-snr-db {num(self.noise_snr_db)} --seed {self.seed} "
+                f"--band {','.join(num(b) for b in (band if len(band) == 1 else self.bounds))} "
+                f"--hold {num(self.hold)} --mass-step {num(self.mass_step)} "
+                f"--mass-range {num(self.mass_range[0])}:{num(self.mass_range[1])}")
 
     def run(self, out_dir: str | os.PathLike[str], jobs: int = 1, progress: bool = True) -> dict:
         """Compute what is missing in ``out_dir``; write report.md and report.json; return the report."""
