@@ -5,7 +5,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: demo artefacts test test-slow lint bench clean
+.PHONY: demo artefacts robustness test test-slow lint bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -39,11 +39,19 @@ artefacts: demo
 		--samples 4 --spread 0.1 --duration 10 --jobs 2 --out out/maps/swingup --quiet
 	cp out/maps/swingup/roa.png docs/maps/roa_swingup.png
 
+# How far each controller and observer holds a plant unlike its design model (README, "Robust output feedback"):
+# about 21,000 runs of 10 s, ~40 min on 2 shared cores; rerunning resumes.
+robustness: $(STAMP)
+	$(VENV)/bin/pdip-mj robustness --out out/robustness --jobs 2
+
 bench: $(STAMP)
 	$(PY) bench/bench_control.py
 	$(PY) bench/bench_solvers.py
 	$(PY) bench/bench_observer.py
 	$(PY) bench/bench_render.py
+	$(PY) bench/bench_robust.py
+	$(PY) -m pip install --quiet -e ".[bench]"
+	$(PY) bench/bench_reference.py
 
 test: $(STAMP)
 	$(PY) -m pytest
