@@ -11,9 +11,10 @@ same run.  Run: ``make bench`` or ``.venv/bin/python bench/bench_reference.py`` 
    (median).
 2. **Maps.**  The README's antisymmetric plane (x1 = −x2 ∈ ±0.1 m × θ1 = −θ2 ∈ ±0.2 rad, 21 × 21, 8 s), one
    ``pdip-mj sweep --jobs 1`` per controller into ``out/maps/reference_*`` (resumed from there: a complete
-   folder costs nothing; from scratch the converged NMPC's map takes about 1 h of one core, do-mpc's
-   about 1.5 h).  The area the package NMPC stabilises as a fraction of the converged NMPC's (floor 90 %),
-   the others' too, and cell by cell, how many starts one stabilises and the other does not.
+   folder costs the sweep's check build of its controller, ~20 s for the converged NMPC, ~90 s for do-mpc;
+   from scratch the converged NMPC's map took 55 min of one core here, do-mpc's 75 min).  The area the
+   package NMPC stabilises as a fraction of the converged NMPC's (floor 90 %), the others' too, and cell by
+   cell, how many starts one stabilises and the other does not.
 3. **What closes the gap.**  The NMPC iterated (`iterated_nmpc`, a prototype: the package's step, then up
    to 2 further linearisations along the predicted trajectory), and the package NMPC with its input limits
    held over the free moves only (``input_horizon=8``, a package option), in both of the above; and the

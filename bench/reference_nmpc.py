@@ -75,7 +75,13 @@ diagonal), input bounds ±u_max at every stage.  What do-mpc cannot express, and
 * soft cart limits are do-mpc's ``set_nl_cons(..., soft_constraint=True, penalty_term_cons=ρ)``: one slack
   per stage and constraint, linear price ρ each (an ℓ1 penalty where the package has one ℓ∞ slack with
   ρε + ½wε²; both exact, so equal whenever the hard limits can be met), on x_0 … x_{N−1} (do-mpc's stages)
-  instead of x_1 … x_N.  (From the starts of the maps the carts stay within ±0.49 m of the ±1 m limits.)
+  instead of x_1 … x_N.  (On the antisymmetric map the carts stay within ±0.57 m of the ±1 m limits.)
+
+Freeing the tail matters: with all N moves free, the velocity-form terminal weight P_N (a cost-to-go for
+the tail law) no longer describes what follows.  On the antisymmetric map do-mpc holds 70 starts without
+settling in 8 s (from x1 = −x2 = −9 cm, θ1 = −θ2 = 0.1 rad: |θ_j| up to 0.024 rad in the last second, every
+step ``Solve_Succeeded``), and `ConvergedNMPC` with ``Nu=N`` does not settle from there either (0.2 rad):
+it is the relaxed problem, not do-mpc.
 
 A do-mpc step is accepted when IPOPT reports ``Solve_Succeeded`` or ``Solved_To_Acceptable_Level`` (do-mpc's
 defaults allow the latter); other steps are handled as `ConvergedNMPC`'s.
