@@ -1,4 +1,4 @@
-"""How good the package NMPC's successive linearisation is (issue 18): the package NMPC (one QP per step on
+"""How good the package NMPC's successive linearisation is: the package NMPC (one QP per step on
 the model linearised at the current estimate) against the converged NMPC of the same problem (CasADi +
 IPOPT, multiple shooting) and the same problem in do-mpc (`reference_nmpc`), on the same machine in the
 same run.  Run: ``make bench`` or ``.venv/bin/python bench/bench_reference.py`` (needs the ``bench`` extra).
@@ -147,7 +147,7 @@ def settle_text(entry: dict) -> str:
 
 def main() -> None:
     load = os.getloadavg()
-    print(f"# Reference NMPCs (issue 18): {platform.machine()}, {os.cpu_count()} cores, Python "
+    print(f"# Reference NMPCs: {platform.machine()}, {os.cpu_count()} cores, Python "
           f"{platform.python_version()}, load average {load[0]:.2f} at the start\n", flush=True)
     results = closed_loop()
     maps = {label: read_map(run_map(*spec)) for label, spec in CONTROLLERS.items()}

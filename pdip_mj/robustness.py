@@ -33,8 +33,9 @@ pendulum fell or the physics diverged.
    from 0 to 0.5 N (10 % of u_max) and Tc_j from 0 to 0.005 N·m (the gravity torque m_j g l_j θ of a
    pendulum 0.019 rad from upright).  The paper gives no dry friction for the rig; these ranges are this
    package's choice.  Reported per parameter and value: the fraction of seeds stabilised in each band and the
-   falls; per group (the issue's five, M1 M2 m1 m2 k_s; every scaled parameter; dry friction): the totals,
-   the falls restricted to ×[0.7, 1.3], and the cases (parameter, value) held by every seed.
+   falls; per group (the five of the robust presets' floors, M1 M2 m1 m2 k_s; every scaled parameter; dry
+   friction): the totals, the falls restricted to ×[0.7, 1.3], and the cases (parameter, value) held by every
+   seed.
 2. *Joint Monte-Carlo* (``joint/``): ``samples`` (200) plants, each drawing M1, M2, m1, m2, k_s as
    nominal × (1 + U(−spread, spread)) (spread 0.2: ±20 %) independently, sample i with the noise seed
    ``seed + i`` (`pdip_mj.sweep`'s Monte-Carlo: the same draws as ``pdip-mj sweep --samples``).
@@ -89,7 +90,7 @@ SCALED = ("M1", "M2", "m1", "m2", "l1", "l2", "h", "ks", "mu1", "mu2", "v1", "v2
 ABSOLUTE = {"Fc1": (0.0, 0.5), "Fc2": (0.0, 0.5), "Tc1": (0.0, 0.005), "Tc2": (0.0, 0.005)}
 #: What a one-at-a-time study varies by default: what a real rig gets wrong.
 DEFAULT_PARAMS = ("M1", "M2", "m1", "m2", "l1", "l2", "h", "ks", "mu1", "mu2", "v1", "v2", "Fc1", "Fc2", "Tc1", "Tc2")
-#: The issue's table: the five parameters the joint Monte-Carlo draws.
+#: The five parameters of the robust presets' floors, which the joint Monte-Carlo draws.
 FIVE = ("M1", "M2", "m1", "m2", "ks")
 #: The scale range of the one-at-a-time study, and the inner range whose falls are counted apart.
 SCALE_RANGE, INNER = (0.5, 1.5), (0.7, 1.3)
@@ -507,8 +508,8 @@ def markdown(report: dict) -> str:
              "## Summary", "",
              f"Per configuration: the fraction of runs stabilised in each band and the falls (in parentheses: those "
              f"at scales within ×[{s['inner_range'][0]:g}, {s['inner_range'][1]:g}]).  One at a time: "
-             f"{s['steps']} values × {s['seeds']} noise seeds per parameter; the five are M1, M2, m1, m2, k_s (the "
-             f"issue's table).  Joint: {s['samples']} plants.  Masses × s: the range of the grid "
+             f"{s['steps']} values × {s['seeds']} noise seeds per parameter; the five are M1, M2, m1, m2, k_s (those "
+             f"of the robust presets' floors).  Joint: {s['samples']} plants.  Masses × s: the range of the grid "
              f"1 ± k·{s['mass_step']:g} (within {s['mass_range'][0]:g} … {s['mass_range'][1]:g}) over which every "
              f"scale from 1 held all {s['seeds']} seeds in the {band_text(s['band'])} band.", "",
              summary_table(report)]

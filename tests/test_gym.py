@@ -51,7 +51,7 @@ def test_the_prefix_registers_the_ids_in_a_fresh_interpreter():
 @pytest.mark.parametrize("render_mode", [None, "rgb_array"])
 @pytest.mark.parametrize("name", list(IDS))
 def test_check_env_passes_with_its_render_modes_and_no_action_space_warning(name, render_mode):
-    """The issue: check_env renders every mode of metadata["render_modes"] (shimmy's multi_camera refused the
+    """check_env renders every mode of metadata["render_modes"] (shimmy's multi_camera refused the
     camera), and the action space was ±5 N on env.unwrapped.  Now both pass, without skip_render_check."""
     env = make(name, render_mode=render_mode)
     assert env.unwrapped.metadata["render_modes"] == ["rgb_array"]

@@ -65,7 +65,7 @@ def test_a_run_with_a_preset_reruns_exactly(tmp_path):
 
 @pytest.mark.parametrize("name", ["ofmpc", "nmpc", "lqr"])
 def test_the_robust_preset_holds_the_range_corners_offset_free(name):
-    """From x̿ at 35 dB: M1, M2, m2 and k_s at ×0.7 and ×1.3, 2 seeds: none falls (the issue's floor over
+    """From x̿ at 35 dB: M1, M2, m2 and k_s at ×0.7 and ×1.3, 2 seeds: none falls (the robust presets' floor over
     ×[0.7, 1.3]) and at least 15 of the 16 end inside 2 cm / 0.02 rad over the last 2 s (measured: 16, 16 and 15
     for the OfMPC, the LQR and the NMPC); a 0.5 N push on cart 2 with every mass ×1.2 leaves a mean output
     ≤ 3e-3 over the last 2 s."""
@@ -86,7 +86,7 @@ def test_the_robust_preset_holds_the_range_corners_offset_free(name):
 
 
 def test_the_paper_configuration_falls_where_the_robust_one_holds():
-    """The reason for the preset (the issue's M1 = 0.99 kg): with one cart 10 % lighter or heavier than its
+    """The reason for the preset (M1 = 0.99 kg): with one cart 10 % lighter or heavier than its
     model, the paper's Kalman-filter OfMPC falls from x̿ (measured: at 6.1-7.0 s, every seed); the robust preset
     settles."""
     outcomes = {preset: [_outcome(pdip_mj.simulate(controllers.make("ofmpc", preset=preset), paper.X_BARBAR,
