@@ -58,16 +58,26 @@ class TorqueKalman(DisturbanceKalman):
         return None if self._x is None else self._x[[8, 10]].copy()  # the cart forces, as the trajectory records
 
 
-def run(x0, force, cart, heavy, start, seed, observer=None, **options):
-    """One 15 s run: (fell, |mean of the outputs over the last 2 s|.max())."""
+#: The floors' pushes: (force on one cart, N; every mass ×1.2?; from t, s).
+PUSHES = ((0.5, False, 0.0), (1.0, False, 0.0), (0.5, True, 1.0))
+
+
+def pushed(c, x0, force, cart, heavy, start, seed):
+    """Controller ``c`` for 15 s at 35 dB from ``x0``, ``force`` N on ``cart`` from ``start`` s (every mass ×1.2
+    if ``heavy``): the trajectory."""
     magnitude = [0.0] * 4
     magnitude[2 * cart] = force
     push = Disturbance(tuple(magnitude), "step", start=start)
+    return pdip_mj.simulate(c, x0, duration=15, noise_snr_db=35, seed=seed, disturbance=push,
+                            params=HEAVY if heavy else None)
+
+
+def run(x0, force, cart, heavy, start, seed, observer=None, **options):
+    """One 15 s run: (fell, |mean of the outputs over the last 2 s|.max())."""
     c = controllers.make("ofmpc", observer="disturbance", observer_options=options or None)
     if observer is not None:
         c.observer = observer(c.plant)
-    tr = pdip_mj.simulate(c, x0, duration=15, noise_snr_db=35, seed=seed, disturbance=push,
-                          params=HEAVY if heavy else None)
+    tr = pushed(c, x0, force, cart, heavy, start, seed)
     if np.abs(tr.x[:, [1, 3]]).max() > np.pi / 2:
         return True, np.nan
     return False, np.abs(tr.y[tr.t >= 13.0].mean(axis=0)).max()
@@ -76,7 +86,7 @@ def run(x0, force, cart, heavy, start, seed, observer=None, **options):
 def floors(seeds):
     print(f"1. floors, seeds 0-{seeds - 1}:")
     for x0_name, x0 in (("x̄", paper.X_BAR), ("x̿", paper.X_BARBAR)):
-        for force, heavy, start in ((0.5, False, 0.0), (1.0, False, 0.0), (0.5, True, 1.0)):
+        for force, heavy, start in PUSHES:
             for cart in (0, 1):
                 results = [run(x0, force, cart, heavy, start, seed) for seed in range(seeds)]
                 falls = sum(fell for fell, _ in results)

@@ -1,4 +1,4 @@
-"""The robust preset's floors that ``pdip-mj robustness`` does not cover (issue: robust output feedback).
+"""The robust preset's floors that ``pdip-mj robustness`` does not cover.
 
 Run: ``.venv/bin/python bench/bench_robust.py [SEEDS]`` (default 40; about 10 min on 2 shared cores).  Every run:
 noisy measured positions only, the plant the MuJoCo model; a run falls when |θ| > π/2 or a cart leaves the rail.
@@ -17,10 +17,11 @@ noisy measured positions only, the plant the MuJoCo model; a run falls when |θ|
 import sys
 
 import numpy as np
+from bench_observer import PUSHES, pushed  # bench/ is on sys.path when this script runs
 from threadpoolctl import threadpool_limits
 
 import pdip_mj
-from pdip_mj import Disturbance, Params, controllers, paper
+from pdip_mj import controllers, paper
 from pdip_mj.sweep import Sweep
 
 BAND = 0.02
@@ -36,14 +37,10 @@ def tail(name, seeds):
     c = controllers.make(name, preset="robust")
     falls, worst, runs = 0, 0.0, 0
     for x0 in (paper.X_BAR, paper.X_BARBAR):
-        for force, heavy, start in ((0.5, False, 0.0), (1.0, False, 0.0), (0.5, True, 1.0)):
+        for force, heavy, start in PUSHES:
             for cart in (0, 1):
-                magnitude = [0.0] * 4
-                magnitude[2 * cart] = force
                 for seed in range(seeds):
-                    tr = pdip_mj.simulate(c, x0, duration=15, noise_snr_db=35, seed=seed,
-                                          disturbance=Disturbance(tuple(magnitude), "step", start=start),
-                                          params=Params().scaled_masses(1.2) if heavy else None)
+                    tr = pushed(c, x0, force, cart, heavy, start, seed)
                     runs += 1
                     if fell(tr):
                         falls += 1

@@ -82,6 +82,8 @@ if TYPE_CHECKING:  # for the annotations only: dask is optional (pdip-mj[cluster
     from dask.distributed import Client
     from tqdm import tqdm
 
+    from pdip_mj.controllers.base import Policy
+
 __all__ = ["Axis", "BASE_RUN", "DEFAULT_VARY", "OUTCOMES", "PARAMETERS", "SUCCESS_DOC", "Sweep", "check_preset",
            "run_one", "run_sweeps"]
 
@@ -207,8 +209,8 @@ class Sweep:
         if not self.axes and not self.params and not self.samples:
             raise InputError("a sweep needs an --axis, a --param or --samples")
         rows = self.runs()  # every row's Run checked (starts on the rails, plants buildable) before anything runs
-        for name in self.controllers:  # and each controller built once: a bad option fails now, not in a worker
-            next(r["run"] for r in rows if r["run"].controller == name).make_controller()
+        for name in self.controllers:  # and each controller built: a bad option fails now, not in a worker
+            _controller(next(r["run"] for r in rows if r["run"].controller == name))
 
     # axes, params: `| tuple[Axis, ...]` adds no type, but gives mypy the type of their parsed tuples below
     @classmethod
@@ -523,17 +525,25 @@ _PR_SET_PDEATHSIG = 1
 _worker = threading.local()  # each worker thread's controllers (a Dask worker may run several threads)
 
 
+def _controller(run: Run) -> Policy:
+    """The controller of ``run``, built once per thread (a worker's, or the caller's, which checked it when the
+    sweep was made, and reuses it with ``jobs=1``); every run's first step resets it."""
+    built = _worker.__dict__.setdefault("controllers", {})
+    facts = run.to_dict()
+    key = json.dumps([run.controller, facts["options"], run.observer, facts["observer_options"]])
+    if key not in built:
+        built[key] = run.make_controller()
+    policy: Policy = built[key]
+    return policy
+
+
 def run_one(row: dict) -> dict:
     """One row of a sweep (`Sweep.runs`) simulated, as a line of runs.jsonl (a pure function of the row)."""
     run: Run = row["run"]
     with threadpool_limits(1):
-        built = _worker.__dict__.setdefault("controllers", {})
-        facts = run.to_dict()
-        key = json.dumps([run.controller, facts["options"], run.observer, facts["observer_options"]])
-        if key not in built:  # built once per worker thread, reset by every run's first step
-            built[key] = run.make_controller()
+        policy = _controller(run)
         start = time.perf_counter()
-        tr = simulate(run, policy=built[key])
+        tr = simulate(run, policy=policy)
         wall = time.perf_counter() - start
     band, hold = row.get("band", SETTLING_BAND), row.get("hold", STEADY_WINDOW)
     summary = tr.summary(band, hold)
