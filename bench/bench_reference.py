@@ -15,10 +15,13 @@ same run.  Run: ``make bench`` or ``.venv/bin/python bench/bench_reference.py`` 
    from scratch the converged NMPC's map took 55 min of one core here, do-mpc's 75 min).  The area the
    package NMPC stabilises as a fraction of the converged NMPC's (floor 90 %), the others' too, and cell by
    cell, how many starts one stabilises and the other does not.
-3. **What closes the gap.**  The NMPC iterated (`iterated_nmpc`, a prototype: the package's step, then up
-   to 2 further linearisations along the predicted trajectory), and the package NMPC with its input limits
-   held over the free moves only (``input_horizon=8``, a package option), in both of the above; and the
-   converged NMPC with ``input_horizon=8`` from the starts where that NMPC does not stabilise (cached in
+3. **What closes the gap.**  The package NMPC solves a step whose QP is infeasible (the LQR tail's inputs
+   held within ±u_max over all 30 moves) without the tail's input rows (fallback ``tail_limits_dropped``,
+   `pdip_mj.controllers.nmpc`), where the converged NMPC applies IPOPT's least-infeasible iterate.  Beside it:
+   the NMPC iterated (`iterated_nmpc`, a prototype: the package's step, then up to 2 further linearisations
+   along the predicted trajectory), and the package NMPC with its input limits held over the free moves only
+   (``input_horizon=8``, a package option, another problem), in both of the above; and the converged NMPC
+   with ``input_horizon=8`` from the starts where that NMPC does not stabilise (cached in
    ``out/maps/reference_converged_input8_on_nmpc_failures.json``).
 
 The machine is shared: step times are wall times beside whatever else runs (the load average is printed).

@@ -21,9 +21,10 @@ until max |δc| ≤ ``tol`` (N), each step backtracked (lengths `LINE_SEARCH`) u
 problem's cost of the rollout plus ρ times the inputs' excess over ±u_max (full steps from a poor plan
 can diverge: the nonlinear rollout of the package's plan far out costs 10³ × the optimum).  The start is
 the package's plan or the last step's moves shifted, whichever the merit prefers.  ``iterations=1`` is the
-package NMPC exactly (tested).  If the package's QP fails, its fallbacks act and nothing is iterated; if a
-later QP fails (its hard input rows over the tail can be infeasible, as the problem itself can), the step
-keeps the last iterate.  The applied input is u(k−1) + Δu_0 of the last iterate.  The QPs use the ZOH of
+package NMPC exactly (tested).  If the package's QP fails, its fallbacks act and nothing is iterated (a
+step it solved without the tail's input limits, its QP infeasible, is iterated from); if a later QP fails
+(its hard input rows over the tail can be infeasible, as the problem itself can), the step keeps the last
+iterate.  The applied input is u(k−1) + Δu_0 of the last iterate.  The QPs use the ZOH of
 the Jacobian where the exact derivative of F would make the fixed point the problem's KKT point exactly:
 from ½x̿ at rest the first input is 1.4 N from the converged NMPC's after the package's QP, 0.02 N after
 3 linearisations and under 1e-3 N after 8 (tested).  Not tuned for speed (each further linearisation

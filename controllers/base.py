@@ -41,7 +41,8 @@ class Diagnostics:
     next step), s.
     iterations: solver iterations (0 for closed-form laws).
     status: the solver's status string (``"solved"`` on success), or ``"closed-form"``.
-    fallback: ``None``, or which fallback produced the action (``"shifted_plan"``, ``"lqr"``).
+    fallback: ``None``, or which fallback produced the action (``"shifted_plan"``, ``"lqr"``; the NMPC's
+    ``"tail_limits_dropped"``: its QP solved without the tail's input limits, where it was infeasible).
     predicted_outputs: for MPC, y(k+1..k+N) of the applied plan, shape (N, 4); else None.
     raw_action: the law's u(k), unclipped by the guard's ±u_max (the QP's own input, for MPC).
     state_estimate: x̂(k), the 8 states the law used.  disturbance_estimate: d̂(k), the estimated constant

@@ -33,7 +33,16 @@ a reset drops it.
 Why linearise at all: the upright model underestimates the spring's pull between the pendulum tops, which
 the current state's linearisation sees; for the trials behind the method and its settings, see the README.
 
-Weights, input limits, soft cart limits, observers, diagnostics and fallbacks are the OfMPC's.
+**An infeasible QP.**  With the LQR tail the input limits hold over all N moves (J = N), and far from upright
+no N_u free moves keep the tail's inputs −K x̃ within ±u_max: the QP has no solution (the soft cart rows do
+not help).  Such a step is solved again with the input rows of the tail's moves dropped (rows N_u … J−1);
+the free moves, and so the applied u(k), stay within the limits.  It is recorded as
+`Diagnostics.fallback` = ``"tail_limits_dropped"`` (`TAIL_LIMITS_DROPPED`), the first of the fallbacks; where
+the QP is feasible nothing changes.  A converged NMPC on the same problem (``bench/reference_nmpc.py``) applies
+IPOPT's least-infeasible iterate there instead.  On the README's antisymmetric plane this holds 399 of 441
+starts against 293 with the shifted plan and the LQR taking such steps (the converged NMPC: 432).
+
+Weights, input limits, soft cart limits, observers, diagnostics and the other fallbacks are the OfMPC's.
 """
 
 from __future__ import annotations
@@ -54,10 +63,12 @@ from pdip_mj.controllers.ofmpc import MAX_PARAMETER, MPCOptions, VelocityMPC, in
 from pdip_mj.controllers.qp import INFINITY
 from pdip_mj.params import CART_OUTPUTS, Params
 
-__all__ = ["PREDICTION_SUBSTEPS", "NMPC", "CondensedQP", "RTINMPC"]
+__all__ = ["PREDICTION_SUBSTEPS", "TAIL_LIMITS_DROPPED", "NMPC", "CondensedQP", "RTINMPC"]
 
 #: RK4 steps per T_s of the real-time iteration's prediction x̂(k+1|k) (2: ~5e-5 from the exact solution at 50 ms).
 PREDICTION_SUBSTEPS = 2
+#: `Diagnostics.fallback` of a step whose QP was infeasible and was solved without the tail's input limits.
+TAIL_LIMITS_DROPPED = "tail_limits_dropped"
 
 
 class CondensedQP:
@@ -216,6 +227,8 @@ class CondensedQP:
                                    self._Z[:, :width * more], self._Z[:, width * done:width * (done + more)]))
             done += more
         self.point: tuple[Sequence[float] | np.ndarray, Sequence[float] | np.ndarray] | None = None
+        self._tail_rows = slice(m * Nu, n_in)
+        self.relaxed = False
         self._solver: Any = None
         self._setup_flag = 0
 
@@ -249,9 +262,11 @@ class CondensedQP:
 
     def solve(self, s: np.ndarray) -> tuple[np.ndarray | None, int, int]:
         """(v, DAQP's exit flag, iterations) of the prepared QP at parameter s, and `free_move`; v is None unless
-        the flag is ≥ 1.  After a failure (of the solve, or of DAQP's set-up or update of H and A, e.g. an H that
-        is not positive definite), DAQP's workspace is dropped: the next `prepare` builds it afresh."""
+        the flag is ≥ 1.  An infeasible QP is solved again without the input rows of the tail's moves (J > N_u;
+        ``relaxed`` says so).  After a failure (of the solve, or of DAQP's set-up or update of H and A, e.g. an
+        H that is not positive definite), DAQP's workspace is dropped: the next `prepare` builds it afresh."""
         np.matmul(self.G, s, out=self._qlu)
+        self.relaxed = False
         flag = self._setup_flag
         if flag >= 0:
             flag = self._solver.update(f=self.q, bupper=self.u, blower=self.l)
@@ -259,14 +274,25 @@ class CondensedQP:
             self._solver = None
             return None, flag, 0
         v, _, flag, info = self._solver.solve()
+        iterations = int(info["iterations"])
+        if flag == INFEASIBLE and self.J > self.Nu:  # DAQP's workspace after an infeasible solve is not reused
+            self.l[self._tail_rows], self.u[self._tail_rows] = -INFINITY, INFINITY
+            self._solver = daqp.Model()
+            flag = self._solver.setup(self.H, self.q, self.A, self.u, self.l)[0]
+            if flag >= 0:
+                v, _, flag, info = self._solver.solve()
+                iterations += int(info["iterations"])
+                self.relaxed = flag >= 1
         if flag < 1:
             self._solver = None
-            return None, flag, int(info["iterations"])
-        return v, flag, int(info["iterations"])
+            return None, flag, iterations
+        return v, flag, iterations
 
 
 #: s for no motion at u(k−1) = 0: the constant column of G.
 _CONSTANT = np.r_[np.zeros(N_S - 1), 1.0]
+#: DAQP's exit flag for an infeasible QP.
+INFEASIBLE = -1
 
 
 class NMPC(VelocityMPC):
@@ -324,6 +350,8 @@ class NMPC(VelocityMPC):
         diag = Diagnostics(0.0, iterations, "solved" if flag >= 1 else f"DAQP exit flag {flag}")
         if v is None:
             return None, None, diag
+        if self.workspace.relaxed:
+            diag.fallback = TAIL_LIMITS_DROPPED
         plan = v[:-1]
         # [Δu(k); y(k+1 … k+N)]: Δu(k) = −K x̃ + c_0 now, the predictions in _prepare, once u(k) is out
         out = np.empty(len(self.workspace.Ox))

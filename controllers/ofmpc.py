@@ -23,11 +23,12 @@ the whole horizon (J = N); its Hessian stays well conditioned at any N.  ``tail=
 paper's law unless its condition number exceeds `MAX_CONDITION`, and then the LQR tail, with a warning.
 An explicit ``tail="zero"`` beyond `REFUSED_CONDITION` is refused.
 
-**Soft cart limits, exact penalty.**  One slack ε ≥ 0 relaxes all 2N cart-position rows, so the QP is
-always feasible.  Its linear price ρ is an exact (ℓ∞) penalty: whenever the hard QP is feasible and
-ρ > Σ of its cart-row multipliers, the soft QP's solution is the hard QP's with ε = 0.  The default
-ρ = 1e4 is about 5× the largest multiplier sum seen on this plant (2.1e3, both carts at 0.9 m heading
-out at 0.6 m/s; tested).
+**Soft cart limits, exact penalty.**  One slack ε ≥ 0 relaxes all 2N cart-position rows, so the cart limits
+never make the QP infeasible.  With the paper's law the input limits cannot either (J = N_u free moves); with
+the LQR tail (J = N) they can, far from upright, where `controllers.nmpc` drops the tail's input rows.  The
+slack's linear price ρ is an exact (ℓ∞) penalty: whenever the hard QP is feasible and ρ > Σ of its cart-row
+multipliers, the soft QP's solution is the hard QP's with ε = 0.  The default ρ = 1e4 is about 5× the largest
+multiplier sum seen on this plant (2.1e3, both carts at 0.9 m heading out at 0.6 m/s; tested).
 
 **Solvers** (`controllers.qp`): ``"exact"`` (default) answers from the last certified active set, else
 DAQP; ``"osqp"`` is OSQP with its active set certified.  The QP data is one affine map of

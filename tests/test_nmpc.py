@@ -7,6 +7,7 @@ Every QP the NMPC solves in these tests is checked against the construction it r
 entry, the infinite bounds exactly (the autouse fixture `every_qp_is_the_reference`).
 """
 
+import daqp
 import dm_env
 import numpy as np
 import pytest
@@ -15,11 +16,13 @@ import pdip_mj
 from pdip_mj import Disturbance, controllers, lagrangian, paper, scenarios
 from pdip_mj.cli import main
 from pdip_mj.controllers import design
-from pdip_mj.controllers.nmpc import NMPC, PREDICTION_SUBSTEPS
+from pdip_mj.controllers.nmpc import NMPC, PREDICTION_SUBSTEPS, TAIL_LIMITS_DROPPED
 from pdip_mj.controllers.ofmpc import MAX_PARAMETER, build_qp
 from pdip_mj.controllers.qp import INFINITY
 from pdip_mj.sweep import Sweep
 
+#: DAQP's exit flag for an infeasible QP.
+INFEASIBLE_FLAG = -1
 #: How close the condensed QP is to the reference construction: 1e-9 of the largest entry of each array.
 QP_TOLERANCE = 1e-9
 
@@ -43,6 +46,11 @@ def assert_same_qp(c: NMPC, s) -> float:
     x, u = ws.point
     ref = reference_qp(c, x, u, s)
     assert ws.rows == ref["rows"]
+    if ws.relaxed:  # solved without the input rows of the tail's moves, where the QP is infeasible
+        flag = daqp.solve(ref["H"], ref["q"], ref["A"], ref["u"], ref["l"])[2]
+        assert flag == INFEASIBLE_FLAG, flag
+        tail = slice(2 * c.Nu, ref["rows"]["input"].stop)
+        ref["l"][tail], ref["u"][tail] = -INFINITY, INFINITY
     worst = 0.0
     for key, fast in {"H": ws.H, "q": ws.q, "A": ws.A, "l": ws.l, "u": ws.u}.items():
         expected = ref[key]
@@ -100,6 +108,27 @@ def test_the_papers_starts_settle_within_the_1_cm_band(x0, name, every_qp_is_the
     tr = pdip_mj.simulate(controllers.make(name), x0, duration=10)
     assert tr.settling_time() is not None and tr.settling_time() < 5.0
     assert raw <= 5.0 + 1e-9
+
+
+@pytest.mark.parametrize("name", ["nmpc", "nmpc-rti"])
+def test_an_infeasible_qp_drops_only_the_tails_input_limits(name, every_qp_is_the_reference):
+    """From x1 = −x2 = 8 cm, no 8 free moves keep the LQR tail's inputs within ±5 N over all 30 moves: the QP is
+    infeasible (checked on the reference construction with DAQP).  Those steps are solved without the tail's
+    input rows (fallback ``"tail_limits_dropped"``, the same QP otherwise: the fixture), the QP's own input stays
+    within ±5 N, and the run settles in the 1 cm band (measured 1.65 s, 3 such steps; with the shifted plan and
+    the LQR instead, it fell), for both splits."""
+    c = controllers.make(name)
+    env = pdip_mj.load(task_kwargs={"initial_state": [0.08, 0, -0.08, 0, 0, 0, 0, 0], "time_limit": 10.0})
+    ts, relaxed, raw = env.reset(), 0, 0.0
+    while not ts.last():
+        ts = env.step(c(ts))
+        d = c.diagnostics
+        assert d.status == "solved" and d.fallback in (None, TAIL_LIMITS_DROPPED), (d.status, d.fallback)
+        raw = max(raw, np.abs(d.raw_action).max())
+        relaxed += d.fallback == TAIL_LIMITS_DROPPED
+    assert relaxed >= 1 and raw <= 5.0 + 1e-9, (relaxed, raw)
+    tr = pdip_mj.simulate(controllers.make(name), [0.08, 0, -0.08, 0, 0, 0, 0, 0], duration=10)
+    assert tr.settling_time() is not None and tr.settling_time() < 5.0, tr.settling_time()
 
 
 def test_a_constant_push_leaves_no_offset():
