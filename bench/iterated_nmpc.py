@@ -34,6 +34,7 @@ measurement of what iterating buys, not an implementation.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import daqp
@@ -86,6 +87,9 @@ class IteratedNMPC(NMPC):
         starts = [self._package_moves(s[S_X_TILDE], plan)] + ([] if self._moves is None else [self._moves])
         merits = [self._merit(x_hat, moves) for moves in starts]
         moves, merit = starts[int(np.argmin(merits))], min(merits)
+        if not np.isfinite(merit):  # the nonlinear model diverges under every start: the package's step alone
+            self._moves = None
+            return plan, out, diag
         done = 1
         for _ in range(self.iterations - 1):
             X, U, A, B = self._rollout(x_hat, moves)
@@ -112,10 +116,15 @@ class IteratedNMPC(NMPC):
         return plan, out, diag
 
     def _merit(self, x0: np.ndarray, moves: np.ndarray) -> float:
-        """The problem's cost of the moves' rollout plus ρ times the inputs' excess over ±u_max (ℓ1)."""
-        X, U, _, _ = self._rollout(x0, moves, jacobians=False)
+        """The problem's cost of the moves' rollout plus ρ times the inputs' excess over ±u_max (ℓ1); ∞ if the
+        rollout diverges (the package's plan after a step solved without the tail's input limits can)."""
+        try:
+            X, U, _, _ = self._rollout(x0, moves, jacobians=False)
+        except (ValueError, OverflowError):  # math.sin of an infinite angle
+            return math.inf
         excess = np.maximum(np.abs(U[:self.ocp.J]) - self.ocp.u_max, 0.0).sum()
-        return self.ocp.cost_of(X, U, self.u_prev) + self.ocp.rho * float(excess)
+        merit = self.ocp.cost_of(X, U, self.u_prev) + self.ocp.rho * float(excess)
+        return merit if math.isfinite(merit) else math.inf
 
     def _package_moves(self, x_tilde: np.ndarray, c: np.ndarray) -> np.ndarray:
         """Δu_0 … Δu_{N_u−1} of the package QP's plan c: Δu_i = −K x̃_i + c_i on its linearised velocity form."""

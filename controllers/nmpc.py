@@ -16,9 +16,10 @@ model's prediction, (x̄, ū) = (x̂(k+1|k), u(k)) with x̂(k+1|k) from the nonl
 arrives, the *feedback* phase forms the QP's vectors (one matrix-vector product) and solves it.
 `Diagnostics.feedback_time` is the measurement-to-input latency, ``solve_time`` the whole step (in this
 synchronous loop the preparation runs inside the call, after u(k) is fixed).  The split changes the
-controller only through the point: on the README's antisymmetric plane it stabilises 291 of 441 starts
-(0.0582 m·rad) against 293 (0.0586) at the measured state (two boundary starts, x1 = ±0.09 m,
-θ1 = ±0.02 rad), so the measured state stays the default; ``bench/bench_control.py`` measures both.
+controller only through the point: on the README's antisymmetric plane it stabilises 401 of 441 starts
+(0.0802 m·rad) against 399 (0.0798) at the measured state, 1548 against 1541 of 1681 on a 41 × 41 grid of
+it (0.4 %, boundary cells); both settle at the same times from the README's starts, and the whole step costs
+~16 % more, so the measured state stays the default; ``bench/bench_control.py`` measures both.
 
 **The QP, condensed by recursion** (`CondensedQP`).  With the closed loop Ā = Ã − B̃K of the tail gain K,
 Φ_i = Ā^{i+1} (i = 0 … N−1, by repeated doubling) and Γ_j = Ā^j B̃, the predictions of

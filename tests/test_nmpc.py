@@ -159,7 +159,8 @@ def test_the_cli_runs_it(tmp_path, capsys):
 @pytest.mark.slow
 def test_it_stabilises_three_times_the_ofmpcs_antisymmetric_area(tmp_path):
     """The sweep's summary on the antisymmetric plane x1 = −x2 ∈ ±0.1 m × θ1 = −θ2 ∈ ±0.2 rad, 21 × 21, 8 s:
-    measured 0.0586 m·rad against 0.0114 (5.1x); the floor is 3x, for the real-time-iteration split too."""
+    measured 0.0798 m·rad against 0.0114 (7.0x; 0.0802 with the split); the floor is 3x, for the
+    real-time-iteration split too."""
     summary = Sweep.build("ofmpc,nmpc,nmpc-rti", ["x1,-x2=-0.1:0.1:21", "theta1,-theta2=-0.2:0.2:21"],
                           duration=8.0).run(tmp_path, jobs=2, progress=False)
     areas = {name: entry["area_stabilised"] for name, entry in summary["controllers"].items()}
