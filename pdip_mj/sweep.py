@@ -29,7 +29,8 @@ contents of a preset is not silently resumed.
 
 **Results in the sweep's folder:**
 
-* ``sweep.json``: what the sweep is; rerunning into a folder holding another sweep is refused;
+* ``sweep.json``: what the sweep is, and the pdip-mj version that ran it; rerunning into a folder holding
+  another sweep, or one run by another version (whose controllers may act differently), is refused;
 * ``runs.jsonl``: one line per finished run, appended and flushed as runs finish, so a killed sweep loses
   nothing finished and a rerun computes only what is missing;
 * ``results.csv``: one row per run, sorted by its inputs, the same bytes whatever the worker count,
@@ -77,6 +78,7 @@ from pdip_mj.run import Run
 from pdip_mj.runner import simulate
 from pdip_mj.task import task_class
 from pdip_mj.trajectory import SETTLING_BAND, STEADY_WINDOW, SUCCESS_DOC, as_band, success_doc
+from pdip_mj.version import __version__
 
 if TYPE_CHECKING:  # for the annotations only: dask is optional (pdip-mj[cluster]), tqdm loaded with a bar
     from dask.distributed import Client
@@ -249,10 +251,10 @@ class Sweep:
     def spec(self) -> dict:
         """What the sweep is, as saved in sweep.json (and compared when a folder is reused): its rows, its band
         and hold, and the options of the preset each controller runs with (so that a folder is not resumed
-        once a preset changed)."""
+        once a preset changed), and the pdip-mj version (nor once the package did)."""
         preset = (self.base.options or {}).get("preset")
         presets = ({name: preset_options(name, preset) for name in self.controllers} if preset is not None else {})
-        spec = {"format": FORMAT_VERSION, "controllers": list(self.controllers),
+        spec = {"format": FORMAT_VERSION, "pdip_mj": __version__, "controllers": list(self.controllers),
                 "axes": [a.text() for a in self.axes], "params": [a.text() for a in self.params],
                 "samples": self.samples, "vary": list(self.vary) if self.samples else [],
                 "spread": self.spread if self.samples else None, "base": self.base.to_dict(),
@@ -450,6 +452,10 @@ def _check_folder(out: pathlib.Path, spec: dict) -> None:
             old = json.loads(saved.read_text())
         except (OSError, ValueError):
             raise InputError(f"{str(saved)!r} is not a sweep description; use another folder") from None
+        if isinstance(old, dict) and old != spec and {**old, "pdip_mj": spec["pdip_mj"]} == spec:
+            raise InputError(f"{str(out)!r} holds this sweep's runs made by pdip-mj {old.get('pdip_mj') or '< 0.3'}, "
+                             f"and this is pdip-mj {spec['pdip_mj']}, whose controllers may act differently: use "
+                             f"another folder (or delete this one to recompute it)")
         if old != spec:
             raise InputError(f"{str(out)!r} holds the results of a different sweep; use another folder "
                              f"(or the same command as before, to resume it)")

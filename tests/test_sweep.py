@@ -124,6 +124,26 @@ def test_a_folder_holding_another_sweep_is_refused(reference):
     assert json.loads((out / "sweep.json").read_text())["controllers"] == ["ofmpc", "lqr"]
 
 
+def test_a_folder_made_by_another_version_is_not_resumed(tmp_path, capsys, monkeypatch):
+    """Runs made by another pdip-mj may differ from this one's (a controller changed): resuming them would mix
+    the two silently, so the sweep is refused, naming both versions, and the folder is left as it was; the
+    same version resumes."""
+    argv = ["sweep", "--controllers", "lqr", "--axis", "theta1=-0.1:0.1:3", "--duration", "1", "--out",
+            str(tmp_path), "--quiet"]
+    assert main(argv) == 0
+    assert json.loads((tmp_path / "sweep.json").read_text())["pdip_mj"] == pdip_mj.__version__
+    assert main(argv) == 0  # the same version resumes
+    capsys.readouterr()
+    before = {f.name: f.read_bytes() for f in tmp_path.iterdir()}
+    monkeypatch.setattr(sweep, "__version__", "99.0.0")
+    with pytest.raises(SystemExit) as exit_info:
+        main(argv)
+    err = capsys.readouterr().err
+    assert exit_info.value.code == 2 and "Traceback" not in err, err
+    assert f"made by pdip-mj {pdip_mj.__version__}, and this is pdip-mj 99.0.0" in err, err
+    assert {f.name: f.read_bytes() for f in tmp_path.iterdir()} == before
+
+
 def test_the_cli_runs_a_sweep(tmp_path, capsys):
     assert main(["sweep", "--controllers", "lqr", "--axis", "theta1=-0.1:0.1:3", "--duration", "8",
                  "--out", str(tmp_path), "--quiet"]) == 0
