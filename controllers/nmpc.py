@@ -36,7 +36,7 @@ the current state's linearisation sees; for the trials behind the method and its
 
 **An infeasible QP.**  With the LQR tail the input limits hold over all N moves (J = N), and far from upright
 no N_u free moves keep the tail's inputs −K x̃ within ±u_max: the QP has no solution (the soft cart rows do
-not help).  Such a step is solved again with the input rows of the tail's moves dropped (rows N_u … J−1);
+not help).  Such a step is solved again with the input rows of the tail's moves N_u … J−1 dropped;
 the free moves, and so the applied u(k), stay within the limits.  It is recorded as
 `Diagnostics.fallback` = ``"tail_limits_dropped"`` (`TAIL_LIMITS_DROPPED`), the first of the fallbacks; where
 the QP is feasible nothing changes.  A converged NMPC on the same problem (``bench/reference_nmpc.py``) applies
@@ -264,7 +264,8 @@ class CondensedQP:
     def solve(self, s: np.ndarray) -> tuple[np.ndarray | None, int, int]:
         """(v, DAQP's exit flag, iterations) of the prepared QP at parameter s, and `free_move`; v is None unless
         the flag is ≥ 1.  An infeasible QP is solved again without the input rows of the tail's moves (J > N_u;
-        ``relaxed`` says so).  After a failure (of the solve, or of DAQP's set-up or update of H and A, e.g. an
+        ``relaxed`` says so; if that fails too, the step fails with the infeasible flag and the QP's own
+        bounds).  After a failure (of the solve, or of DAQP's set-up or update of H and A, e.g. an
         H that is not positive definite), DAQP's workspace is dropped: the next `prepare` builds it afresh."""
         np.matmul(self.G, s, out=self._qlu)
         self.relaxed = False
@@ -278,12 +279,15 @@ class CondensedQP:
         iterations = int(info["iterations"])
         if flag == INFEASIBLE and self.J > self.Nu:  # DAQP's workspace after an infeasible solve is not reused
             self.l[self._tail_rows], self.u[self._tail_rows] = -INFINITY, INFINITY
-            self._solver = daqp.Model()
-            flag = self._solver.setup(self.H, self.q, self.A, self.u, self.l)[0]
-            if flag >= 0:
-                v, _, flag, info = self._solver.solve()
+            solver = daqp.Model()
+            relaxed_flag = solver.setup(self.H, self.q, self.A, self.u, self.l)[0]
+            if relaxed_flag >= 0:
+                v, _, relaxed_flag, info = solver.solve()
                 iterations += int(info["iterations"])
-                self.relaxed = flag >= 1
+            if relaxed_flag >= 1:
+                self._solver, flag, self.relaxed = solver, relaxed_flag, True
+            else:  # the step fails as infeasible, with the QP's own bounds: (q, l, u) = G s
+                np.matmul(self.G, s, out=self._qlu)
         if flag < 1:
             self._solver = None
             return None, flag, iterations

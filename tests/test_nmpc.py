@@ -16,6 +16,7 @@ import pdip_mj
 from pdip_mj import Disturbance, controllers, lagrangian, paper, scenarios
 from pdip_mj.cli import main
 from pdip_mj.controllers import design
+from pdip_mj.controllers.design import N_INPUTS
 from pdip_mj.controllers.nmpc import NMPC, PREDICTION_SUBSTEPS, TAIL_LIMITS_DROPPED
 from pdip_mj.controllers.ofmpc import MAX_PARAMETER, build_qp
 from pdip_mj.controllers.qp import INFINITY
@@ -49,7 +50,7 @@ def assert_same_qp(c: NMPC, s) -> float:
     if ws.relaxed:  # solved without the input rows of the tail's moves, where the QP is infeasible
         flag = daqp.solve(ref["H"], ref["q"], ref["A"], ref["u"], ref["l"])[2]
         assert flag == INFEASIBLE_FLAG, flag
-        tail = slice(2 * c.Nu, ref["rows"]["input"].stop)
+        tail = slice(N_INPUTS * c.Nu, ref["rows"]["input"].stop)
         ref["l"][tail], ref["u"][tail] = -INFINITY, INFINITY
     worst = 0.0
     for key, fast in {"H": ws.H, "q": ws.q, "A": ws.A, "l": ws.l, "u": ws.u}.items():
@@ -129,6 +130,40 @@ def test_an_infeasible_qp_drops_only_the_tails_input_limits(name, every_qp_is_th
     assert relaxed >= 1 and raw <= 5.0 + 1e-9, (relaxed, raw)
     tr = pdip_mj.simulate(controllers.make(name), [0.08, 0, -0.08, 0, 0, 0, 0, 0], duration=10)
     assert tr.settling_time() is not None and tr.settling_time() < 5.0, tr.settling_time()
+
+
+class _RelaxedFails:
+    """A DAQP model that fails (iteration limit, flag −4) when set up with the tail's input rows dropped."""
+
+    def __init__(self, tail: slice, model=daqp.Model):
+        self._model, self._tail, self._relaxed = model(), tail, False
+
+    def setup(self, H, f, A, bupper, blower, *args):
+        self._relaxed = bool(np.all(bupper[self._tail] >= INFINITY))
+        return self._model.setup(H, f, A, bupper, blower, *args)
+
+    def update(self, **data):
+        return self._model.update(**data)
+
+    def solve(self):
+        return (np.zeros(17), 0.0, -4, {"iterations": 3}) if self._relaxed else self._model.solve()
+
+
+def test_if_the_relaxed_qp_fails_too_the_step_falls_back_as_infeasible(monkeypatch, every_qp_is_the_reference):
+    """The step then reports the QP's own failure (infeasible, DAQP flag −1), keeps the QP's own bounds (the
+    fixture: the reference construction's), and takes the shifted plan or the LQR."""
+    c = controllers.make("nmpc")
+    tail = slice(N_INPUTS * c.Nu, N_INPUTS * c.workspace.J)
+    monkeypatch.setattr(daqp, "Model", lambda: _RelaxedFails(tail))  # (its default: the real daqp.Model)
+    env = pdip_mj.load(task_kwargs={"initial_state": [0.08, 0, -0.08, 0, 0, 0, 0, 0], "time_limit": 1.0})
+    ts, failed = env.reset(), []
+    while not ts.last():
+        ts = env.step(c(ts))
+        d = c.diagnostics
+        assert d.fallback != TAIL_LIMITS_DROPPED
+        if d.status != "solved":
+            failed.append((d.status, d.fallback))
+    assert failed and all(f == ("DAQP exit flag -1", f[1]) and f[1] in ("shifted_plan", "lqr") for f in failed)
 
 
 def test_a_constant_push_leaves_no_offset():
