@@ -21,10 +21,8 @@ demo: $(STAMP)
 		--video videos/ofmpc_vs_lqr_xbarbar.mp4 --poster 0.5,1.35,2.5
 
 # Every other committed video, poster and map, each by the command that made it (tests/test_artefacts.py checks
-# each file's own metadata against its command, and runs the command briefly). About 5 min on 2 cores.  The maps
-# start from empty folders: a sweep resumes only the runs of its own pdip-mj version.
+# each file's own metadata against its command, and runs the command briefly). About 5 min on 2 cores.
 artefacts: demo
-	rm -rf out/maps/theta out/maps/antisymmetric out/maps/swingup
 	$(VENV)/bin/pdip-mj compare --controllers ofmpc,nmpc --initial-state 0.03,0,-0.03,0 --out out/artefacts/antisymmetric \
 		--overwrite --quiet --video videos/ofmpc_vs_nmpc_antisymmetric.mp4 --poster 1,2.5,6.5
 	$(VENV)/bin/pdip-mj simulate --scenario swingup --plot --out out/artefacts/swingup --overwrite --quiet \

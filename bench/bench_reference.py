@@ -91,7 +91,7 @@ def closed_loop() -> dict:
                                           "max_abs_u_N": summary["max_abs_u_N"]}
             steps[label].extend(tr.solve_time[1:].tolist())
             iterations[label].extend(np.asarray(tr.iterations)[1:].tolist())
-            fallbacks[label] += summary["fallback_count"]  # steps whose solve failed (or was not accepted)
+            fallbacks[label] += summary["fallback_count"]  # steps relaxed, failed or not accepted
     times = {label: {"median_us": float(np.median(t) * 1e6), "p99_us": float(np.percentile(t, 99) * 1e6),
                      "steps": len(t) + len(STARTS), "median_iterations": float(np.median(iterations[label])),
                      "fallback_steps": fallbacks[label]} for label, t in steps.items()}
@@ -113,7 +113,7 @@ def run_map(name: str, options: dict, folder: str) -> pathlib.Path:
 
 def read_map(out: pathlib.Path) -> tuple[dict, dict]:
     """({(x1, θ1): stabilised}, the controller's summary.json entry with ``with_fallbacks``: the stabilised
-    runs with any fallback step, a solve that failed or was not accepted)."""
+    runs with any fallback step: the package NMPC's relaxed steps, a solve that failed or was not accepted)."""
     with (out / "results.csv").open() as f:
         rows = list(csv.DictReader(f))
     cells = {(float(r["x1"]), float(r["theta1"])): r["success"].lower() == "true" for r in rows}

@@ -569,10 +569,17 @@ def _on_signal(signum: int, frame: FrameType | None) -> NoReturn:
     raise _Signalled(signum)
 
 
+def _show_warning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+                  file: Any = None, line: str | None = None) -> None:
+    """A warning as one line on stderr, as the errors are (`warnings.showwarning`'s signature)."""
+    print(f"pdip-mj: warning: {message}", file=sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     previous = {sig: signal.signal(sig, _on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    show, warnings.showwarning = warnings.showwarning, _show_warning
     try:
         return args.run(args)
     except InputError as error:  # bad input: one clear line, no traceback
@@ -588,6 +595,7 @@ def main(argv: list[str] | None = None) -> int:
         name = signal.Signals(_signalled[0]).name
         parser.exit(128 + _signalled[0], f"pdip-mj: stopped by {name}; no partial output was kept\n")
     finally:
+        warnings.showwarning = show
         for sig, handler in previous.items():
             signal.signal(sig, handler)
 

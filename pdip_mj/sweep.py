@@ -29,10 +29,12 @@ contents of a preset is not silently resumed.
 
 **Results in the sweep's folder:**
 
-* ``sweep.json``: what the sweep is, and the pdip-mj version that ran it; rerunning into a folder holding
-  another sweep, or one run by another version (whose controllers may act differently), is refused;
-* ``runs.jsonl``: one line per finished run, appended and flushed as runs finish, so a killed sweep loses
-  nothing finished and a rerun computes only what is missing;
+* ``sweep.json``: what the sweep is, and the pdip-mj version that last ran it; rerunning into a folder
+  holding another sweep is refused;
+* ``runs.jsonl``: one line per finished run, with the pdip-mj version that computed it, appended and flushed
+  as runs finish, so a killed sweep loses nothing finished and a rerun computes only what is missing.  Runs
+  of another version (whose controllers may act differently) count as missing: they are computed again,
+  with a warning, and never mixed into the results;
 * ``results.csv``: one row per run, sorted by its inputs, the same bytes whatever the worker count,
   backend or completion order; ``timings.csv``: wall and solve times, which vary from run to run;
 * ``summary.json``: per controller, the fraction stabilised (the sweep's band and hold, and 1 cm / 1 s) and,
@@ -62,6 +64,7 @@ import signal
 import sys
 import threading
 import time
+import warnings
 from collections.abc import Iterable, Iterator, Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -251,7 +254,7 @@ class Sweep:
     def spec(self) -> dict:
         """What the sweep is, as saved in sweep.json (and compared when a folder is reused): its rows, its band
         and hold, and the options of the preset each controller runs with (so that a folder is not resumed
-        once a preset changed), and the pdip-mj version (nor once the package did)."""
+        once a preset changed), and the pdip-mj version that runs it (a record: `_check_folder` ignores it)."""
         preset = (self.base.options or {}).get("preset")
         presets = ({name: preset_options(name, preset) for name in self.controllers} if preset is not None else {})
         spec = {"format": FORMAT_VERSION, "pdip_mj": __version__, "controllers": list(self.controllers),
@@ -315,7 +318,7 @@ class Sweep:
         out = pathlib.Path(out_dir)
         _check_folder(out, self.spec())
         done = _read_log(out / "runs.jsonl")
-        missing = [r["key"] for r in self.runs() if r["key"] not in done]
+        missing = [r["key"] for r in self.runs() if r["key"] not in done]  # (another version's: missing)
         if missing:
             raise InputError(f"{str(out)!r} misses {len(missing)} of the sweep's runs; run it to complete them")
         return [done[r["key"]] for r in self.runs()]
@@ -391,10 +394,13 @@ def run_sweeps(studies: Sequence[tuple[Sweep, str | os.PathLike[str]]], jobs: in
         (out / "sweep.json").write_text(json.dumps(spec, indent=2) + "\n")
         log_path = out / "runs.jsonl"
         logs.append(log_path)
-        done = _read_log(log_path)
+        done, stale = _read_log(log_path), _stale_versions(log_path)
         rows = sweep.runs()
         total += len(rows)
         todo += [(i, r) for r in rows if r["key"] not in done]
+        if stale:
+            warnings.warn(f"{str(out)!r}: runs made by pdip-mj {', '.join(sorted(stale))} are computed again by "
+                          f"pdip-mj {__version__} (its controllers may act differently)", stacklevel=2)
     handles: dict[int, Any] = {}
     own = bar is None
     if bar is None:
@@ -452,26 +458,29 @@ def _check_folder(out: pathlib.Path, spec: dict) -> None:
             old = json.loads(saved.read_text())
         except (OSError, ValueError):
             raise InputError(f"{str(saved)!r} is not a sweep description; use another folder") from None
-        if isinstance(old, dict) and old != spec and {**old, "pdip_mj": spec["pdip_mj"]} == spec:
-            raise InputError(f"{str(out)!r} holds this sweep's runs made by pdip-mj {old.get('pdip_mj') or '< 0.3'}, "
-                             f"and this is pdip-mj {spec['pdip_mj']}, whose controllers may act differently: use "
-                             f"another folder (or delete this one to recompute it)")
-        if old != spec:
+        if not isinstance(old, dict) or {**old, "pdip_mj": None} != {**spec, "pdip_mj": None}:
             raise InputError(f"{str(out)!r} holds the results of a different sweep; use another folder "
                              f"(or the same command as before, to resume it)")
 
 
-def _read_log(path: pathlib.Path) -> dict:
-    """key → row of runs.jsonl; a line cut short by a kill is ignored (that run is simply redone)."""
-    rows = {}
+def _log_rows(path: pathlib.Path) -> Iterator[dict]:
+    """The rows of runs.jsonl; a line cut short by a kill is skipped (that run is simply redone)."""
     if path.exists():
         for line in path.read_text().splitlines():
             try:
-                row = json.loads(line)
+                yield json.loads(line)
             except ValueError:
                 continue
-            rows[row["key"]] = row
-    return rows
+
+
+def _read_log(path: pathlib.Path) -> dict:
+    """key → row of runs.jsonl computed by this pdip-mj version (the last, if a run was computed twice)."""
+    return {row["key"]: row for row in _log_rows(path) if row.get("pdip_mj") == __version__}
+
+
+def _stale_versions(path: pathlib.Path) -> set[str]:
+    """The other pdip-mj versions whose runs runs.jsonl holds ("< 0.3" for rows that record none)."""
+    return {row.get("pdip_mj") or "< 0.3" for row in _log_rows(path)} - {__version__}
 
 
 def _dask_client(address: str) -> Client:
@@ -555,7 +564,7 @@ def run_one(row: dict) -> dict:
     summary = tr.summary(band, hold)
     fell = summary["fell"] or tr.diverged
     complete = abs(tr.t[-1] - run.duration) < 1e-9
-    return {"key": row["key"], "inputs": row["inputs"], "controller": run.controller,
+    return {"key": row["key"], "pdip_mj": __version__, "inputs": row["inputs"], "controller": run.controller,
             "success": summary["stabilised"], "success_1cm_1s": tr.stabilised(),
             "settling_time_s": summary["settling_time_s"] if complete and not fell
             else None, "fell": fell, "fell_at_s": summary["fell_at_s"], "off_rails_at_s": summary["off_rails_at_s"],

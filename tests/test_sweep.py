@@ -124,24 +124,37 @@ def test_a_folder_holding_another_sweep_is_refused(reference):
     assert json.loads((out / "sweep.json").read_text())["controllers"] == ["ofmpc", "lqr"]
 
 
-def test_a_folder_made_by_another_version_is_not_resumed(tmp_path, capsys, monkeypatch):
+def test_runs_made_by_another_version_are_computed_again(tmp_path, capsys, monkeypatch):
     """Runs made by another pdip-mj may differ from this one's (a controller changed): resuming them would mix
-    the two silently, so the sweep is refused, naming both versions, and the folder is left as it was; the
-    same version resumes."""
+    the two silently.  They count as missing: computed again with a one-line warning naming the versions,
+    never in the results; the same version resumes, and a row that records no version (before 0.3) is
+    another version's, sweep.json or not."""
     argv = ["sweep", "--controllers", "lqr", "--axis", "theta1=-0.1:0.1:3", "--duration", "1", "--out",
             str(tmp_path), "--quiet"]
-    assert main(argv) == 0
-    assert json.loads((tmp_path / "sweep.json").read_text())["pdip_mj"] == pdip_mj.__version__
-    assert main(argv) == 0  # the same version resumes
+    log = tmp_path / "runs.jsonl"
+
+    def versions():
+        return [json.loads(line).get("pdip_mj") for line in log.read_text().splitlines()]
+
+    assert main(argv) == 0 and versions() == [pdip_mj.__version__] * 3
+    results = (tmp_path / "results.csv").read_bytes()
+    assert main(argv) == 0 and versions() == [pdip_mj.__version__] * 3  # resumed: nothing computed again
     capsys.readouterr()
-    before = {f.name: f.read_bytes() for f in tmp_path.iterdir()}
     monkeypatch.setattr(sweep, "__version__", "99.0.0")
-    with pytest.raises(SystemExit) as exit_info:
-        main(argv)
+    assert main(argv) == 0
     err = capsys.readouterr().err
-    assert exit_info.value.code == 2 and "Traceback" not in err, err
-    assert f"made by pdip-mj {pdip_mj.__version__}, and this is pdip-mj 99.0.0" in err, err
-    assert {f.name: f.read_bytes() for f in tmp_path.iterdir()} == before
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    assert f"pdip-mj: warning: {str(tmp_path)!r}: runs made by pdip-mj {pdip_mj.__version__} are computed " \
+           "again by pdip-mj 99.0.0" in err, err
+    assert versions() == [pdip_mj.__version__] * 3 + ["99.0.0"] * 3  # the old rows kept, not used
+    assert json.loads((tmp_path / "sweep.json").read_text())["pdip_mj"] == "99.0.0"
+    assert (tmp_path / "results.csv").read_bytes() == results  # (the same code: the same runs)
+    rows = [{k: v for k, v in json.loads(line).items() if k != "pdip_mj"} for line in log.read_text().splitlines()]
+    log.write_text("".join(json.dumps(r) + "\n" for r in rows[:3]))  # rows of a version that recorded none
+    (tmp_path / "sweep.json").unlink()
+    assert main(argv) == 0
+    assert "runs made by pdip-mj < 0.3 are computed again" in capsys.readouterr().err
+    assert versions() == [None] * 3 + ["99.0.0"] * 3
 
 
 def test_the_cli_runs_a_sweep(tmp_path, capsys):
