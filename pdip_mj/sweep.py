@@ -389,6 +389,7 @@ def run_sweeps(studies: Sequence[tuple[Sweep, str | os.PathLike[str]]], jobs: in
     client = _dask_client(scheduler) if scheduler else None  # unreachable: refused before anything is written
     todo: list[tuple[int, dict]] = []
     logs, total = [], 0
+    stale_in: dict[str, set[str]] = {}  # folder → the other versions whose runs it holds
     for i, ((sweep, _), out, spec) in enumerate(zip(studies, outs, specs)):
         out = writable_dir(out)
         (out / "sweep.json").write_text(json.dumps(spec, indent=2) + "\n")
@@ -399,8 +400,13 @@ def run_sweeps(studies: Sequence[tuple[Sweep, str | os.PathLike[str]]], jobs: in
         total += len(rows)
         todo += [(i, r) for r in rows if r["key"] not in done]
         if stale:
-            warnings.warn(f"{str(out)!r}: runs made by pdip-mj {', '.join(sorted(stale))} are computed again by "
-                          f"pdip-mj {__version__} (its controllers may act differently)", stacklevel=2)
+            stale_in[str(out)] = stale
+    if stale_in:  # one line for all the folders (a robustness report has ~100)
+        first = next(iter(stale_in))
+        where = repr(first) if len(stale_in) == 1 else f"{len(stale_in)} folders (e.g. {first!r})"
+        versions = ", ".join(sorted(set().union(*stale_in.values())))
+        warnings.warn(f"{where}: runs made by pdip-mj {versions} are computed again by pdip-mj {__version__} "
+                      f"(its controllers may act differently)", stacklevel=2)
     handles: dict[int, Any] = {}
     own = bar is None
     if bar is None:

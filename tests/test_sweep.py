@@ -157,6 +157,18 @@ def test_runs_made_by_another_version_are_computed_again(tmp_path, capsys, monke
     assert versions() == [None] * 3 + ["99.0.0"] * 3
 
 
+def test_several_folders_of_another_version_warn_once(tmp_path, monkeypatch):
+    """One sweep call over many folders (as the robustness report makes) gives one warning, not one per folder."""
+    studies = [(sweep.Sweep.build("lqr", [f"theta1=-0.1:0.1:{n}"], duration=1.0), tmp_path / str(n)) for n in (2, 3)]
+    sweep.run_sweeps(studies, progress=False, plot=False)
+    monkeypatch.setattr(sweep, "__version__", "99.0.0")
+    with pytest.warns(UserWarning) as caught:
+        sweep.run_sweeps(studies, progress=False, plot=False)
+    assert len(caught) == 1, [str(w.message) for w in caught]
+    assert str(caught[0].message).startswith(f"2 folders (e.g. {str(tmp_path / '2')!r}): runs made by pdip-mj "
+                                             f"{pdip_mj.__version__} are computed again by pdip-mj 99.0.0")
+
+
 def test_the_cli_runs_a_sweep(tmp_path, capsys):
     assert main(["sweep", "--controllers", "lqr", "--axis", "theta1=-0.1:0.1:3", "--duration", "8",
                  "--out", str(tmp_path), "--quiet"]) == 0
