@@ -206,13 +206,11 @@ def _simulate(args: argparse.Namespace) -> int:
 
 
 def _make(run: Run) -> Any:
-    """The run's controller; a warning of its design (a long horizon's tail) is one line on stderr."""
-    with warnings.catch_warnings(record=True) as caught:
+    """The run's controller; each warning of its design (a long horizon's tail) is shown (`_show_warning`),
+    even one an earlier run gave."""
+    with warnings.catch_warnings():
         warnings.simplefilter("always")
-        controller = run.make_controller()
-    for warning in caught:
-        print(f"pdip-mj: warning: {warning.message}", file=sys.stderr)
-    return controller
+        return run.make_controller()
 
 
 def _band(text: str | None) -> np.ndarray:

@@ -317,8 +317,8 @@ class Sweep:
         an `InputError` if the folder holds another sweep or misses some."""
         out = pathlib.Path(out_dir)
         _check_folder(out, self.spec())
-        done = _read_log(out / "runs.jsonl")
-        missing = [r["key"] for r in self.runs() if r["key"] not in done]  # (another version's: missing)
+        done, _ = _read_log(out / "runs.jsonl")
+        missing = [r["key"] for r in self.runs() if r["key"] not in done]
         if missing:
             raise InputError(f"{str(out)!r} misses {len(missing)} of the sweep's runs; run it to complete them")
         return [done[r["key"]] for r in self.runs()]
@@ -395,7 +395,7 @@ def run_sweeps(studies: Sequence[tuple[Sweep, str | os.PathLike[str]]], jobs: in
         (out / "sweep.json").write_text(json.dumps(spec, indent=2) + "\n")
         log_path = out / "runs.jsonl"
         logs.append(log_path)
-        done, stale = _read_log(log_path), _stale_versions(log_path)
+        done, stale = _read_log(log_path)
         rows = sweep.runs()
         total += len(rows)
         todo += [(i, r) for r in rows if r["key"] not in done]
@@ -431,7 +431,7 @@ def run_sweeps(studies: Sequence[tuple[Sweep, str | os.PathLike[str]]], jobs: in
             client.close()
         if own:
             bar.close()
-    return [sweep._write_results(out, _read_log(log), plot) for (sweep, _), out, log in zip(studies, outs, logs)]
+    return [sweep._write_results(out, _read_log(log)[0], plot) for (sweep, _), out, log in zip(studies, outs, logs)]
 
 
 def _jsonable(value: Any) -> Any:
@@ -469,24 +469,24 @@ def _check_folder(out: pathlib.Path, spec: dict) -> None:
                              f"(or the same command as before, to resume it)")
 
 
-def _log_rows(path: pathlib.Path) -> Iterator[dict]:
-    """The rows of runs.jsonl; a line cut short by a kill is skipped (that run is simply redone)."""
+def _read_log(path: pathlib.Path) -> tuple[dict, set[str]]:
+    """(key → row of runs.jsonl computed by this pdip-mj version, the last if a run was computed twice; the
+    other versions whose rows it holds, "< 0.3" for rows that record none).  A line cut short by a kill is
+    skipped (that run is simply redone)."""
+    rows: dict = {}
+    others: set[str] = set()
     if path.exists():
         for line in path.read_text().splitlines():
             try:
-                yield json.loads(line)
+                row = json.loads(line)
             except ValueError:
                 continue
-
-
-def _read_log(path: pathlib.Path) -> dict:
-    """key → row of runs.jsonl computed by this pdip-mj version (the last, if a run was computed twice)."""
-    return {row["key"]: row for row in _log_rows(path) if row.get("pdip_mj") == __version__}
-
-
-def _stale_versions(path: pathlib.Path) -> set[str]:
-    """The other pdip-mj versions whose runs runs.jsonl holds ("< 0.3" for rows that record none)."""
-    return {row.get("pdip_mj") or "< 0.3" for row in _log_rows(path)} - {__version__}
+            version = row.get("pdip_mj") or "< 0.3"
+            if version == __version__:
+                rows[row["key"]] = row
+            else:
+                others.add(version)
+    return rows, others
 
 
 def _dask_client(address: str) -> Client:

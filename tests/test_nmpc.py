@@ -17,13 +17,11 @@ from pdip_mj import Disturbance, controllers, lagrangian, paper, scenarios
 from pdip_mj.cli import main
 from pdip_mj.controllers import design
 from pdip_mj.controllers.design import N_INPUTS
-from pdip_mj.controllers.nmpc import NMPC, PREDICTION_SUBSTEPS, TAIL_LIMITS_DROPPED
+from pdip_mj.controllers.nmpc import INFEASIBLE, NMPC, PREDICTION_SUBSTEPS, TAIL_LIMITS_DROPPED
 from pdip_mj.controllers.ofmpc import MAX_PARAMETER, build_qp
 from pdip_mj.controllers.qp import INFINITY
 from pdip_mj.sweep import Sweep
 
-#: DAQP's exit flag for an infeasible QP.
-INFEASIBLE_FLAG = -1
 #: How close the condensed QP is to the reference construction: 1e-9 of the largest entry of each array.
 QP_TOLERANCE = 1e-9
 
@@ -49,7 +47,7 @@ def assert_same_qp(c: NMPC, s) -> float:
     assert ws.rows == ref["rows"]
     if ws.relaxed:  # solved without the input rows of the tail's moves, where the QP is infeasible
         flag = daqp.solve(ref["H"], ref["q"], ref["A"], ref["u"], ref["l"])[2]
-        assert flag == INFEASIBLE_FLAG, flag
+        assert flag == INFEASIBLE, flag
         tail = slice(N_INPUTS * c.Nu, ref["rows"]["input"].stop)
         ref["l"][tail], ref["u"][tail] = -INFINITY, INFINITY
     worst = 0.0
