@@ -7,17 +7,25 @@
 (`pdip_mj.controllers.swingup.SwingUp`).  Third parties
 register theirs through the entry-point group ``pdip_mj.controllers`` (``name = "package.module:Class"``), or
 name it directly as ``"module:Class"`` (imported on use, as Gymnasium's ``"module:Env-v0"`` ids are; a
-sweep's spawned workers import it too, so the module must be importable there: on ``PYTHONPATH``).
+sweep's spawned workers import it too, so the module must be importable there: on ``PYTHONPATH``).  Such a name
+must resolve to a controller class (a `Controller`, or a class with ``__call__`` and ``reset``, the `Policy`
+protocol), checked before anything is called.  Data read from a file (`pdip_mj.Run.from_dict`, ``rerun``)
+may name one only when trusted (`untrusted`): importing a module runs its code.
 A controller is a `Policy`: ``action = controller(time_step)`` with ``name``, ``label`` and ``reset()``; a
 plain callable works too (`as_policy`).
 """
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import dataclasses
+import functools
 import importlib
 import importlib.metadata
 import inspect
+import warnings
+from collections.abc import Iterator, Mapping
 from typing import Any
 
 import numpy as np
@@ -26,8 +34,8 @@ from pdip_mj.controllers.base import Controller, Diagnostics, Policy, as_policy
 from pdip_mj.controllers.presets import OBSERVER_BOUND, PRESETS, preset_options
 from pdip_mj.errors import InputError
 
-__all__ = ["ENTRY_POINT_GROUP", "PRESETS", "Controller", "Diagnostics", "Policy", "as_policy", "available", "describe",
-           "make"]
+__all__ = ["ENTRY_POINT_GROUP", "PRESETS", "Controller", "Diagnostics", "Policy", "as_policy", "available", "check",
+           "describe", "make", "untrusted"]
 
 ENTRY_POINT_GROUP = "pdip_mj.controllers"
 _BUILTIN = {"ofmpc": "pdip_mj.controllers.ofmpc:OfMPC", "lqr": "pdip_mj.controllers.lqr:LQR",
@@ -50,15 +58,53 @@ def _load(target: str) -> Any:
     return getattr(importlib.import_module(module), attr)
 
 
+#: False while data from a file is read (`untrusted`): a ``"module:Class"`` name it holds is then refused.
+_trusted: contextvars.ContextVar[bool] = contextvars.ContextVar("pdip_mj_controllers_trusted", default=True)
+
+
+@contextlib.contextmanager
+def untrusted(trust: bool = False) -> Iterator[None]:
+    """Within it (unless ``trust``), a ``"module:Class"`` name that is not registered is an `InputError` instead
+    of an import: how `pdip_mj.Run.from_dict` and ``rerun`` read a file, so that a summary.json received from
+    someone else cannot run code (importing a module runs it).  Registered names are unaffected."""
+    token = _trusted.set(bool(trust))
+    try:
+        yield
+    finally:
+        _trusted.reset(token)
+
+
+def is_controller_class(obj: Any) -> bool:
+    """``obj`` is a class whose instances are controllers: a `Controller`, or one defining ``__call__`` and
+    ``reset`` (the `Policy` protocol; ``name`` and ``label`` may be set by its constructor)."""
+    if not inspect.isclass(obj):
+        return False
+    if issubclass(obj, Controller):
+        return True
+    own = [vars(k) for k in obj.__mro__ if k is not object]
+    return all(any(callable(v.get(method)) for v in own) for method in ("__call__", "reset"))
+
+
 def _factory(name: str) -> Any:
-    """The class (or function) registered as ``name``, or named by ``"module:Class"``, else an `InputError`
-    listing the registered ones."""
-    if isinstance(name, str) and ":" in name and name not in _BUILTIN:
+    """The class (or function) registered as ``name``, or named by ``"module:Class"`` (a controller class,
+    `is_controller_class`), else an `InputError` listing the registered ones."""
+    if not isinstance(name, str) or not name:
+        raise InputError(f"a controller is named by text, got {name!r}")
+    if ":" in name and name not in _BUILTIN and name not in _registry():
+        if not _trusted.get():
+            raise InputError(f"controller {name!r} is not registered, and this run was read from a file: importing "
+                             "its module would run code the file names; pass trust=True (pdip-mj: --trust) if you "
+                             "trust where the file came from")
         try:
-            return _load(name)
+            found = _load(name)
         except (ImportError, AttributeError, ValueError) as error:
             raise InputError(f"controller {name!r}: cannot import it ({error}); a 'module:Class' name needs the "
                              f"module importable (installed, or on PYTHONPATH)") from None
+        if not is_controller_class(found):
+            raise InputError(f"controller {name!r} is not a controller class ({type(found).__name__} "
+                             f"{getattr(found, '__qualname__', '')}): a 'module:Class' name must name a class with "
+                             "__call__(time_step) and reset() (the Policy protocol), or a Controller subclass")
+        return found
     registry = _BUILTIN if name in _BUILTIN else _registry()  # the entry-point scan costs ~2 ms: only when needed
     if name not in registry:
         raise InputError(f"unknown controller {name!r}; available: {', '.join(sorted(registry))}")
@@ -76,6 +122,33 @@ def describe(name: str) -> tuple[str, dict[str, Any]]:
     if name in PRESETS:
         options["preset"] = None
     return (doc[0] if doc else ""), options
+
+
+def check(name: str, options: Mapping[str, Any] | None = None, observer: str | None = None,
+          observer_options: Mapping[str, Any] | None = None) -> None:
+    """An `InputError` unless controller ``name`` takes ``options`` (with the observer and its options): the
+    controller's own checks, run by building it once per distinct set of options (`pdip_mj.Run` calls this when
+    it is made, so a bad option is named there, not when the run is simulated)."""
+    from pdip_mj.frozen import freeze
+
+    _checked(name, freeze("options", dict(options or {})), observer, freeze("observer_options", observer_options),
+             _trusted.get())
+
+
+@functools.lru_cache(maxsize=512)
+def _checked(name: str, options: Mapping[str, Any], observer: str | None,
+             observer_options: Mapping[str, Any] | None, trusted: bool) -> None:
+    from pdip_mj.frozen import plain
+    from pdip_mj.params import Params
+
+    built: dict[str, Any] = {k: (v if isinstance(v, Params) else plain(v)) for k, v in options.items()}
+    if observer is not None:
+        built["observer"] = observer
+    if observer_options is not None:
+        built["observer_options"] = plain(observer_options)
+    with warnings.catch_warnings():  # the controller built to run warns, not its check
+        warnings.simplefilter("ignore")
+        make(name, **built)
 
 
 def make(name: str, *, preset: str | None = None, **options: Any) -> Any:

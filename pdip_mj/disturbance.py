@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from pdip_mj.errors import InputError, real, vector
+from pdip_mj.errors import InputError, checked_arguments, real, vector
 
 __all__ = ["GUST_SUBSTEPS", "KINDS", "Disturbance"]
 
@@ -37,6 +37,15 @@ class Disturbance:
     kind: str = "constant"
     start: float = 0.0
     duration: float = 1.0
+
+    def __new__(cls, *args: Any, **kwargs: Any) -> Disturbance:
+        """Unknown, repeated or missing field names are an `InputError` (`pdip_mj.errors.checked_arguments`)."""
+        checked_arguments(cls, args, kwargs)
+        return super().__new__(cls)
+
+    def __reduce__(self) -> tuple:
+        """Pickled and copied by its fields (so through `__new__`'s check)."""
+        return type(self), (self.magnitude, self.kind, self.start, self.duration)
 
     def __post_init__(self) -> None:
         magnitude = vector("disturbance magnitude", self.magnitude, 4, "[F1 (N), τ1 (N·m), F2 (N), τ2 (N·m)]")

@@ -8,12 +8,14 @@ its traceback.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import numbers
+from typing import Any
 
 import numpy as np
 
-__all__ = ["InputError", "integer", "real", "vector"]
+__all__ = ["InputError", "checked_arguments", "integer", "real", "vector"]
 
 
 class InputError(ValueError):
@@ -62,3 +64,25 @@ def vector(name: str, value: object, size: int, what: str) -> np.ndarray:
 
 def _unit(unit: str) -> str:
     return f" {unit}" if unit else ""
+
+
+def checked_arguments(cls: type, args: tuple, kwargs: dict[str, Any]) -> None:
+    """An `InputError` unless ``cls(*args, **kwargs)`` names only fields of the dataclass ``cls``, at most once
+    each, and every required one: what Python's own ``TypeError`` would say, as the one error of bad input.
+    A dataclass calls it from ``__new__``, before its generated ``__init__`` sees the arguments."""
+    fields = [f for f in dataclasses.fields(cls) if f.init]
+    names = [f.name for f in fields]
+    what = cls.__name__
+    if len(args) > len(fields):
+        raise InputError(f"{what} takes at most {len(fields)} values, got {len(args)}; its fields: {', '.join(names)}")
+    unknown = sorted(set(kwargs) - set(names))
+    if unknown:
+        raise InputError(f"unknown {what} field(s) {unknown}; its fields: {', '.join(names)}")
+    twice = sorted(set(names[:len(args)]) & set(kwargs))
+    if twice:
+        raise InputError(f"{what} field(s) {twice} given twice")
+    given = set(names[:len(args)]) | set(kwargs)
+    missing = [f.name for f in fields if f.name not in given and f.default is dataclasses.MISSING
+               and f.default_factory is dataclasses.MISSING]
+    if missing:
+        raise InputError(f"{what} needs {', '.join(missing)}")

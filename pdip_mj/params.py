@@ -20,8 +20,9 @@ from __future__ import annotations
 import dataclasses
 import types
 from collections.abc import Mapping
+from typing import Any
 
-from pdip_mj.errors import InputError, real
+from pdip_mj.errors import InputError, checked_arguments, real
 
 __all__ = ["ACTUATORS", "CART_OUTPUTS", "CONTROL_TIMESTEP", "DEFAULT_DURATION", "OUTPUTS", "PHYSICS_TIMESTEP",
            "POLE_OUTPUTS", "STATES", "UNITS", "Params", "as_params", "control_substeps"]
@@ -83,6 +84,11 @@ class Params:
     x_max: float = 1.0  # rail half-length: |x_j| ≤ x_max, m
 
     _POSITIVE = ("M1", "M2", "m1", "m2", "l1", "l2", "h", "d", "ks", "lo", "g", "J1", "J2", "u_max", "x_max")
+
+    def __new__(cls, *args: Any, **kwargs: Any) -> Params:
+        """Unknown or repeated field names are an `InputError` (`pdip_mj.errors.checked_arguments`)."""
+        checked_arguments(cls, args, kwargs)
+        return super().__new__(cls)
 
     def __post_init__(self) -> None:
         for field in dataclasses.fields(self):

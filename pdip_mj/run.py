@@ -3,16 +3,20 @@
 The task, the controller and its options, the observer and its options, the plant `Params`, the start, the
 duration, the noise, the seed and the disturbance.  The control period T_s is the controller's own ``Ts``
 (an option; a controller that has none runs at the task's default, `CONTROL_TIMESTEP`).  A `Run` is checked
-once, when it is made (an `InputError` names the field), converts to JSON and back exactly
-(``Run.from_json(run.to_json()) == run``), and is what `pdip_mj.simulate` runs, what a scenario names, what a
-sweep makes for each row, what the CLI builds from its arguments, and what ``summary.json`` holds whole
-(``pdip_mj.runner.rerun(summary)`` simulates it again).
+once, when it is made (an `InputError` names the field; the controller's options by the controller's own
+checks), converts to JSON and back exactly (``Run.from_json(run.to_json()) == run``), is hashable, and is what
+`pdip_mj.simulate` runs, what a scenario names, what a sweep makes for each row, what the CLI builds from its
+arguments, and what ``summary.json`` holds whole (``pdip_mj.runner.rerun(summary)`` simulates it again).
 
 Names, one per fact, the same in the API, the CLI (``--initial-state``, ``--duration``, ...) and the files:
 ``task``, ``controller``, ``options``, ``observer``, ``observer_options``, ``params`` (the plant),
 ``initial_state``, ``duration`` (s), ``noise_snr_db``, ``noise_std``, ``seed``, ``disturbance``,
 ``stop_on_fall``.  dm_control's task factories take two of them under dm_control's names: ``time_limit``
 (the duration) and ``random`` (the seed).
+
+A run read from a file (`Run.from_dict`, `Run.from_json`, ``rerun``) is data: it may name a registered
+controller, or a ``"module:Class"`` one only with ``trust=True`` (importing a module runs its code), and its
+controller is built only as that class (`pdip_mj.controllers.untrusted`).
 """
 
 from __future__ import annotations
@@ -28,7 +32,8 @@ from pdip_mj import controllers
 from pdip_mj.controllers.base import as_policy
 from pdip_mj.controllers.observer import OBSERVERS
 from pdip_mj.disturbance import Disturbance
-from pdip_mj.errors import InputError, integer, real
+from pdip_mj.errors import InputError, checked_arguments, integer, real
+from pdip_mj.frozen import freeze, plain
 from pdip_mj.model import check_integrable
 from pdip_mj.params import CONTROL_TIMESTEP, DEFAULT_DURATION, OUTPUTS, Params, as_params, control_substeps
 from pdip_mj.task import NOISE_SNR_RANGE_DB, SUITE, check_state
@@ -81,9 +86,9 @@ class Run:
 
     controller: str = "ofmpc"
     name: str | None = None
-    options: dict[str, Any] | None = dataclasses.field(default_factory=dict)
+    options: Mapping[str, Any] | None = dataclasses.field(default_factory=dict)
     observer: str | None = None
-    observer_options: dict[str, Any] | None = None
+    observer_options: Mapping[str, Any] | None = None
     task: str = "balance"
     params: Params = dataclasses.field(default_factory=Params)
     initial_state: tuple[float, ...] | None = None
@@ -93,6 +98,11 @@ class Run:
     seed: int = 0
     disturbance: Disturbance | None = None
     stop_on_fall: bool = False
+
+    def __new__(cls, *args: Any, **kwargs: Any) -> Run:
+        """Unknown or repeated field names are an `InputError` (`pdip_mj.errors.checked_arguments`)."""
+        checked_arguments(cls, args, kwargs)
+        return super().__new__(cls)
 
     def __post_init__(self) -> None:
         def put(name: str, value: Any) -> None:
@@ -113,13 +123,13 @@ class Run:
                 raise InputError(f"options: controller {self.controller!r} takes no option(s) {unknown}; its options: "
                                  f"{', '.join(o for o in known if o not in _OWN_FIELDS)} (observer and "
                                  "observer_options are fields of their own)")
-            put("options", {k: _frozen(k, v) for k, v in self.options.items()})
+            put("options", freeze("options", self.options))
         if self.observer is not None and self.observer not in OBSERVERS:
             raise InputError(f"unknown observer {self.observer!r}; observers: {', '.join(OBSERVERS)}")
         if self.observer_options is not None:
             if not isinstance(self.observer_options, Mapping):
                 raise InputError(f"observer_options must be a dict, got {self.observer_options!r}")
-            put("observer_options", {k: _frozen(k, v) for k, v in self.observer_options.items()})
+            put("observer_options", freeze("observer_options", self.observer_options))
         put("params", check_integrable(as_params(self.params)))
         if self.initial_state is not None:
             put("initial_state", tuple(check_state(self.initial_state, self.params).tolist()))
@@ -142,6 +152,8 @@ class Run:
             raise InputError(f"stop_on_fall must be True or False, got {self.stop_on_fall!r}")
         Ts = self.Ts
         put("duration", check_duration(self.duration, CONTROL_TIMESTEP if Ts is None else Ts))
+        if self.options is not None:  # the controller's own checks of its options, once per set of them
+            controllers.check(self.controller, self.options, self.observer, self.observer_options)
 
     @property
     def Ts(self) -> float | None:
@@ -166,11 +178,11 @@ class Run:
         if self.options is None:
             raise InputError(f"this run's controller {self.controller!r} was an object that cannot be rebuilt by "
                              "name (no options recorded); simulate it with that object")
-        options = dict(self.options)
+        options = {k: (v if k == "params" else plain(v)) for k, v in self.options.items()}
         if self.observer is not None:
             options["observer"] = self.observer
         if self.observer_options is not None:
-            options["observer_options"] = self.observer_options
+            options["observer_options"] = plain(self.observer_options)
         if "params" in options:
             options["params"] = as_params(options["params"])
         return as_policy(controllers.make(self.controller, **options))
@@ -192,12 +204,18 @@ class Run:
                 value = dataclasses.asdict(value)
             elif isinstance(value, Disturbance):
                 value = value.as_dict()
-            out[field.name] = _plain(value)
+            out[field.name] = plain(value)
         return out
 
     @classmethod
-    def from_dict(cls, data: Mapping) -> Run:
-        """The inverse of `to_dict` (``from_dict(r.to_dict()) == r``); unknown keys are refused."""
+    def from_dict(cls, data: Mapping, trust: bool = False) -> Run:
+        """The inverse of `to_dict` (``from_dict(r.to_dict()) == r``); unknown keys are refused.  A
+        ``"module:Class"`` controller that is not registered is refused unless ``trust`` (module docstring)."""
+        with controllers.untrusted(trust):
+            return cls._from_dict(data)
+
+    @classmethod
+    def _from_dict(cls, data: Mapping) -> Run:
         if not isinstance(data, Mapping):
             raise InputError(f"a run is a JSON object of its fields, got {type(data).__name__}")
         names = [f.name for f in dataclasses.fields(cls)]
@@ -209,6 +227,8 @@ class Run:
             values["params"] = Params(**values["params"])
         if isinstance(values.get("disturbance"), Mapping):
             values["disturbance"] = Disturbance(**values["disturbance"])
+        if isinstance(values.get("initial_state"), list):
+            values["initial_state"] = tuple(values["initial_state"])
         options = values.get("options")
         if isinstance(options, Mapping) and isinstance(options.get("params"), Mapping):
             values["options"] = {**options, "params": Params(**options["params"])}
@@ -218,29 +238,10 @@ class Run:
         return json.dumps(self.to_dict(), **dumps)
 
     @classmethod
-    def from_json(cls, text: str) -> Run:
-        return cls.from_dict(json.loads(text))
-
-
-def _frozen(name: str, value: Any) -> Any:
-    """An option value as the run keeps it: arrays and lists as (nested) tuples of floats, mappings as dicts."""
-    if isinstance(value, np.ndarray):
-        value = value.tolist()
-    if isinstance(value, (list, tuple)):
-        return tuple(_frozen(name, v) for v in value)
-    if isinstance(value, Mapping):
-        return {k: _frozen(k, v) for k, v in value.items()}
-    if isinstance(value, np.generic):
-        return value.item()
-    return value
-
-
-def _plain(value: Any) -> Any:
-    """JSON types: tuples as lists, `Params` (a design model in the options) as their fields."""
-    if isinstance(value, Params):
-        return dataclasses.asdict(value)
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if isinstance(value, Mapping):
-        return {k: _plain(v) for k, v in value.items()}
-    return value
+    def from_json(cls, text: str | bytes, trust: bool = False) -> Run:
+        """`from_dict` of the JSON ``text``; text that is not JSON is an `InputError` saying where it breaks."""
+        try:
+            data = json.loads(text)
+        except (TypeError, ValueError) as error:
+            raise InputError(f"a run is a JSON object of its fields; this text is not JSON ({error})") from None
+        return cls.from_dict(data, trust)

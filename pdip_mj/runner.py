@@ -27,6 +27,7 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike
 
+from pdip_mj import controllers
 from pdip_mj.controllers.base import Policy, as_policy
 from pdip_mj.disturbance import Disturbance
 from pdip_mj.errors import InputError
@@ -110,6 +111,8 @@ def _options(policy: Policy) -> dict | None:
     if not isinstance(settings, Mapping):
         return None
     options = {k: v for k, v in settings.items() if k not in ("name", "preset", "observer", "observer_options")}
+    if isinstance(options.get("params"), Mapping):  # the design model, recorded as its fields
+        options["params"] = Params(**options["params"])
     if "Ts" in options and getattr(policy, "Ts", None) is not None:
         options["Ts"] = policy.Ts  # type: ignore[attr-defined]  # optional in the Policy protocol: checked above
     return options
@@ -188,14 +191,26 @@ def versions() -> dict:
     return dict(_versions())
 
 
-def rerun(summary: Mapping[str, Any] | str | pathlib.Path) -> Trajectory:
-    """Simulate again the `Run` a `Trajectory.summary()` (or the path of a summary.json) holds; its
-    trajectory is the same."""
+def rerun(summary: Mapping[str, Any] | str | pathlib.Path, trust: bool = False) -> Trajectory:
+    """Simulate again the `Run` a `Trajectory.summary()` (or the path of a summary.json) holds; its trajectory
+    is the same.
+
+    The file is data: a run naming a ``"module:Class"`` controller that is not registered is refused unless
+    ``trust`` (importing a module runs its code; `pdip_mj.Run.from_dict`), and its controller is only ever built
+    as a controller class, never called as whatever the file names."""
     if isinstance(summary, (str, pathlib.Path)):
-        summary = json.loads(pathlib.Path(summary).read_text())
+        path = pathlib.Path(summary)
+        try:
+            summary = json.loads(path.read_text())
+        except OSError as error:
+            raise InputError(f"cannot read {str(path)!r}: {error.strerror or error}") from None
+        except ValueError as error:
+            raise InputError(f"{str(path)!r} is not a run's summary: it is not JSON ({error})") from None
     if not isinstance(summary, Mapping) or "run" not in summary:
         raise InputError("this is not a run's summary: it holds no 'run'")
-    return simulate(Run.from_dict(summary["run"]))
+    run = Run.from_dict(summary["run"], trust)
+    with controllers.untrusted(trust):
+        return simulate(run)
 
 
 def _off_the_rails(x: np.ndarray, x_max: float) -> bool:
