@@ -10,6 +10,7 @@ import warnings
 
 import pdip_mj
 from pdip_mj import controllers, paper
+from pdip_mj.controllers.ofmpc import PAPER_LAW_HORIZON, REFUSED_HORIZON
 from pdip_mj.scenarios import stress_starts
 
 
@@ -42,6 +43,12 @@ def main():
             print(f"  N={N:3d} Nu={Nu:2d} tail={c.tail:4s} cond {c.condition_number:8.2e} {solver:5s}: "
                   f"settles {settle}, fallbacks {s['fallback_count']:3d}, "
                   f"step median {s['solve_time_us']['median']:6.0f} us")
+    print("\nthe paper's law's QP Hessian, condition number by horizon N·Ts (tail=None takes it up to "
+          f"{PAPER_LAW_HORIZON:g} s; tail='zero' is refused beyond {REFUSED_HORIZON:g} s):")
+    for Ts, N in ((0.05, 10), (0.025, 20), (0.1, 10), (0.05, 20), (0.125, 10), (0.05, 30), (0.15, 10), (0.05, 40),
+                  (0.125, 20), (0.05, 50)):
+        c = controllers.make("ofmpc", N=N, Ts=Ts, tail="zero")
+        print(f"  N·Ts = {N * Ts:4.2f} s (N={N:2d}, Ts={Ts:5.3f} s): {c.condition_number:8.2e}")
 
 
 if __name__ == "__main__":

@@ -389,7 +389,8 @@ class DisturbanceMPC(Controller):
         def predict(K: np.ndarray | None) -> design.Prediction:
             return design.prediction(A, B, C, self.Q, self.R, self.P_N, self.N, self.Nu, K)
 
-        return ofmpc.choose_tail(tail, predict, K_tail, self.title, f"N={self.N}, Nu={self.Nu}", stacklevel=7)
+        return ofmpc.choose_tail(tail, predict, K_tail, self.N * self.Ts, self.title, f"N={self.N}, Nu={self.Nu}",
+                                 stacklevel=7)
 
     def reset(self) -> None:
         super().reset()

@@ -17,11 +17,16 @@ and u(k) = u(k−1) + Δu(k) (eq. 24).  The terminal weight is the Riccati-recur
 
 **Two laws** (``tail``).  ``"zero"``, the paper's: K = 0, so Δu = 0 after the N_u free moves, and the inputs
 are constant after them (J = N_u).  Its predictions run the open-loop-unstable plant for N steps, so its
-Hessian's condition number grows with N: 9.6e2 at N = 10, 5e8 at N = 40.  ``"lqr"``: pre-stabilised
-predictions, K the Riccati gain, so the moves after N_u follow the LQR, and the input limits hold over
-the whole horizon (J = N); its Hessian stays well conditioned at any N.  ``tail=None`` (default) takes the
-paper's law unless its condition number exceeds `MAX_CONDITION`, and then the LQR tail, with a warning.
-An explicit ``tail="zero"`` beyond `REFUSED_CONDITION` is refused.
+Hessian's condition number grows with the horizon's length in time N·T_s (``bench/bench_solvers.py`` prints
+them: about 1e3 at 0.5 s, the paper's N = 10 at 0.05 s, 1e5 at 1 s, 1e7 at 1.5 s, 5e10 at 2.5 s).  ``"lqr"``:
+pre-stabilised predictions, K the Riccati gain, so the moves after N_u follow the LQR, and the input limits
+hold over the whole horizon (J = N); its Hessian stays well conditioned at any N.  ``tail=None`` (default)
+takes the paper's law while N·T_s ≤ `PAPER_LAW_HORIZON` (1 s, twice the paper's), and the LQR tail beyond,
+with a warning: a rule on the horizon, the same on every machine (a threshold on the condition number, a
+floating-point result, took different branches on two x86 machines at N = 30).  Beyond 1 s the paper's law
+also settles more slowly (from x̿ at N = 10: 5.1 s at T_s = 0.125 s against 2.8 s with the LQR tail).  An
+explicit ``tail="zero"`` beyond `REFUSED_HORIZON` (2.5 s) is refused: its QP's answers would carry few correct
+digits.  Horizons are at most `MAX_HORIZON` steps.
 
 **Soft cart limits, exact penalty.**  One slack ε ≥ 0 relaxes all 2N cart-position rows, so the cart limits
 never make the QP infeasible.  With the paper's law the input limits cannot either (J = N_u free moves); with
@@ -71,13 +76,17 @@ from pdip_mj.controllers.qp import INFINITY, SOLVERS, ParametricQP
 from pdip_mj.errors import InputError, integer, real
 from pdip_mj.params import CART_OUTPUTS, Params
 
-__all__ = ["COSTS", "FORMS", "MAX_CONDITION", "MAX_PARAMETER", "REFUSED_CONDITION", "TAILS", "TERMINALS",
+__all__ = ["COSTS", "FORMS", "MAX_HORIZON", "MAX_PARAMETER", "PAPER_LAW_HORIZON", "REFUSED_HORIZON", "TAILS",
+           "TERMINALS",
            "MPCOptions", "OfMPC", "VelocityMPC", "build_qp", "choose_tail", "input_rows", "output_maps", "soft_qp"]
 
-#: ``tail=None`` uses the paper's law while its Hessian's condition number is at most this.
-MAX_CONDITION = 1e7
-#: An explicit ``tail="zero"`` beyond this is refused: the QP's answers would carry no correct digit.
-REFUSED_CONDITION = 1e12
+#: ``tail=None`` uses the paper's law while the prediction horizon N·T_s is at most this long, s.
+PAPER_LAW_HORIZON = 1.0
+#: An explicit ``tail="zero"`` with a horizon N·T_s longer than this, s, is refused (condition number ~5e10).
+REFUSED_HORIZON = 2.5
+#: The longest prediction horizon N, steps (100 s at the paper's T_s): the dense QP data grows as N² (the input
+#: rows' running sums alone take 128 MB at N = 2000).
+MAX_HORIZON = 2000
 #: A state (or u(k−1)) beyond this magnitude is not passed to a solver: the step falls back.
 MAX_PARAMETER = 1e12
 #: The tail laws (module docstring); None chooses by condition number.
@@ -100,6 +109,9 @@ class MPCOptions:
     def __init__(self, *, N: int, Nu: int, Q: ArrayLike | None, R: ArrayLike | None, terminal: str,
                  tail: str | None, soft_penalty: float, slack_weight: float, input_horizon: int | None = None) -> None:
         self.N, self.Nu = integer("N", N, low=1), integer("Nu", Nu, low=1)
+        if self.N > MAX_HORIZON:
+            raise InputError(f"N must be <= {MAX_HORIZON} steps (the dense QP data grows as N²: 128 MB of input "
+                             f"rows at N = {MAX_HORIZON}), got {N!r}")
         if self.Nu > self.N:
             raise InputError(f"need horizons 1 <= Nu <= N, got N={N!r}, Nu={Nu!r}")
         self.input_horizon = None if input_horizon is None else integer("input_horizon", input_horizon, low=1)
@@ -183,33 +195,35 @@ def soft_qp(H_c: np.ndarray, Gq_c: np.ndarray, inputs: tuple[np.ndarray, np.ndar
 
 
 def choose_tail(tail: str | None, predict: Callable[[np.ndarray | None], design.Prediction], K_tail: np.ndarray,
-                title: str, horizons: str, stacklevel: int) -> tuple[str, design.Prediction, float]:
-    """(law, its prediction, its Hessian's condition number) for ``tail`` (`TAILS` or None, see the module):
-    ``predict(K)`` makes the predictions with tail gain K (None: the paper's law), ``K_tail`` is the LQR
-    tail's gain.  The messages name the controller's ``title`` and ``horizons`` ("N=10, Nu=3"); the warning
-    points ``stacklevel`` frames up.
+                horizon: float, title: str, horizons: str, stacklevel: int) -> tuple[str, design.Prediction, float]:
+    """(law, its prediction, its Hessian's condition number) for ``tail`` (`TAILS` or None, see the module), by the
+    prediction horizon ``horizon`` = N·T_s (s): ``predict(K)`` makes the predictions with tail gain K (None: the
+    paper's law), ``K_tail`` is the LQR tail's gain.  The messages name the controller's ``title`` and
+    ``horizons`` ("N=10, Nu=3"); the warning points ``stacklevel`` frames up.
 
     Raises:
-      InputError: ``tail="zero"`` with a condition number beyond `REFUSED_CONDITION`.
+      InputError: ``tail="zero"`` with a horizon longer than `REFUSED_HORIZON`, or predictions that overflow.
     """
     def conditioned(K: np.ndarray | None) -> tuple[design.Prediction, float]:
         pred = predict(K)
+        if not (np.isfinite(pred.H).all() and np.isfinite(pred.F).all()):
+            raise InputError(f"{title} {horizons}: the predictions overflow over {horizon:g} s; use a shorter "
+                             "horizon N")
         return pred, float(np.linalg.cond(pred.H))
 
-    if tail == "lqr":
-        return (tail, *conditioned(K_tail))
-    paper, condition = conditioned(None)
-    if tail == "zero":
-        if condition > REFUSED_CONDITION:
-            raise InputError(f"tail='zero' (the paper's law) at {horizons}: the QP Hessian's "
-                             f"condition number is {condition:.1e} (> {REFUSED_CONDITION:.0e}); use tail='lqr'")
-        return tail, paper, condition
-    if condition <= MAX_CONDITION:
-        return "zero", paper, condition
-    warnings.warn(f"{title} {horizons}: the paper's law (Δu = 0 after Nu moves) has a QP Hessian with condition "
-                  f"number {condition:.1e}; using pre-stabilised predictions (tail='lqr') instead. Pass tail='lqr' to "
-                  "choose it, or tail='zero' to insist.", stacklevel=stacklevel)
-    return ("lqr", *conditioned(K_tail))
+    slack = 1e-9 * max(1.0, horizon)  # N·T_s in floats: 20 × 0.05 is 1.0000000000000002
+    if tail == "zero" and horizon > REFUSED_HORIZON + slack:
+        raise InputError(f"tail='zero' (the paper's law) at {horizons}: its predictions run the unstable plant open "
+                         f"loop over N·Ts = {horizon:g} s (> {REFUSED_HORIZON:g} s), where its QP's Hessian is too "
+                         "ill-conditioned to solve accurately; use tail='lqr' (pre-stabilised predictions)")
+    if tail == "lqr" or (tail is None and horizon > PAPER_LAW_HORIZON + slack):
+        if tail is None:
+            warnings.warn(f"{title} {horizons}: a horizon of N·Ts = {horizon:g} s (> {PAPER_LAW_HORIZON:g} s) uses "
+                          "pre-stabilised predictions (tail='lqr'), not the paper's law (Δu = 0 after Nu moves), "
+                          "which is ill-conditioned and slow there. Pass tail='lqr' to choose it, or tail='zero' to "
+                          "insist.", stacklevel=stacklevel)
+        return ("lqr", *conditioned(K_tail))
+    return ("zero", *conditioned(None))
 
 
 class VelocityMPC(Controller):
@@ -262,7 +276,7 @@ class VelocityMPC(Controller):
 
     def _choose_tail(self, tail: str | None, K_riccati: np.ndarray) -> tuple[str, design.Prediction, float]:
         """(law, its prediction, its Hessian's condition number): the paper's unless too ill-conditioned."""
-        return choose_tail(tail, lambda K: self._predict(self.At, self.Bt, self.Ct, K), K_riccati,
+        return choose_tail(tail, lambda K: self._predict(self.At, self.Bt, self.Ct, K), K_riccati, self.N * self.Ts,
                            self.title, f"N={self.N}, Nu={self.Nu}", stacklevel=6)
 
     def qp_data(self, x_tilde: np.ndarray, u_prev: np.ndarray) -> dict[str, Any]:

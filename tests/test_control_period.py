@@ -28,8 +28,9 @@ def test_each_period_runs_at_its_own_rate_and_settles(name, x0):
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             c = controllers.make(name, Ts=Ts)
-        # at 0.2 s the paper's law (Δu = 0 after Nu moves) is ill-conditioned: the OfMPC says so, takes the LQR tail
-        assert [str(w.message)[:29] for w in caught] == (["OfMPC N=10, Nu=3: the paper's"] if
+        # at 0.2 s, N = 10 spans 2 s (> 1 s): the paper's law (Δu = 0 after Nu moves) is ill-conditioned there, so
+        # the OfMPC takes the LQR tail and says so
+        assert [str(w.message)[:39] for w in caught] == (["OfMPC N=10, Nu=3: a horizon of N·Ts = 2"] if
                                                          (name, Ts) == ("ofmpc", 0.2) else [])
         tr = pdip_mj.simulate(c, x0, 6.0)
         assert tr.Ts == Ts and tr.summary()["control_timestep_s"] == Ts

@@ -110,7 +110,7 @@ def test_long_horizons_settle_with_the_default_backend(N, Nu):
 def test_the_paper_horizons_keep_the_paper_law():
     c = controllers.make("ofmpc")
     assert c.tail == "zero" and 900 < c.condition_number < 1000  # measured 9.6e2
-    with pytest.raises(InputError, match=r"condition number is \d\.\de\+(1[3-9]|[2-9]\d)"):  # ~1e20: round-off
+    with pytest.raises(InputError, match=r"over N·Ts = 5 s \(> 2.5 s\).*use tail='lqr'"):  # condition ~1e20
         controllers.make("ofmpc", N=100, Nu=20, tail="zero")
 
 
