@@ -29,7 +29,7 @@ from pdip_mj.trajectory import Trajectory, band_text
 if TYPE_CHECKING:  # for the annotations only: pdip_mj.sweep imports this module to draw its map
     from pdip_mj.sweep import Axis, Sweep
 
-__all__ = ["Runs", "plot_controls", "plot_estimation_error", "plot_outputs", "plot_roa"]
+__all__ = ["OUTCOME_NAMES", "Runs", "outcome", "plot_controls", "plot_estimation_error", "plot_outputs", "plot_roa"]
 
 #: What the plots take: one `Trajectory`, or several to overlay.
 Runs = Trajectory | collections.abc.Iterable[Trajectory]
@@ -48,7 +48,7 @@ def plot_outputs(trajectories: Runs, path: _Path = None, title: str = "") -> Fig
     up to its fall, marked ✕ and "fell", and the y ranges are those of the runs that did not fall (when one
     did not), so a fallen pendulum's spin does not flatten the others."""
     trajectories = _runs(trajectories)
-    fig = Figure(figsize=(7, 8))
+    fig = Figure(figsize=(7, 8), layout="constrained")
     axes = fig.subplots(4, 1, sharex=True)
     held = [tr for tr in trajectories if tr.fell_at is None]
     for k, tr in enumerate(trajectories):
@@ -84,7 +84,7 @@ def plot_outputs(trajectories: Runs, path: _Path = None, title: str = "") -> Fig
 def plot_controls(trajectories: Runs, path: _Path = None, title: str = "") -> Figure:
     """Two panels u1, u2 (N) as held over each control step; dashed ±u_max."""
     trajectories = _runs(trajectories)
-    fig = Figure(figsize=(7, 5))
+    fig = Figure(figsize=(7, 5), layout="constrained")
     axes = fig.subplots(2, 1, sharex=True)
     for k, tr in enumerate(trajectories):
         for j, ax in enumerate(axes):
@@ -111,7 +111,7 @@ def plot_estimation_error(trajectories: Runs, path: _Path = None, title: str = "
                     and np.abs(tr.estimation_error).max() > 0] or _runs(trajectories)
     with_d = any(np.isfinite(tr.d_hat).any() for tr in trajectories)
     rows, columns = (3 if with_d else 2), len(trajectories)
-    fig = Figure(figsize=(5 * columns + 1, 9 if with_d else 6))
+    fig = Figure(figsize=(5 * columns + 1, 9 if with_d else 6), layout="constrained")
     axes = np.asarray(fig.subplots(rows, columns, sharex=True, squeeze=False))
     for k, tr in enumerate(trajectories):
         error, column = tr.estimation_error, axes[:, k]
@@ -138,6 +138,8 @@ def plot_estimation_error(trajectories: Runs, path: _Path = None, title: str = "
 #: samples by the fraction of them stabilised, on `_ROA_FRACTION_CMAP`.
 _ROA_OUTCOMES = {"held": ("held, not settled", "#f2d0a4"), "rails": ("left the rails", "#b03a2e"),
                  "fell": ("fell", "#808080")}
+#: Each `outcome` as the sweep's summary counts it: every run in exactly one.
+OUTCOME_NAMES = {"stabilised": "stabilised", "fell": "fell", "rails": "off_rails", "held": "held"}
 _ROA_SETTLE_CMAP = "viridis"
 _ROA_FRACTION_CMAP = "cividis"
 
@@ -200,7 +202,7 @@ def plot_roa(sweep: Sweep, rows: list[dict[str, Any]], path: _Path = None) -> Fi
     maps, legend = fig.subfigures(2, 1, squeeze=False, height_ratios=[panel_rows * height + 0.9, legend_height])[:, 0]
     blocks: list[SubFigure] = list(maps.subfigures(1, len(sweep.controllers), squeeze=False, wspace=0.03)[0])
     settle_norm = Normalize(0.0, sweep.base.duration)
-    start = np.asarray(sweep.runs()[0]["run"].initial_state, dtype=float)  # the states no axis sets are its
+    start = np.asarray(next(sweep.points()).state, dtype=float)  # the states no axis sets are its
     for block, name in zip(blocks, sweep.controllers):
         mine, times = outcome[name], settle[name]
         done = int((mine == "stabilised").sum())
@@ -264,22 +266,22 @@ def _count(stabilised: int, runs: int) -> str:
 def _roa_outcomes(sweep: Sweep, rows: list[dict[str, Any]]) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
     """Per controller, each run's outcome (``stabilised``, or a key of `_ROA_OUTCOMES`) and settling time (s, NaN
     unless stabilised), shaped (axis values..., parameter values..., samples) as `Sweep.runs` orders them."""
-    runs = sweep.runs()
-    if [r["key"] for r in rows] != [r["key"] for r in runs]:
+    runs = list(sweep.points())
+    if [r["key"] for r in rows] != [p.key for p in runs]:
         raise ValueError("plot_roa needs the sweep's rows, every one, in the order of Sweep.runs()")
     shape = tuple(a.count for a in sweep.axes + sweep.params) + (max(1, sweep.samples),)
     per = len(rows) // len(sweep.controllers)
-    outcome, settle = {}, {}
+    kinds_of, settle = {}, {}
     for c, name in enumerate(sweep.controllers):
         mine = list(zip(rows[c * per:(c + 1) * per], runs[c * per:(c + 1) * per]))
-        kinds = [_outcome(row, run["run"].params.x_max) for row, run in mine]
-        outcome[name] = np.array(kinds, dtype=object).reshape(shape)
+        kinds = [outcome(row, point.plant.get("x_max", sweep.base.params.x_max)) for row, point in mine]
+        kinds_of[name] = np.array(kinds, dtype=object).reshape(shape)
         times = [row["settling_time_s"] if kind == "stabilised" else None for kind, (row, _) in zip(kinds, mine)]
         settle[name] = np.array(times, dtype=float).reshape(shape)  # None → NaN
-    return outcome, settle
+    return kinds_of, settle
 
 
-def _outcome(row: dict[str, Any], x_max: float) -> str:
+def outcome(row: dict[str, Any], x_max: float) -> str:
     """A run's outcome: stabilised; else fell (a pendulum fell, or the physics diverged); else left the rails;
     else held, not settled."""
     if row["success"]:
@@ -404,9 +406,10 @@ def _mark_switches(axes: Any, trajectories: list[Trajectory]) -> None:
         for switch in tr.switches[1:]:
             for ax in axes:
                 ax.axvline(switch["t"], color="0.35", ls=":", lw=1.0)
-            axes[0].annotate(f"{switch['to']} at {switch['t']:.2f} s", (switch["t"], 1.0),
-                             xycoords=("data", "axes fraction"), xytext=(3, -12), textcoords="offset points",
-                             fontsize=8, color="0.25")
+            axes[0].annotate(f"{switch['to']} at {switch['t']:.2f} s", (switch["t"], 0.5),
+                             xycoords=("data", "axes fraction"), xytext=(3, 0), textcoords="offset points",
+                             fontsize=8, color="0.25", va="center",
+                             bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "none", "alpha": 0.8})
 
 
 def _wrapped(title: str, width: int = 70) -> str:
@@ -415,9 +418,10 @@ def _wrapped(title: str, width: int = 70) -> str:
 
 
 def _legend(fig: Figure, ax: Axes, runs: int) -> None:
-    """One legend above the panels, a column per run, so it covers none of the limit lines."""
+    """One legend under the panels, up to three runs a row, so it covers neither the title nor the limit lines
+    (the constrained layout makes room for it)."""
     handles, labels = ax.get_legend_handles_labels()
-    fig.legend(handles, labels, loc="upper center", ncol=max(1, runs), bbox_to_anchor=(0.5, 0.955), frameon=False)
+    fig.legend(handles, labels, loc="outside lower center", ncol=max(1, min(runs, 3)), frameon=False)
 
 
 def _runs(trajectories: Runs) -> list[Trajectory]:
@@ -428,7 +432,6 @@ def _runs(trajectories: Runs) -> list[Trajectory]:
 def _save(fig: Figure, path: _Path, runs: list[Trajectory] | None = None) -> Figure:
     """Lay out and save (when given a path) a figure of ``runs``; the PNG holds their `Run` s under
     `POSTER_KEY`, so the command that made it can be checked against it."""
-    fig.tight_layout(rect=(0, 0, 1, 0.93))  # room for the title and the legend above the panels
     if path is not None:
         metadata = None if runs is None else {POSTER_KEY: json.dumps({"runs": [tr.run.to_dict() for tr in runs]})}
         fig.savefig(pathlib.Path(path), dpi=110, metadata=metadata)

@@ -73,11 +73,11 @@ from pdip_mj import controllers, paper
 from pdip_mj.controllers.observer import OBSERVERS
 from pdip_mj.controllers.presets import PRESETS
 from pdip_mj.errors import InputError, integer, real
-from pdip_mj.files import writable_dir
+from pdip_mj.files import check_writable_dir, writable_dir
 from pdip_mj.params import UNITS, Params
 from pdip_mj.progress import progress_bar
 from pdip_mj.run import Run
-from pdip_mj.sweep import BASE_RUN, Axis, Sweep, check_preset, run_sweeps
+from pdip_mj.sweep import BASE_RUN, MAX_RUNS, Axis, Sweep, check_preset, run_sweeps
 from pdip_mj.trajectory import SUCCESS_DOC, as_band, band_text, success_doc
 
 __all__ = ["ABSOLUTE", "DEFAULT_CONFIGS", "DEFAULT_PARAMS", "FIVE", "INNER", "SCALED", "Config", "Report"]
@@ -223,8 +223,21 @@ class Report:
         if not (0 < low <= 1 <= high and math.isfinite(high)):
             raise InputError(f"mass_range must satisfy 0 < low <= 1 <= high, got {self.mass_range!r}")
         put("mass_range", (low, high))
+        if self.size > MAX_RUNS:
+            raise InputError(f"this report is up to {self.size:,} runs ({len(self.configs)} configurations × "
+                             f"({len(self.params)} parameters × {self.steps} steps × {self.seeds} seeds + "
+                             f"{self.samples} joint samples + the mass-scale search)); a report is at most "
+                             f"{MAX_RUNS:,}: use fewer seeds, samples, steps or parameters")
         for config in self.configs:  # every run's facts checked (duration, noise, seed, hold) before anything runs
             self._sweep(config, samples=1)
+
+    @property
+    def size(self) -> int:
+        """The most runs the report may make: per configuration the one-at-a-time and joint studies, and the
+        mass-scale search over its whole grid (it usually stops long before)."""
+        low, high = self._mass_limits()
+        return len(self.configs) * (len(self.params) * self.steps * self.seeds + self.samples
+                                    + (high - low + 1) * self.seeds)
 
     @property
     def bounds(self) -> tuple[float, ...]:
@@ -306,7 +319,8 @@ class Report:
 
     def run(self, out_dir: str | os.PathLike[str], jobs: int = 1, progress: bool = True) -> dict:
         """Compute what is missing in ``out_dir``; write report.md and report.json; return the report."""
-        out = writable_dir(pathlib.Path(out_dir))
+        jobs = integer("jobs", jobs, low=1)  # every argument checked before the folder is made
+        out = writable_dir(check_writable_dir(out_dir))
         bar = progress_bar(0, progress, "robustness", "run")
         try:
             fixed = [(s, out / c.folder / "oat" / name) for c in self.configs for name in self.params
@@ -516,10 +530,10 @@ def markdown(report: dict) -> str:
     lines += ["## One parameter at a time", "",
               f"Each parameter alone, the others nominal, {s['steps']} values, {s['seeds']} noise seeds each "
               f"(seeds {s['seed']} … {s['seed'] + s['seeds'] - 1}).  Scaled parameters run nominal × "
-              f"{s['scale_range'][0]:g} … {s['scale_range'][1]:g}; dry friction (0 in Table I, no value in the "
-              "paper) runs absolute ranges, this package's choice: "
-              + ", ".join(f"{k} {v[0]:g} … {v[1]:g} {'N' if k.startswith('F') else 'N·m'}"
-                          for k, v in s["absolute_ranges"].items()) + "."
+              f"{s['scale_range'][0]:g} … {s['scale_range'][1]:g}"
+              + ("; dry friction (0 in Table I, no value in the paper) runs absolute ranges, this package's choice: "
+                 + ", ".join(f"{k} {v[0]:g} … {v[1]:g} {'N' if k.startswith('F') else 'N·m'}"
+                             for k, v in s["absolute_ranges"].items()) if s["absolute_ranges"] else "") + "."
               + f"  Each cell: % of seeds inside the {band_text(s['band'])} band (over the last {s['hold_s']:g} s) / "
               "inside the 1 cm band (1 s); `F n`: n seeds fell; `R n`: n seeds took a cart past the rail end.", ""]
     for text, c in report["configs"].items():

@@ -41,6 +41,10 @@ contents of a preset is not silently resumed.
   on a grid, the area stabilised;
 * ``roa.png``: every run in one cell (`pdip_mj.plots.plot_roa`), one block of panels per controller.
 
+**Size.** A sweep is at most `MAX_RUNS` runs (controllers × the axes' counts × samples), refused at once above
+that, naming its size; its rows are made one at a time as they are run (`Sweep.rows`), never the whole grid at
+once, and at most a few runs per worker are queued ahead.
+
 **Parallel.** ``jobs=N`` runs N local worker processes (spawned, each dying with the sweep's process);
 ``scheduler="tcp://…"`` sends the runs to a Dask cluster instead (``pip install pdip-mj[cluster]``).  Each
 worker builds each controller once and resets it per run (bit-for-bit a fresh one), reuses its physics, and
@@ -54,6 +58,7 @@ import concurrent.futures
 import ctypes
 import ctypes.util
 import dataclasses
+import functools
 import itertools
 import json
 import math
@@ -65,8 +70,8 @@ import sys
 import threading
 import time
 import warnings
-from collections.abc import Iterable, Iterator, Sequence
-from typing import TYPE_CHECKING, Any
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 from threadpoolctl import threadpool_limits
@@ -75,6 +80,7 @@ from pdip_mj import controllers, plots
 from pdip_mj.controllers.presets import PRESETS, preset_options
 from pdip_mj.errors import InputError, integer, real
 from pdip_mj.files import writable_dir
+from pdip_mj.frozen import freeze, plain
 from pdip_mj.params import STATES, Params
 from pdip_mj.progress import progress_bar
 from pdip_mj.run import Run
@@ -89,8 +95,8 @@ if TYPE_CHECKING:  # for the annotations only: dask is optional (pdip-mj[cluster
 
     from pdip_mj.controllers.base import Policy
 
-__all__ = ["Axis", "BASE_RUN", "DEFAULT_VARY", "OUTCOMES", "PARAMETERS", "SUCCESS_DOC", "Sweep", "check_preset",
-           "run_one", "run_sweeps"]
+__all__ = ["Axis", "BASE_RUN", "DEFAULT_VARY", "MAX_RUNS", "OUTCOMES", "PARAMETERS", "SUCCESS_DOC", "Sweep",
+           "check_preset", "run_one", "run_sweeps"]
 
 #: Fields of `Params` a parameter axis or a Monte-Carlo draw may set (J1, J2 follow m and l).
 PARAMETERS = tuple(f.name for f in dataclasses.fields(Params) if f.name not in ("J1", "J2"))
@@ -101,6 +107,11 @@ DEFAULT_VARY = ("M1", "M2", "m1", "m2", "ks")
 OUTCOMES = ("success", "success_1cm_1s", "settling_time_s", "fell", "fell_at_s", "off_rails_at_s", "fallbacks",
             "max_abs_u_N", "max_abs_x_m")
 FORMAT_VERSION = 4
+#: The most runs one sweep (or one `run_sweeps` call, a robustness report's round) may have: runs.jsonl's finished
+#: rows are read into memory to write results.csv (~1 kB each), and at ~100 runs/s on 2 cores this is ~15 min.
+MAX_RUNS = 100_000
+#: Runs queued ahead per worker: enough to keep each busy, never the whole sweep.
+QUEUED_PER_WORKER = 4
 
 
 @dataclasses.dataclass(frozen=True)
@@ -137,19 +148,36 @@ class Axis:
             raise InputError(f"{what} axis {text!r}: after '=' give START:STOP:COUNT, e.g. -0.3:0.3:13") from None
         if not (math.isfinite(start) and math.isfinite(stop)) or count < 1 or (count > 1 and start == stop):
             raise InputError(f"{what} axis {text!r} is empty: it needs finite START != STOP and COUNT >= 1")
+        if count > MAX_RUNS:
+            raise InputError(f"{what} axis {text!r} has {count:,} values; a sweep is at most {MAX_RUNS:,} runs")
         return cls(tuple(names), tuple(signs), start, stop, count)
 
     @property
     def label(self) -> str:
         return ",".join(("-" if s < 0 else "") + n for n, s in zip(self.names, self.signs))
 
-    @property
+    @functools.cached_property
     def values(self) -> np.ndarray:
-        """linspace(start, stop, count), rounded to 12 significant digits (0.1, not 0.09999999999999998)."""
-        return np.array([float(f"{v:.12g}") for v in np.linspace(self.start, self.stop, self.count)])
+        """linspace(start, stop, count), rounded to 12 significant digits (0.1, not 0.09999999999999998);
+        read-only, computed once."""
+        values = np.array([float(f"{v:.12g}") for v in np.linspace(self.start, self.stop, self.count)])
+        values.flags.writeable = False
+        return values
 
     def text(self) -> str:
         return f"{self.label}={self.start!r}:{self.stop!r}:{self.count}"
+
+
+class Point(NamedTuple):
+    """What one row of a sweep sets: its controller, start x0 (8 states), the plant fields its axes and draws
+    set, its seed, its ``inputs`` (the values of `Sweep.columns`) and ``key`` (them as JSON text)."""
+
+    controller: str
+    state: tuple[float, ...]
+    plant: dict[str, float]
+    seed: int
+    inputs: list
+    key: str
 
 
 #: The facts every run of a sweep shares unless told otherwise: 8 s from the task's nominal start, stopped
@@ -165,7 +193,8 @@ class Sweep:
     options); each row is this `Run` with its controller, the states and parameters its axes set, and, for
     sample i, the draws and the seed ``base.seed + i``.  band: the settling band of ``success`` (m and rad, one
     number or 4; default 1 cm / 0.01 rad); hold: over the last how many seconds it must hold (default 1 s, or
-    the whole run if shorter; a longer one given is refused).
+    the whole run if shorter; a longer one given is refused).  controller_options: options of one controller
+    only, {name: {option: value}}, over the base's (``--option ofmpc.N=20``).
     Every field is checked here; `build` takes the text forms the CLI gives.
     """
 
@@ -178,14 +207,30 @@ class Sweep:
     base: Run = BASE_RUN
     band: float | tuple[float, ...] = tuple(SETTLING_BAND.tolist())
     hold: float | None = None
+    controller_options: Mapping[str, Mapping[str, Any]] = dataclasses.field(default_factory=dict)
 
     def __post_init__(self) -> None:
         for name in ("controllers", "axes", "params", "vary"):
             object.__setattr__(self, name, tuple(getattr(self, name)))
         if not self.controllers:
             raise InputError("a sweep needs at least one controller")
+        twice = sorted({n for n in self.controllers if self.controllers.count(n) > 1})
+        if twice:
+            raise InputError(f"controller(s) {', '.join(twice)} named twice: each controller of a sweep runs once")
         for name in self.controllers:
             controllers.describe(name)  # an unknown name: InputError listing the registered ones
+        if not isinstance(self.controller_options, Mapping) or \
+                not all(isinstance(v, Mapping) for v in self.controller_options.values()):
+            raise InputError(f"controller_options must be {{controller: {{option: value}}}}, got "
+                             f"{self.controller_options!r}")
+        strays = sorted(set(self.controller_options) - set(self.controllers))
+        if strays:
+            raise InputError(f"options given for controller(s) {strays}, which the sweep does not run "
+                             f"({', '.join(self.controllers)})")
+        object.__setattr__(self, "controller_options", freeze("controller_options", self.controller_options))
+        if not all(isinstance(a, Axis) for a in self.axes + self.params):
+            raise InputError("axes and params are pdip_mj.sweep.Axis values (or NAME=START:STOP:COUNT text, with "
+                             "Sweep.build)")
         for kind, group in (("state", self.axes), ("parameter", self.params)):
             seen = [n for a in group for n in a.names]
             if len(seen) != len(set(seen)):
@@ -213,9 +258,37 @@ class Sweep:
         object.__setattr__(self, "hold", hold)
         if not self.axes and not self.params and not self.samples:
             raise InputError("a sweep needs an --axis, a --param or --samples")
-        rows = self.runs()  # every row's Run checked (starts on the rails, plants buildable) before anything runs
-        for name in self.controllers:  # and each controller built: a bad option fails now, not in a worker
-            _controller(next(r["run"] for r in rows if r["run"].controller == name))
+        if self.size > MAX_RUNS:
+            raise InputError(f"this sweep is {self.size:,} runs ({self.shape_text()}); a sweep is at most "
+                             f"{MAX_RUNS:,} runs: split it, or use fewer values")
+        for run in self._corners():  # the grid's extremes checked (starts on the rails, plants buildable) at once
+            _controller(run)  # and each controller built: a bad option fails now, not in a worker
+
+    @property
+    def size(self) -> int:
+        """The number of runs: controllers × the counts of the axes × samples (at least 1)."""
+        return len(self.controllers) * math.prod(a.count for a in self.axes + self.params) * max(1, self.samples)
+
+    def shape_text(self) -> str:
+        """``2 controllers × 21 × 21 × 4 samples``: how `size` comes about."""
+        parts = [f"{len(self.controllers)} controller{'s' * (len(self.controllers) > 1)}"]
+        parts += [f"{a.count:,}" for a in self.axes + self.params]
+        parts += [f"{self.samples:,} samples"] if self.samples else []
+        return " × ".join(parts)
+
+    def _corners(self) -> Iterator[Run]:
+        """The runs at the extremes of the grid, each controller's first: every axis at its first or last value
+        (all combinations, for up to 6 axes; else each axis alone), which the checks of a `Run` hold for if every
+        row's do (the axes are linear)."""
+        dims = [(0, a.count - 1) for a in self.axes + self.params]
+        combos: Iterable[tuple[int, ...]] = itertools.product(*dims)
+        if len(dims) > 6:
+            combos = [tuple(d[0] for d in dims)] + [tuple(d[k == i] for k, d in enumerate(dims))
+                                                    for i in range(len(dims))]
+        sample, columns = (0 if self.samples else None), self.columns()
+        for controller in self.controllers:
+            for index in combos if controller == self.controllers[0] else [tuple(0 for _ in dims)]:
+                yield self._row(self._point(controller, index, sample, columns))["run"]
 
     # axes, params: `| tuple[Axis, ...]` adds no type, but gives mypy the type of their parsed tuples below
     @classmethod
@@ -263,6 +336,8 @@ class Sweep:
                 "spread": self.spread if self.samples else None, "base": self.base.to_dict(),
                 "presets": presets, "band": list(self.bounds), "hold": self.window,
                 "success": success_doc(self.band, self.window), "success_1cm_1s": SUCCESS_DOC}
+        if self.controller_options:  # a key of its own only when used, so that older folders still resume
+            spec["controller_options"] = plain(self.controller_options)
         return dict(json.loads(json.dumps(spec, default=_jsonable)))  # as sweep.json reads back
 
     def columns(self) -> list:
@@ -273,35 +348,56 @@ class Sweep:
         return states + params + (["sample"] if self.samples else []) + ["controller", "seed"]
 
     def runs(self) -> list[dict]:
-        """Every row, in the order of results.csv: its ``run`` (a `Run`), its ``inputs`` (the values of
-        `columns`) and ``key`` (the inputs as JSON text, its identity in runs.jsonl)."""
-        grid = list(itertools.product(*(range(a.count) for a in self.axes + self.params)))
+        """Every row (`rows`), as a list."""
+        return list(self.rows())
+
+    def rows(self) -> Iterator[dict]:
+        """Every row, one at a time, in the order of results.csv: its ``run`` (a `Run`), its ``inputs`` (the
+        values of `columns`) and ``key`` (the inputs as JSON text, its identity in runs.jsonl)."""
+        for point in self.points():
+            yield self._row(point)
+
+    def points(self) -> Iterator[Point]:
+        """Every row's `Point` (what its run sets), in the order of `rows`, without making its `Run`."""
         samples = range(self.samples) if self.samples else [None]
-        base, out = self.base, []
-        for controller, index, sample in itertools.product(self.controllers, grid, samples):
-            start = task_class(base.task).nominal_start() if base.initial_state is None else base.initial_state
-            state = dict(zip(STATES, map(float, start)))
-            plant = {}
-            for axis, i in zip(self.axes, index):
-                for name, sign in zip(axis.names, axis.signs):
-                    state[name] = sign * float(axis.values[i])
-            for axis, i in zip(self.params, index[len(self.axes):]):
-                for name in axis.names:
-                    plant[name] = float(axis.values[i])
-            seed = base.seed
-            if sample is not None:
-                rng = np.random.default_rng([base.seed, sample])
-                draws = rng.uniform(-self.spread, self.spread, len(self.vary))
-                for name, draw in zip(self.vary, draws):
-                    plant[name] = plant.get(name, getattr(base.params, name)) * (1.0 + float(draw))
-                seed = base.seed + sample
-            run = base.replace(controller=controller, initial_state=tuple(state[s] for s in STATES),
-                               params=base.params.replace(**plant), seed=seed)
-            values = {**state, **plant, "sample": sample, "controller": controller, "seed": seed}
-            inputs = [values[c] for c in self.columns()]
-            out.append({"run": run, "inputs": inputs, "key": json.dumps(inputs), "band": list(self.bounds),
-                        "hold": self.window})
-        return out
+        columns = self.columns()
+        for controller in self.controllers:
+            for index in itertools.product(*(range(a.count) for a in self.axes + self.params)):
+                for sample in samples:
+                    yield self._point(controller, index, sample, columns)
+
+    def _point(self, controller: str, index: tuple[int, ...], sample: int | None, columns: list[str]) -> Point:
+        """What the row of ``controller`` at grid ``index`` (one value index per axis) and Monte-Carlo ``sample``
+        sets."""
+        base = self.base
+        start = task_class(base.task).nominal_start() if base.initial_state is None else base.initial_state
+        state = dict(zip(STATES, map(float, start)))
+        plant = {}
+        for axis, i in zip(self.axes, index):
+            for name, sign in zip(axis.names, axis.signs):
+                state[name] = sign * float(axis.values[i])
+        for axis, i in zip(self.params, index[len(self.axes):]):
+            for name in axis.names:
+                plant[name] = float(axis.values[i])
+        seed = base.seed
+        if sample is not None:
+            rng = np.random.default_rng([base.seed, sample])
+            draws = rng.uniform(-self.spread, self.spread, len(self.vary))
+            for name, draw in zip(self.vary, draws):
+                plant[name] = plant.get(name, getattr(base.params, name)) * (1.0 + float(draw))
+            seed = base.seed + sample
+        values = {**state, **plant, "sample": sample, "controller": controller, "seed": seed}
+        inputs = [values[c] for c in columns]
+        return Point(controller, tuple(state[s] for s in STATES), plant, seed, inputs, json.dumps(inputs))
+
+    def _row(self, point: Point) -> dict:
+        """The row of ``point``: its `Run`, made (and so checked) here."""
+        base = self.base
+        own = self.controller_options.get(point.controller)
+        options = base.options if not own else {**(base.options or {}), **own}
+        run = base.replace(controller=point.controller, options=options, initial_state=point.state,
+                           params=base.params.replace(**point.plant), seed=point.seed)
+        return {"run": run, "inputs": point.inputs, "key": point.key, "band": list(self.bounds), "hold": self.window}
 
     def run(self, out_dir: str | os.PathLike[str], jobs: int = 1, scheduler: str | None = None,
             progress: bool = True, plot: bool = True) -> dict:
@@ -318,13 +414,13 @@ class Sweep:
         out = pathlib.Path(out_dir)
         _check_folder(out, self.spec())
         done, _ = _read_log(out / "runs.jsonl")
-        missing = [r["key"] for r in self.runs() if r["key"] not in done]
+        missing = sum(p.key not in done for p in self.points())
         if missing:
-            raise InputError(f"{str(out)!r} misses {len(missing)} of the sweep's runs; run it to complete them")
-        return [done[r["key"]] for r in self.runs()]
+            raise InputError(f"{str(out)!r} misses {missing} of the sweep's runs; run it to complete them")
+        return [done[p.key] for p in self.points()]
 
     def _write_results(self, out: pathlib.Path, done: dict, plot: bool = True) -> dict:
-        ordered = [done[r["key"]] for r in self.runs()]
+        ordered = [done[p.key] for p in self.points()]
         columns = self.columns()
         lines = [",".join(columns + list(OUTCOMES))]
         timings = [",".join(columns + ["wall_s", "solve_median_us"])]
@@ -342,13 +438,16 @@ class Sweep:
 
     def _summary(self, ordered: list) -> dict:
         per = {}
+        x_max = {p.key: p.plant.get("x_max", self.base.params.x_max) for p in self.points()}
         for name in self.controllers:
             mine = [r for r in ordered if r["controller"] == name]
             held, held_default = sum(r["success"] for r in mine), sum(r["success_1cm_1s"] for r in mine)
-            entry = {"runs": len(mine), "stabilised": held, "fraction_stabilised": held / len(mine),
+            kinds = [plots.outcome(r, x_max[r["key"]]) for r in mine]
+            entry: dict[str, Any] = {"runs": len(mine), "stabilised": held, "fraction_stabilised": held / len(mine),
                      "stabilised_1cm_1s": held_default, "fraction_stabilised_1cm_1s": held_default / len(mine),
                      "fell": sum(r["fell"] for r in mine),
-                     "off_rails": sum(r.get("off_rails_at_s") is not None for r in mine)}
+                     "off_rails": sum(r.get("off_rails_at_s") is not None for r in mine),
+                     "outcomes": {plots.OUTCOME_NAMES[k]: kinds.count(k) for k in plots.OUTCOME_NAMES}}
             if len(self.axes) == 2 and not self.params and not self.samples:
                 a, b = self.axes
                 cell = ((a.stop - a.start) / max(1, a.count - 1)) * ((b.stop - b.start) / max(1, b.count - 1))
@@ -356,10 +455,14 @@ class Sweep:
                 entry["area_units"] = f"({a.label}) x ({b.label})"
             per[name] = entry
         return {"sweep": self.spec(), "controllers": per, "band": list(self.bounds), "hold_s": self.window,
-                "success": success_doc(self.band, self.window), "success_1cm_1s": SUCCESS_DOC}
+                "success": success_doc(self.band, self.window), "success_1cm_1s": SUCCESS_DOC,
+                "outcomes": "every run in exactly one, as roa.png colours it: stabilised (the sweep's band); else "
+                            "fell (a pendulum fell, or the physics diverged); else off_rails (a cart past the rail "
+                            "end); else held (not settled). fell and off_rails above count every run that fell, "
+                            "and every run with a cart past the rail end: a run may be both"}
 
 
-def check_preset(names: Iterable[str], options: dict | None) -> None:
+def check_preset(names: Iterable[str], options: Mapping[str, Any] | None) -> None:
     """An `InputError` unless every controller of ``names`` has the preset ``options`` names (if any)."""
     preset = (options or {}).get("preset")
     if preset is None:
@@ -383,22 +486,22 @@ def run_sweeps(studies: Sequence[tuple[Sweep, str | os.PathLike[str]]], jobs: in
     outs = [pathlib.Path(out) for _, out in studies]
     if len({o.resolve() for o in outs}) != len(outs):
         raise InputError("two sweeps given the same folder")
+    total = sum(sweep.size for sweep, _ in studies)
+    if total > MAX_RUNS:
+        raise InputError(f"these sweeps are {total:,} runs together; at most {MAX_RUNS:,} run at once")
     specs = [sweep.spec() for sweep, _ in studies]
     for out, spec in zip(outs, specs):
         _check_folder(out, spec)
     client = _dask_client(scheduler) if scheduler else None  # unreachable: refused before anything is written
-    todo: list[tuple[int, dict]] = []
-    logs, total = [], 0
+    logs, finished = [], []
     stale_in: dict[str, set[str]] = {}  # folder → the other versions whose runs it holds
-    for i, ((sweep, _), out, spec) in enumerate(zip(studies, outs, specs)):
+    for out, spec in zip(outs, specs):
         out = writable_dir(out)
         (out / "sweep.json").write_text(json.dumps(spec, indent=2) + "\n")
         log_path = out / "runs.jsonl"
         logs.append(log_path)
         done, stale = _read_log(log_path)
-        rows = sweep.runs()
-        total += len(rows)
-        todo += [(i, r) for r in rows if r["key"] not in done]
+        finished.append(set(done))
         if stale:
             stale_in[str(out)] = stale
     if stale_in:  # one line for all the folders (a robustness report has ~100)
@@ -407,6 +510,19 @@ def run_sweeps(studies: Sequence[tuple[Sweep, str | os.PathLike[str]]], jobs: in
         versions = ", ".join(sorted(set().union(*stale_in.values())))
         warnings.warn(f"{where}: runs made by pdip-mj {versions} are computed again by pdip-mj {__version__} "
                       f"(its controllers may act differently)", stacklevel=2)
+    already = sum(sum(p.key in keys for p in sweep.points()) for (sweep, _), keys in zip(studies, finished))
+
+    def todo() -> Iterator[tuple[int, dict]]:
+        """The rows still to run, made one at a time (each `Run` checked as it is made)."""
+        for i, ((sweep, _), keys) in enumerate(zip(studies, finished)):
+            for point in sweep.points():
+                if point.key not in keys:
+                    try:
+                        yield i, sweep._row(point)
+                    except InputError as error:
+                        raise InputError(f"sweep {str(outs[i])!r}, the run of "
+                                         f"{dict(zip(sweep.columns(), point.inputs))}: {error}") from None
+
     handles: dict[int, Any] = {}
     own = bar is None
     if bar is None:
@@ -414,9 +530,9 @@ def run_sweeps(studies: Sequence[tuple[Sweep, str | os.PathLike[str]]], jobs: in
     else:  # the caller's bar: these runs join its total
         bar.total = (bar.total or 0) + total
         bar.refresh()
-    bar.update(total - len(todo))
+    bar.update(already)
     try:
-        for i, row in _execute([r for _, r in todo], [i for i, _ in todo], jobs, client, bar):
+        for i, row in _execute(todo(), jobs, client, bar):
             log = handles.get(i)
             if log is None:
                 log = handles[i] = logs[i].open("a")
@@ -500,21 +616,39 @@ def _dask_client(address: str) -> Client:
         raise InputError(f"cannot reach the Dask scheduler {address!r}: {error}") from None
 
 
-def _execute(todo: list, tags: list, jobs: int, client: Client | None, bar: tqdm) -> Iterator[tuple[Any, dict]]:
-    """Yield (tag, row) for each run of ``todo`` (tagged ``tags``) as it finishes: in this process, in local
-    worker processes, or on a Dask cluster; ``bar`` advances by one a run."""
-    if not todo:
-        return
+def _execute(todo: Iterator[tuple[Any, dict]], jobs: int, client: Client | None, bar: tqdm
+             ) -> Iterator[tuple[Any, dict]]:
+    """Yield (tag, row) for each (tag, run row) of ``todo`` as it finishes: in this process, in local worker
+    processes, or on a Dask cluster; rows are taken from ``todo`` only as workers free up (`QUEUED_PER_WORKER`
+    ahead each), and ``bar`` advances by one a run."""
     if client is not None:
         from dask.distributed import as_completed  # optional: pdip-mj[cluster]
 
-        futures = client.map(run_one, todo, pure=False)
-        where = {f.key: tag for f, tag in zip(futures, tags)}
-        for future in as_completed(futures):
+        window = QUEUED_PER_WORKER * max(1, sum(client.nthreads().values()))
+        where: dict[Any, Any] = {}
+
+        def submit() -> Any:
+            item = next(todo, None)
+            if item is None:
+                return None
+            future = client.submit(run_one, item[1], pure=False)
+            where[future.key] = item[0]
+            return future
+
+        started = [f for f in (submit() for _ in range(window)) if f is not None]
+        if not started:
+            return
+        queue = as_completed(started)
+        for future in queue:
             bar.update(1)
-            yield where[future.key], future.result()
+            result = future.result()
+            tag = where.pop(future.key)
+            following = submit()
+            if following is not None:
+                queue.add(following)
+            yield tag, result
     elif jobs == 1:
-        for row, tag in zip(todo, tags):
+        for tag, row in todo:
             result = run_one(row)
             bar.update(1)
             yield tag, result
@@ -522,11 +656,24 @@ def _execute(todo: list, tags: list, jobs: int, client: Client | None, bar: tqdm
         context = multiprocessing.get_context("spawn")  # a fresh interpreter: no state forked from the caller's
         with concurrent.futures.ProcessPoolExecutor(jobs, mp_context=context, initializer=_start_worker,
                                                     initargs=(os.getpid(),)) as pool:
-            submitted = {pool.submit(run_one, r): tag for r, tag in zip(todo, tags)}
+            pending: dict[concurrent.futures.Future, Any] = {}
+
+            def fill() -> None:
+                while len(pending) < QUEUED_PER_WORKER * jobs:
+                    item = next(todo, None)
+                    if item is None:
+                        return
+                    pending[pool.submit(run_one, item[1])] = item[0]
+
             try:
-                for future in concurrent.futures.as_completed(submitted):
-                    bar.update(1)
-                    yield submitted[future], future.result()
+                fill()
+                while pending:
+                    finished, _ = concurrent.futures.wait(pending, return_when=concurrent.futures.FIRST_COMPLETED)
+                    for future in finished:
+                        tag = pending.pop(future)
+                        bar.update(1)
+                        yield tag, future.result()
+                    fill()
             finally:
                 pool.shutdown(wait=True, cancel_futures=True)
 
