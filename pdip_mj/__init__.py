@@ -3,8 +3,13 @@
 Conventions (units, signs, the ``qpos`` order) are stated once, in `pdip_mj.params`.
 """
 
-from pdip_mj import gl
-from pdip_mj.version import __version__
+from pdip_mj import interrupts
+
+# The command line stops with one line on Ctrl-C even while this package is still being imported.
+interrupts.install_early()
+
+from pdip_mj import gl  # noqa: E402
+from pdip_mj.version import __version__  # noqa: E402
 
 # Off-screen rendering without a display (EGL, else OSMesa), decided before mujoco or dm_control is imported.
 gl.configure()

@@ -10,30 +10,31 @@ from __future__ import annotations
 import argparse
 import ast
 import dataclasses
+import hashlib
 import inspect
+import json
 import os
 import pathlib
-import signal
 import sys
 import warnings
-from collections.abc import Iterable
-from types import FrameType
-from typing import Any, NoReturn
+from collections.abc import Callable, Iterable
+from typing import Any
 
 import numpy as np
 
-from pdip_mj import checks, controllers, files, gl, lagrangian, paper, plots, render, robustness, scenarios
+from pdip_mj import checks, controllers, files, gl, interrupts, lagrangian, paper, plots, render, robustness, scenarios
 from pdip_mj.controllers import design, presets
 from pdip_mj.controllers import observer as observers
 from pdip_mj.controllers.observer import OBSERVERS
+from pdip_mj.controllers.ofmpc import PAPER_LAW_HORIZON
 from pdip_mj.errors import InputError
 from pdip_mj.model import export
 from pdip_mj.params import OUTPUTS, STATES, Params
 from pdip_mj.run import Run
-from pdip_mj.runner import simulate
+from pdip_mj.runner import rerun, simulate
 from pdip_mj.sweep import BASE_RUN, Sweep, check_preset
 from pdip_mj.task import SUITE, task_class
-from pdip_mj.trajectory import SETTLING_BAND, SETTLING_HOLD, STEADY_WINDOW, Trajectory, band_text
+from pdip_mj.trajectory import SETTLING_BAND, SETTLING_HOLD, STEADY_WINDOW, Trajectory, as_band, band_text
 from pdip_mj.version import __version__
 
 __all__ = ["build_parser", "main", "runs_of", "sweep_of"]
@@ -108,18 +109,52 @@ def _initial_state(values: list[float] | None) -> np.ndarray | None:
 
 def _options(pairs: Iterable[str] | None, flag: str) -> dict:
     """``["N=20", "terminal=output", "Q=[[...]]"]`` → {"N": 20, "terminal": "output", ...}: Python literals
-    where the value is one (numbers, lists, None, True), else the text."""
-    options = {}
+    where the value is one (numbers, lists, None, True), else the text.  A name given twice is refused."""
+    options: dict[str, Any] = {}
     for pair in pairs or ():
         key, sep, text = pair.partition("=")
-        if not sep or not key.strip():
+        key = key.strip()
+        if not sep or not key:
             raise InputError(f"{flag} takes NAME=VALUE, e.g. {flag} N=20; got {pair!r}")
         try:
             value = ast.literal_eval(text)
-        except (ValueError, SyntaxError):
+        except (ValueError, SyntaxError, MemoryError, RecursionError):
             value = text
-        options[key.strip()] = value
+        if key in options:
+            raise InputError(f"{flag} {key} is given twice ({key}={options[key]!r} and {key}={value!r}); give it once")
+        options[key] = value
     return options
+
+
+def controller_options(pairs: Iterable[str] | None, flag: str, names: list[str],
+                       takes: Callable[[str], Iterable[str]]) -> tuple[dict, dict[str, dict]]:
+    """(options for every controller, {controller: its own options}) of ``--option`` pairs: ``NAME=VALUE`` for
+    every controller of the command, ``CONTROLLER.NAME=VALUE`` for one (the controller as named on the command
+    line, ``mylaw:MyLQR.q_theta=200`` too).  ``takes(controller)`` lists the options a controller takes: a plain
+    option that one of them does not take is refused, with the per-controller form to use instead."""
+    shared: dict[str, Any] = {}
+    own: dict[str, dict] = {}
+    for key, value in _options(pairs, flag).items():
+        head, dot, name = key.rpartition(".")
+        if dot:
+            if head not in names:
+                raise InputError(f"{flag} {key}={value!r}: {head!r} is not a controller of this command "
+                                 f"({', '.join(names)}); give CONTROLLER.NAME=VALUE with one of them")
+            own.setdefault(head, {})[name] = value
+        else:
+            shared[key] = value
+    for key in shared:
+        lacking = [n for n in names if key not in takes(n)]
+        if lacking and len(names) > 1:
+            raise InputError(f"{flag} {key}=… applies to every controller of the command, and {', '.join(lacking)} "
+                             f"take(s) no option {key!r}; give it to one controller as {flag} "
+                             f"{next(n for n in names if n not in lacking) if len(lacking) < len(names) else names[0]}"
+                             f".{key}=…")
+    for name, mine in own.items():
+        both = sorted(set(mine) & set(shared))
+        if both:
+            raise InputError(f"{flag} {', '.join(both)} given for every controller and for {name} alone; give it once")
+    return shared, own
 
 
 def runs_of(args: argparse.Namespace) -> tuple[list[Run], str]:
@@ -131,6 +166,9 @@ def runs_of(args: argparse.Namespace) -> tuple[list[Run], str]:
         args.controller, args.compare = names[0], ",".join(names[1:])
     if args.scenario:
         base, title = scenarios.get(args.scenario), scenarios.DESCRIPTIONS[args.scenario]
+        if args.task is not None and args.task != base.task:
+            raise InputError(f"--scenario {args.scenario} is a run of the {base.task!r} task, and --task says "
+                             f"{args.task!r}: give one of them")
     else:
         task = args.task or Run().task
         base, title = Run(task_class(task).default_controller, task=task,
@@ -157,13 +195,18 @@ def runs_of(args: argparse.Namespace) -> tuple[list[Run], str]:
     twice = sorted({n for n in names if names.count(n) > 1})
     if twice:
         raise InputError(f"controller(s) {', '.join(twice)} named twice: each controller of a comparison runs once")
-    options = _options(args.option, "--option")
+    options, own = controller_options(args.option, "--option", names, lambda n: controllers.describe(n)[1])
     if args.preset is not None:
         check_preset(names, {"preset": args.preset})
         options["preset"] = args.preset
-    runs = [base.replace(controller=n, options={**(base.options or {}), **options}, **changes) for n in names]
+    runs = [base.replace(controller=n, options={**(base.options or {}), **options, **own.get(n, {})}, **changes)
+            for n in names]
     x0 = runs[0].initial_state
-    return runs, title or f"{', '.join(names)} from x0 = " + ("random" if x0 is None else str(np.round(x0, 4).tolist()))
+    shown = None if x0 is None else np.round(x0 if any(x0[len(OUTPUTS):]) else x0[:len(OUTPUTS)], 4).tolist()
+    start = "a random start" if shown is None else f"x0 = {shown}"
+    if args.scenario and (len(runs) > 1 or runs[0].controller != base.controller):
+        title = f"{args.scenario} ({base.task}, from {start})"  # its description names its own controller
+    return runs, title or f"{', '.join(names)} from {start}"
 
 
 def _simulate(args: argparse.Namespace) -> int:
@@ -192,7 +235,7 @@ def _simulate(args: argparse.Namespace) -> int:
     names = [f"{stem}{kind}" for stem in stems for kind in ("trajectory.csv", "summary.json")] + list(figures)
     files.claim(out, records, names, args.overwrite)  # the folder now holds these runs' outputs only
     for tr, stem in zip(trajectories, stems):
-        paths = tr.save(out, stem, band, hold)
+        paths = tr.write_files(out, stem, band, hold)
         print(f"{tr.label}: {_summary_line(tr.summary(band, hold))}")
         print(f"  wrote {paths['trajectory']} and {paths['summary']}")
     if len(trajectories) > 1:  # every run compared, not only the scenario's own controller
@@ -236,8 +279,9 @@ def _hold(value: float | None, duration: float, default: float) -> float:
 
 
 def _default_folder(args: argparse.Namespace, runs: list[Run]) -> str:
-    """out/<command>/<what ran>: the scenario or the task and start, and every controller, so two different
-    commands never share a folder."""
+    """out/<command>/<what ran>-<hash>: the scenario or the task and start, every controller, and a hash of
+    every fact of the runs (options, observer, noise, plant, ...), so two different commands never share a
+    folder and the same command always finds its own."""
     first = runs[0]
     names = "-".join(r.controller for r in runs)
     if args.scenario:
@@ -250,7 +294,8 @@ def _default_folder(args: argparse.Namespace, runs: list[Run]) -> str:
             shown = x0 if any(x0[len(OUTPUTS):]) else x0[:len(OUTPUTS)]
             start = "x0=" + ",".join(f"{v:g}" for v in shown)
         what = f"{names}_{start}" if first.task == Run().task else f"{first.task}_{names}_{start}"
-    return f"out/{args.command}/{what}"
+    facts = hashlib.sha256(json.dumps([run.to_dict() for run in runs], sort_keys=True).encode()).hexdigest()
+    return f"out/{args.command}/{what}-{facts[:8]}"
 
 
 def _video(trajectories: list[Trajectory], args: argparse.Namespace) -> int:
@@ -280,13 +325,61 @@ def _summary_line(s: dict) -> str:
         ([] if hold == SETTLING_HOLD else [f"held {hold:g} s"])
     within = f" ({', '.join(shown)})" if shown else ""
     settle = "never" if s["settling_time_s"] is None else f"{s['settling_time_s']:.2f} s"
+    median = s["solve_time_us"]["median"]
+    solve = f"solve median {median:.0f} us" if np.isfinite(median) else "solve time not reported"
     return ("".join(f"{e}, " for e in events) + f"settling{within} {settle}, max|u| {s['max_abs_u_N']:.3f} N, "
-            f"max|x| {s['max_abs_x_m']:.3f} m, offset {s['max_abs_steady_state_offset']:.2e}, "
-            f"solve median {s['solve_time_us']['median']:.0f} us, fallbacks {s['fallback_count']}")
+            f"max|x| {s['max_abs_x_m']:.3f} m, offset {s['max_abs_steady_state_offset']:.2e}, {solve}, "
+            f"fallbacks {s['fallback_count']}")
 
 
 def _compare(args: argparse.Namespace) -> int:
     return _simulate(args)
+
+
+#: Summary keys that differ between two simulations of the same run (wall times, the software's versions).
+_VARYING = ("solve_time_us", "versions")
+
+
+def _rerun(args: argparse.Namespace) -> int:
+    """Simulate the run a summary.json holds again; write its outputs; say whether they agree with the file's."""
+    path = pathlib.Path(args.summary)
+    try:
+        old = json.loads(path.read_text())
+    except OSError as error:
+        raise InputError(f"cannot read {str(path)!r}: {error.strerror or error}") from None
+    except ValueError as error:
+        raise InputError(f"{str(path)!r} is not a run's summary: it is not JSON ({error})") from None
+    if not isinstance(old, dict) or "run" not in old:
+        raise InputError(f"{str(path)!r} is not a run's summary: it holds no 'run'")
+    run = Run.from_dict(old["run"], trust=args.trust)
+    band, hold = _band_of(old), float(old.get("settling_hold_s", SETTLING_HOLD))
+    record = [run.to_dict()]
+    name = run.name or run.controller.replace(":", "-")
+    out = pathlib.Path(args.out or f"out/rerun/{name}-{hashlib.sha256(json.dumps(record).encode()).hexdigest()[:8]}")
+    files.check_claim(out, record, args.overwrite)
+    tr = rerun(old, trust=args.trust)
+    new = tr.summary(band, hold)
+    differ = [k for k in new if k not in _VARYING and k in old and json.loads(json.dumps(new[k])) != old[k]]
+    files.claim(out, record, ["trajectory.csv", "summary.json"], args.overwrite)
+    paths = tr.write_files(out, "", band, hold)
+    print(f"{tr.label}: {_summary_line(new)}")
+    print(f"  wrote {paths['trajectory']} and {paths['summary']}")
+    if differ:
+        made = (old.get("versions") or {}).get("pdip-mj", "unknown")
+        print(f"pdip-mj: warning: the rerun differs from {str(path)!r} in {', '.join(differ)} (that file was made by "
+              f"pdip-mj {made}, this is {__version__})", file=sys.stderr)
+    else:
+        print(f"  the same as {path}, every number but the wall times")
+    return 0
+
+
+def _band_of(summary: dict) -> np.ndarray:
+    """A summary's settling band, checked."""
+    try:
+        return as_band(summary.get("settling_band", SETTLING_BAND))
+    except (TypeError, ValueError):
+        raise InputError(f"the summary's settling_band is not 1 or 4 positive numbers: "
+                         f"{summary.get('settling_band')!r}") from None
 
 
 def _scenarios(args: argparse.Namespace) -> int:
@@ -302,15 +395,17 @@ def _scenarios(args: argparse.Namespace) -> int:
 
 def sweep_of(args: argparse.Namespace) -> Sweep:
     """The `Sweep` a ``sweep`` command describes, every input checked."""
+    names = [n.strip() for n in args.controllers.split(",") if n.strip()]
+    shared, own = controller_options(args.option, "--option", names, lambda n: controllers.describe(n)[1])
     facts = {"task": args.task, "duration": args.duration, "initial_state": _initial_state(args.initial_state),
              "observer": args.observer, "noise_snr_db": args.noise_snr_db, "noise_std": args.noise_std,
-             "seed": args.seed, "options": {**_options(args.option, "--option"),
-                                            **({"preset": args.preset} if args.preset else {})} or None,
+             "seed": args.seed, "options": {**shared, **({"preset": args.preset} if args.preset else {})} or None,
              "observer_options": _options(args.observer_option, "--observer-option") or None}
     duration = args.duration if args.duration is not None else BASE_RUN.duration
-    return Sweep.build(args.controllers, args.axis or (), args.param or (), samples=args.samples, vary=args.vary,
+    return Sweep.build(names, args.axis or (), args.param or (), samples=args.samples, vary=args.vary,
                        spread=args.spread, band=tuple(_band(args.band).tolist()),
-                       hold=None if args.hold is None else _hold(args.hold, duration, STEADY_WINDOW), **facts)
+                       hold=None if args.hold is None else _hold(args.hold, duration, STEADY_WINDOW),
+                       controller_options=own, **facts)
 
 
 def _sweep(args: argparse.Namespace) -> int:
@@ -319,11 +414,13 @@ def _sweep(args: argparse.Namespace) -> int:
     default = np.allclose(sweep.band, SETTLING_BAND) and sweep.window == STEADY_WINDOW
     within = "" if default else f" within {band_text(sweep.band)} over the last {sweep.window:g} s"
     for name, entry in summary["controllers"].items():
+        kinds = entry["outcomes"]
         area = f", area {entry['area_stabilised']:.4g} {entry['area_units']}" if "area_stabilised" in entry else ""
         also = "" if default else (f" ({entry['stabilised_1cm_1s']}/{entry['runs']} within 1 cm / 0.01 rad over "
                                    f"the last 1 s, {entry['fraction_stabilised_1cm_1s']:.1%})")
         print(f"{name}: {entry['stabilised']}/{entry['runs']} stabilised{within} ({entry['fraction_stabilised']:.1%})"
-              f"{also}, {entry['fell']} fell, {entry['off_rails']} off the rails{area}")
+              f"{also}; of the others, {kinds['fell']} fell, {kinds['off_rails']} left the rails without falling, "
+              f"{kinds['held']} held without settling{area}")
     print(f"  wrote {args.out}/results.csv, timings.csv, summary.json, roa.png")
     return 0
 
@@ -347,6 +444,10 @@ def _resolved_defaults(name: str, options: dict) -> dict:
     return settings
 
 
+#: Options whose None default is decided from the others when the controller is built, not one value.
+_AUTOMATIC = {"tail": f"None: 'zero', the paper's law, while N*Ts <= {PAPER_LAW_HORIZON:g} s, else 'lqr'"}
+
+
 def _value(value: Any) -> str:
     """A resolved default as the CLI takes it back: a diagonal matrix as diag(...), numbers in short form."""
     array = np.asarray(value) if isinstance(value, (list, tuple, np.ndarray)) else None
@@ -367,6 +468,7 @@ def _controllers(args: argparse.Namespace) -> int:
         for option, default in options.items():
             if option not in _OWN_FLAGS:
                 text = ("required" if default is inspect.Parameter.empty else
+                        _AUTOMATIC[option] if default is None and option in _AUTOMATIC else
                         _value(resolved.get(option)) if default is None else repr(default))
                 print(f"    --option {option}=…  (default {text})")
         for preset, values in controllers.PRESETS.get(name, {}).items():
@@ -442,6 +544,18 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--quiet", action="store_true", help="no progress bar")
     sw.set_defaults(run=_sweep)
     _add_robustness(sub)
+    again = sub.add_parser("rerun", help="simulate the run a summary.json holds again, and say whether it agrees",
+                           description="Reads the run a summary.json holds (pdip_mj.Run), simulates it, writes "
+                                       "trajectory.csv and summary.json into --out, and compares the new summary with "
+                                       "the file's. The file is data: a 'module:Class' controller that is not "
+                                       "registered is refused unless --trust.")
+    again.add_argument("summary", metavar="SUMMARY.json", help="a summary.json that pdip-mj wrote")
+    again.add_argument("--trust", action="store_true",
+                       help="allow a run naming an unregistered 'module:Class' controller (importing its module runs "
+                            "its code: only for files you trust)")
+    again.add_argument("--out", help="output folder (default out/rerun/<name>-<hash>)")
+    again.add_argument("--overwrite", action="store_true", help="replace the outputs of other runs in --out whole")
+    again.set_defaults(run=_rerun)
     ctl = sub.add_parser("controllers", help="list the registered controllers with their options, defaults and "
                                              "presets")
     ctl.set_defaults(run=_controllers)
@@ -555,18 +669,6 @@ def _add_run_options(sim: argparse.ArgumentParser) -> None:
                        help="also save the frame at this time as PNG; several comma-separated times: a strip")
 
 
-class _Signalled(KeyboardInterrupt):
-    """SIGINT or SIGTERM, raised where the process is, so that every ``finally`` runs (no partial video)."""
-
-
-_signalled: list[int] = []
-
-
-def _on_signal(signum: int, frame: FrameType | None) -> NoReturn:
-    _signalled.append(signum)
-    raise _Signalled(signum)
-
-
 def _show_warning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
                   file: Any = None, line: str | None = None) -> None:
     """A warning as one line on stderr, as the errors are (`warnings.showwarning`'s signature)."""
@@ -574,28 +676,31 @@ def _show_warning(message: Warning | str, category: type[Warning], filename: str
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    previous = {sig: signal.signal(sig, _on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
-    show, warnings.showwarning = warnings.showwarning, _show_warning
-    try:
-        return args.run(args)
-    except InputError as error:  # bad input: one clear line, no traceback
-        parser.exit(2, f"pdip-mj: error: {error}\n")
-    except BrokenPipeError:  # the output piped into a reader that stopped (`| head`): not an error of ours
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 0
-    except BaseException:
-        # Ctrl-C in a terminal reaches ffmpeg too, so a write may fail before the interrupt is raised here:
-        # whatever the order, the cleanup has run and the signal, not its side effect, is what to report.
-        if not _signalled:
-            raise
-        name = signal.Signals(_signalled[0]).name
-        parser.exit(128 + _signalled[0], f"pdip-mj: stopped by {name}; no partial output was kept\n")
-    finally:
-        warnings.showwarning = show
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+    """Run the command ``argv`` (default the process's arguments); return its exit status."""
+    with interrupts.handling():
+        parser = None
+        show, warnings.showwarning = warnings.showwarning, _show_warning
+        try:
+            parser = build_parser()
+            args = parser.parse_args(argv)
+            return int(args.run(args))
+        except InputError as error:  # bad input: one clear line, no traceback
+            print(f"pdip-mj: error: {error}", file=sys.stderr)
+            raise SystemExit(2) from None
+        except BrokenPipeError:  # the output piped into a reader that stopped (`| head`): not an error of ours
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            return 0
+        except BaseException:
+            # Ctrl-C in a terminal reaches ffmpeg too, so a write may fail before the interrupt is raised here:
+            # whatever the order, the cleanup has run and the signal, not its side effect, is what to report.
+            if not interrupts.received:
+                raise
+            signum = interrupts.received.pop(0)
+            interrupts.received.clear()
+            sys.stderr.write(interrupts.stopped_message(signum))
+            raise SystemExit(128 + signum) from None
+        finally:
+            warnings.showwarning = show
 
 
 if __name__ == "__main__":

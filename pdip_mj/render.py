@@ -155,7 +155,7 @@ def frame_positions(trajectory: Trajectory, fps: float = DEFAULT_FPS) -> tuple[n
     """Frame times t_i (N,) and positions q(t_i) (N, 4), by replaying the run (module docstring)."""
     t_phys, q_phys = _replay(trajectory)
     t = frame_times(trajectory, fps)
-    return t, np.column_stack([np.interp(t, t_phys, q_phys[:, j]) for j in range(4)])
+    return t, np.column_stack([np.interp(t, t_phys, q_phys[:, j]) for j in range(len(OUTPUTS))])
 
 
 def write_video(trajectories: Trajectory | Iterable[Trajectory], path: str | os.PathLike[str],
@@ -167,11 +167,12 @@ def write_video(trajectories: Trajectory | Iterable[Trajectory], path: str | os.
     size: (width, height) of one panel in pixels.  camera: one of `VIDEO_CAMERAS`: ``"follow"`` (the
     default, `FOLLOW`: the centre of mass through a lag), ``"track"`` (moves with the centre of mass) or
     ``"fixed"`` (both rails end to end).  quality: a key of `QUALITY`.  poster: if a time in s, also
-    save that frame as a PNG beside the video (same name, ``.png``); several times: those frames stacked, a
-    strip.  The PNG holds what it shows under the text key ``pdip-mj`` (`poster_metadata`): the runs, the
-    times and the video settings, so the command that made it can be checked against it.  Side by side, the longest run
-    sets the length, and a shorter one holds its last frame.  The video is written to a temporary file
-    and moved into place only when complete.
+    save the picture at that instant as a PNG beside the video (same name, ``.png``; the instant itself, its
+    clock reading that time, not the nearest video frame); several times: those pictures stacked, a strip.
+    The PNG holds what it shows under the text key ``pdip-mj`` (`poster_metadata`): the runs, the times and the
+    video settings, so the command that made it can be checked against it.  Side by side, the longest run sets
+    the length, and a shorter one holds its last frame.  The video is written to a temporary file and moved
+    into place only when complete.
     Raises `pdip_mj.gl.RenderingUnavailable` if no off-screen OpenGL context can be created.
     """
     import imageio_ffmpeg  # loaded only to write a video
@@ -188,8 +189,7 @@ def write_video(trajectories: Trajectory | Iterable[Trajectory], path: str | os.
     mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
     partial = path.with_name(f".{path.stem}.partial.mp4")
     times = _poster_times(poster)
-    poster_frames = [min(int(round(t * fps)), frames - 1) for t in times]
-    settings, poster_images = QUALITY[quality], {}
+    settings = QUALITY[quality]
     painters: list[_Panel] = []
     try:  # interrupted anywhere (Ctrl-C, or SIGTERM under the CLI), no partial file is left and `path` is untouched
         painters.extend(_Panel(tr, fps, size, camera, settings) for tr in runs)
@@ -198,14 +198,13 @@ def write_video(trajectories: Trajectory | Iterable[Trajectory], path: str | os.
                                                                 "-movflags", "+faststart"]) as writer:
             with progress_bar(frames, progress, "rendering", "frame") as bar:
                 for i in range(frames):
-                    image = np.concatenate([p.frame(i) for p in painters], axis=1)
-                    writer.add_image(image)
-                    if i in poster_frames:
-                        poster_images[i] = image
+                    writer.add_image(np.concatenate([p.frame(i) for p in painters], axis=1))
                     bar.update()
+        # the poster shows each requested instant itself, not the nearest frame (1.35 s is no frame at 30 f/s)
+        poster_images = [np.concatenate([p.at(t) for p in painters], axis=1) for t in times]
         os.replace(partial, path)
         if poster_images:
-            strip = Image.fromarray(np.concatenate([poster_images[i] for i in poster_frames], axis=0))
+            strip = Image.fromarray(np.concatenate(poster_images, axis=0))
             info = PngInfo()
             info.add_text(POSTER_KEY, json.dumps(poster_metadata(runs, times, fps, size, camera, quality)))
             strip.save(path.with_suffix(".png"), pnginfo=info)
@@ -327,16 +326,32 @@ class _Panel:
         if gl.problem:
             raise gl.unavailable()
         self.trajectory = trajectory
-        self.t, self.q = frame_positions(trajectory, fps)
+        self._t_physics, self._q_physics = _replay(trajectory)
+        self.t = frame_times(trajectory, fps)
+        self.q = self._positions(self.t)
         self.scene = SceneRenderer(trajectory.params, size, camera, quality, fps, follow_for(trajectory.run.task))
         self.overlay = Overlay(size, trajectory)
         self.lookat = np.array([self.scene.follow(q) for q in self.q]) if camera == "follow" else None
+
+    def _positions(self, times: np.ndarray) -> np.ndarray:
+        """q at ``times``, interpolated between the physics steps of the replay, (len(times), 4)."""
+        return np.column_stack([np.interp(times, self._t_physics, self._q_physics[:, j]) for j in range(len(OUTPUTS))])
 
     def frame(self, i: int) -> np.ndarray:
         """Frame i, or this run's last frame once it has ended (side by side, a shorter run holds its end)."""
         i = min(i, len(self.q) - 1)
         image = self.scene.render(self.q[i], None if self.lookat is None else self.lookat[i])
         return self.overlay.draw(image, self.t[i], self.q[i])
+
+    def at(self, t: float) -> np.ndarray:
+        """The picture at time ``t`` itself (s, held at this run's end once it has ended): positions from the
+        replay, the follow camera's aim interpolated between the frames around t, the overlay's clock t."""
+        t = min(float(t), float(self.trajectory.t[-1]))
+        q = self._positions(np.array([t]))[0]
+        lookat = None
+        if self.lookat is not None:
+            lookat = np.array([np.interp(t, self.t, self.lookat[:, j]) for j in range(self.lookat.shape[1])])
+        return self.overlay.draw(self.scene.render(q, lookat), t, q)
 
     def close(self) -> None:
         if getattr(self, "scene", None) is not None:

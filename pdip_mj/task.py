@@ -18,6 +18,11 @@ Action: the cart forces [u1, u2] in N, bounds ±u_max (MuJoCo clamps to the actu
 One control step is T_s of physics: the task's default `CONTROL_TIMESTEP` = 0.05 s, or
 ``environment_kwargs={"control_timestep": Ts}``, a whole number of physics steps.  An action that carries
 the period its controller was designed for (`pdip_mj.controllers.base.Action`) is refused at another one.
+
+Episode end: the time limit only.  As in dm_control's own tasks, an episode runs on after a pendulum falls or
+a cart passes its rail end (the physics keeps integrating, the reward stays low); each task's `FallRule` says
+when a run has fallen, which `pdip_mj.simulate` (``stop_on_fall``), the summaries, the sweeps and the
+Gymnasium environments (``terminated``) follow.
 """
 
 from __future__ import annotations

@@ -11,6 +11,7 @@ import pathlib
 import numpy as np
 from numpy.typing import ArrayLike
 
+from pdip_mj import files
 from pdip_mj.errors import InputError, real
 from pdip_mj.params import CART_OUTPUTS, OUTPUTS, POLE_OUTPUTS, STATES, Params
 from pdip_mj.run import Run
@@ -280,11 +281,22 @@ class Trajectory:
                 f"{outcome}>")
 
     def save(self, out_dir: str | os.PathLike[str], stem: str = "", band: ArrayLike = SETTLING_BAND,
-             hold: float = SETTLING_HOLD) -> dict:
+             hold: float = SETTLING_HOLD, overwrite: bool = False) -> dict:
         """Write ``{stem}trajectory.csv`` and ``{stem}summary.json`` (its settling for ``band`` held ``hold`` s)
-        under ``out_dir``; return their paths."""
+        under ``out_dir``; return their paths.
+
+        The folder is guarded as the CLI's are (`pdip_mj.files.claim`): it must be new, empty, or hold this
+        run's own outputs (which are replaced whole); a folder holding other runs' outputs is refused unless
+        ``overwrite``, which replaces them whole, so a folder never mixes runs."""
+        names = [f"{stem}trajectory.csv", f"{stem}summary.json"]
+        out = files.claim(out_dir, [self.run.to_dict()], names, overwrite)
+        return self.write_files(out, stem, band, hold)
+
+    def write_files(self, out_dir: str | os.PathLike[str], stem: str = "", band: ArrayLike = SETTLING_BAND,
+                    hold: float = SETTLING_HOLD) -> dict:
+        """`save` into a folder already claimed for this run's outputs (`pdip_mj.files.claim`: what the CLI
+        does for a comparison's runs together), without the guard."""
         out = pathlib.Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
         csv_path = self.to_csv(out / f"{stem}trajectory.csv")
         json_path = out / f"{stem}summary.json"
         json_path.write_text(json.dumps(self.summary(band, hold), indent=2) + "\n")

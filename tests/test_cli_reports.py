@@ -5,6 +5,7 @@ process itself matters: signals, warnings)."""
 import csv
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -64,11 +65,26 @@ def test_default_folders_name_every_controller_and_the_start(tmp_path, monkeypat
                  "--duration", "0.5", "--quiet"]) == 0
     assert main(["compare", "--controllers", "ofmpc,nmpc", "--initial-state", "0.03,0,-0.03,0",
                  "--duration", "0.5", "--quiet"]) == 0
-    first = tmp_path / "out/compare/ofmpc-lqr_x0=0.04,-0.1,0.04,-0.15"
-    second = tmp_path / "out/compare/ofmpc-nmpc_x0=0.03,0,-0.03,0"
+    [first] = (tmp_path / "out/compare").glob("ofmpc-lqr_x0=0.04,-0.1,0.04,-0.15-*")
+    [second] = (tmp_path / "out/compare").glob("ofmpc-nmpc_x0=0.03,0,-0.03,0-*")
     assert {p.name for p in first.iterdir()} == {"outputs.json", "summary.json", "trajectory.csv",
                                                  "lqr_summary.json", "lqr_trajectory.csv"}
     assert (second / "nmpc_summary.json").exists() and not (second / "lqr_summary.json").exists()
+
+
+def test_default_folders_tell_runs_apart_by_every_fact(tmp_path, monkeypatch):
+    """The same controllers and start with other options, observer or noise get folders of their own (a hash of
+    the runs' facts after the readable name), so commands run one after another are never refused; the same
+    command again finds its own folder."""
+    monkeypatch.chdir(tmp_path)
+    base = ["simulate", "--duration", "0.5", "--quiet"]
+    variants = [[], ["--option", "N=12"], ["--observer", "kalman", "--noise-snr-db", "35"],
+                ["--observer", "disturbance", "--noise-snr-db", "35"], ["--option", "N=12"]]
+    for extra in variants:
+        assert main(base + extra) == 0
+    folders = sorted((tmp_path / "out/simulate").iterdir())
+    assert len(folders) == 4  # the last command repeats the second: its own folder again
+    assert all(f.name.startswith("ofmpc_x0=0.04,-0.1,0.04,-0.15-") for f in folders)
 
 
 def test_a_folder_holding_other_runs_is_refused_or_replaced_whole(tmp_path, capsys):
@@ -143,14 +159,31 @@ def test_a_trajectory_prints_short():
 
 
 def test_the_sweep_line_counts_falls(tmp_path, capsys):
-    """Opposite offsets of 3 cm fell the LQR (ERRATA 15); the sweep's line counts them as results.csv does."""
+    """Opposite offsets of 3 cm fell the LQR (ERRATA 15); the sweep's line counts them as results.csv does, each
+    run once: stabilised, fell, left the rails (without falling) or held without settling."""
     assert main(["sweep", "--controllers", "lqr", "--axis", "x1,-x2=-0.03:0.03:3", "--duration", "8",
                  "--out", str(tmp_path), "--quiet"]) == 0
     rows = list(csv.DictReader((tmp_path / "results.csv").open()))
     fell, held = (sum(row[key] == "true" for row in rows) for key in ("fell", "success"))
-    off = sum(row["off_rails_at_s"] != "" for row in rows)
-    assert fell == 2 and f"lqr: {held}/3 stabilised ({held / 3:.1%}), {fell} fell, {off} off the rails" in \
-        capsys.readouterr().out
+    off = sum(row["off_rails_at_s"] != "" and row["fell"] != "true" for row in rows)
+    assert fell == 2 and f"lqr: {held}/3 stabilised ({held / 3:.1%}); of the others, {fell} fell, {off} left the " \
+        f"rails without falling, {3 - held - fell - off} held without settling" in capsys.readouterr().out
+
+
+def test_the_sweep_counts_every_run_in_exactly_one_outcome(tmp_path, capsys):
+    """Carts at 0.98 m heading out at 1 m/s with the pendulums at 1.5 rad leave the rails as they fall: such a run
+    counts once (fell), so the line's counts sum to the runs (they once read "47/121 stabilised, 44 fell, 38 off
+    the rails")."""
+    assert main(["sweep", "--controllers", "lqr", "--initial-state", "0.98,1.5,0.98,1.5,1,3,1,3",
+                 "--axis", "x1_dot,x2_dot=0:1:5", "--duration", "4", "--out", str(tmp_path), "--quiet"]) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())["controllers"]["lqr"]
+    rows = list(csv.DictReader((tmp_path / "results.csv").open()))
+    both = sum(row["fell"] == "true" and row["off_rails_at_s"] != "" for row in rows)
+    assert both >= 1 and summary["fell"] + summary["off_rails"] > summary["runs"] - summary["stabilised"]
+    assert sum(summary["outcomes"].values()) == summary["runs"] == 5, summary["outcomes"]
+    line = capsys.readouterr().out.splitlines()[0]
+    counts = [int(n) for n in re.findall(r"(\d+) (?:fell|left|held)", line)] + [summary["stabilised"]]
+    assert sum(counts) == 5, line
 
 
 def test_no_environment_leaks_a_display_requirement_without_video(tmp_path):
