@@ -38,7 +38,7 @@ from threadpoolctl import threadpool_limits
 import pdip_mj
 from pdip_mj import Disturbance, controllers, paper
 from pdip_mj.controllers import base as controller_base
-from pdip_mj.controllers.threads import one_blas_thread
+from pdip_mj.controllers.blas_threads import one_blas_thread
 from pdip_mj.params import control_substeps
 
 DURATION, REPEATS = 10.0, 7

@@ -181,7 +181,7 @@ def make(name: str, *, preset: str | None = None, **options: Any) -> Any:
             raise InputError(f"controller {name!r} takes no option(s) {sorted(unknown)}; "
                              f"its options: {', '.join(parameters) or 'none'}")
     controller = factory(**options)
-    try:  # what summary.json records, so that a run can be repeated (`pdip_mj.runner.rerun`)
+    try:  # what summary.json records, so that a run can be repeated (`pdip_mj.closed_loop.rerun`)
         bound = inspect.signature(factory).bind(**options)
         bound.apply_defaults()
         settings = {"name": name, **({"preset": preset} if preset is not None else {}),

@@ -5,7 +5,7 @@ cart forces [u1, u2] in N, always finite and within ±u_max.  So it plugs into t
 ``dm_control.viewer.launch(env, policy=controller)`` alike.  `Policy` is that protocol; after each call
 the optional ``diagnostics`` holds the step's `Diagnostics`.  `as_policy` makes a plain callable one.
 
-A `Controller` builds itself and runs each step with one BLAS thread (`controllers.threads`): on matrices
+A `Controller` builds itself and runs each step with one BLAS thread (`controllers.blas_threads`): on matrices
 this small the threads OpenBLAS starts only slow a step down, several-fold on a busy machine.
 """
 
@@ -22,8 +22,8 @@ import numpy as np
 
 from pdip_mj.controllers import design
 from pdip_mj.controllers import observer as observers
+from pdip_mj.controllers.blas_threads import one_blas_thread
 from pdip_mj.controllers.design import N_INPUTS
-from pdip_mj.controllers.threads import one_blas_thread
 from pdip_mj.errors import real
 from pdip_mj.params import CONTROL_TIMESTEP, Params, as_params, control_substeps
 
@@ -142,7 +142,7 @@ class Controller:
 
     Subclasses set `name` and `title` and implement ``_control(x_hat, y) -> (u, Diagnostics)``, the law on the
     estimate x̂(k) and the observer's outputs y(k), and may extend ``reset`` and ``_prepare``.  Construction
-    and each call run with one BLAS thread (`controllers.threads`): a subclass's own ``__init__`` is wrapped
+    and each call run with one BLAS thread (`controllers.blas_threads`): a subclass's own ``__init__`` is wrapped
     when the subclass is defined.
     """
 

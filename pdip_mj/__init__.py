@@ -8,19 +8,19 @@ from pdip_mj import interrupts
 # The command line stops with one line on Ctrl-C even while this package is still being imported.
 interrupts.install_early()
 
-from pdip_mj import gl  # noqa: E402
+from pdip_mj import headless_gl  # noqa: E402
 from pdip_mj.version import __version__  # noqa: E402
 
 # Off-screen rendering without a display (EGL, else OSMesa), decided before mujoco or dm_control is imported.
-gl.configure()
+headless_gl.configure()
 
 from pdip_mj import controllers, lagrangian, paper, render  # noqa: E402
+from pdip_mj.closed_loop import simulate  # noqa: E402
 from pdip_mj.disturbance import Disturbance  # noqa: E402
 from pdip_mj.errors import InputError  # noqa: E402
 from pdip_mj.model import build_model, build_spec, model_path  # noqa: E402
 from pdip_mj.params import CONTROL_TIMESTEP, Params  # noqa: E402
-from pdip_mj.run import Run  # noqa: E402
-from pdip_mj.runner import simulate  # noqa: E402
+from pdip_mj.run_description import Run  # noqa: E402
 from pdip_mj.task import SUITE, Physics, load  # noqa: E402
 from pdip_mj.trajectory import Trajectory  # noqa: E402
 

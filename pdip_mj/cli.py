@@ -22,7 +22,20 @@ from typing import Any
 
 import numpy as np
 
-from pdip_mj import checks, controllers, files, gl, interrupts, lagrangian, paper, plots, render, robustness, scenarios
+from pdip_mj import (
+    controllers,
+    crosschecks,
+    headless_gl,
+    interrupts,
+    lagrangian,
+    output_folders,
+    paper,
+    plots,
+    render,
+    robustness,
+    scenarios,
+)
+from pdip_mj.closed_loop import rerun, simulate
 from pdip_mj.controllers import design, presets
 from pdip_mj.controllers import observer as observers
 from pdip_mj.controllers.observer import OBSERVERS
@@ -30,8 +43,7 @@ from pdip_mj.controllers.ofmpc import PAPER_LAW_HORIZON
 from pdip_mj.errors import InputError
 from pdip_mj.model import export
 from pdip_mj.params import OUTPUTS, STATES, Params
-from pdip_mj.run import Run
-from pdip_mj.runner import rerun, simulate
+from pdip_mj.run_description import Run
 from pdip_mj.sweep import BASE_RUN, Sweep, check_preset
 from pdip_mj.task import SUITE, task_class
 from pdip_mj.trajectory import SETTLING_BAND, SETTLING_HOLD, STEADY_WINDOW, Trajectory, as_band, band_text
@@ -43,22 +55,22 @@ __all__ = ["build_parser", "main", "runs_of", "sweep_of"]
 def _check_model(args: argparse.Namespace) -> int:
     heavy = Params().replace(M1=2.0, M2=1.5, ks=60.0)
     print("MuJoCo against the analytic Lagrangian (exact 3-D spring geometry), 200 random states")
-    print(f"  {checks.describe_box()}")
-    print(f"  max relative qacc error, Table I params:          {checks.max_relative_qacc_error():.2e}")
-    print(f"  max relative qacc error, heavy carts, ks = 60:    {checks.max_relative_qacc_error(heavy):.2e}")
+    print(f"  {crosschecks.describe_box()}")
+    print(f"  max relative qacc error, Table I params:          {crosschecks.max_relative_qacc_error():.2e}")
+    print(f"  max relative qacc error, heavy carts, ks = 60:    {crosschecks.max_relative_qacc_error(heavy):.2e}")
     print("Paper spring geometry l_d = sqrt(d^2 + w^2) against the exact one (ERRATA 6), max relative qacc:")
-    for box in (checks.NEAR_UPRIGHT, checks.FAR_FROM_UPRIGHT):
-        print(f"  {checks.describe_box(box)}:  {checks.paper_geometry_deviation(box):.2%}")
+    for box in (crosschecks.NEAR_UPRIGHT, crosschecks.FAR_FROM_UPRIGHT):
+        print(f"  {crosschecks.describe_box(box)}:  {crosschecks.paper_geometry_deviation(box):.2%}")
     A, B = lagrangian.linearize()
-    A_fd, B_fd = checks.mujoco_linearization()
+    A_fd, B_fd = crosschecks.mujoco_linearization()
     Ap, _ = lagrangian.linearize(geometry="paper")
     print("Linearisation about the upright (analytic Jacobian)")
     print(f"  against MuJoCo finite differences: max |dA| = {np.abs(A - A_fd).max():.1e}, "
           f"max |dB| = {np.abs(B - B_fd).max():.1e}")
     print(f"  paper geometry against exact:      max |dA| = {np.abs(A - Ap).max():.1e}")
-    cmp = checks.linearization_vs_paper()
+    cmp = crosschecks.linearization_vs_paper()
     print(f"  against the paper's printed A, B:  stiffness columns {cmp.stiffness:.4f}, B {cmp.B:.1e}: "
-          f"{'agree' if cmp.agrees else 'DISAGREE'} within {checks.PRINTED_STIFFNESS_RTOL:.2%} plus the printed "
+          f"{'agree' if cmp.agrees else 'DISAGREE'} within {crosschecks.PRINTED_STIFFNESS_RTOL:.2%} plus the printed "
           f"rounding (ERRATA 7); damping columns {cmp.damping:.4f} off")
     with np.printoptions(precision=4, suppress=True, linewidth=120):
         print("  rows qddot = [x1'' th1'' x2'' th2''] of A, columns [x1 th1 x2 th2 x1' th1' x2' th2']:")
@@ -216,7 +228,7 @@ def _simulate(args: argparse.Namespace) -> int:
     hold = _hold(args.hold, min(run.duration for run in runs), SETTLING_HOLD)
     out = pathlib.Path(args.out or _default_folder(args, runs))
     records = [run.to_dict() for run in runs]
-    files.check_claim(out, records, args.overwrite)
+    output_folders.check_claim(out, records, args.overwrite)
     render.check_settings(args.fps, args.size, args.camera, args.quality)
     if args.video:  # the path too, before anything runs
         render.check_video_args(args.video, args.fps, args.size, args.camera, args.quality, args.poster,
@@ -233,7 +245,7 @@ def _simulate(args: argparse.Namespace) -> int:
         if any(np.isfinite(tr.x_hat).all() and tr.run.observer not in (None, "full") for tr in trajectories):
             figures["estimation.png"] = plots.plot_estimation_error
     names = [f"{stem}{kind}" for stem in stems for kind in ("trajectory.csv", "summary.json")] + list(figures)
-    files.claim(out, records, names, args.overwrite)  # the folder now holds these runs' outputs only
+    output_folders.claim(out, records, names, args.overwrite)  # the folder now holds these runs' outputs only
     for tr, stem in zip(trajectories, stems):
         paths = tr.write_files(out, stem, band, hold)
         print(f"{tr.label}: {_summary_line(tr.summary(band, hold))}")
@@ -302,7 +314,7 @@ def _video(trajectories: list[Trajectory], args: argparse.Namespace) -> int:
     try:
         path = render.write_video(trajectories, args.video, args.fps, args.size, args.camera, args.quality,
                                   poster=args.poster, progress=not args.quiet)
-    except gl.RenderingUnavailable as error:
+    except headless_gl.RenderingUnavailable as error:
         print(f"pdip-mj: error: no video written: {error}\n"
               "  (the trajectories and summaries above were written)", file=sys.stderr)
         return 3
@@ -356,11 +368,11 @@ def _rerun(args: argparse.Namespace) -> int:
     record = [run.to_dict()]
     name = run.name or run.controller.replace(":", "-")
     out = pathlib.Path(args.out or f"out/rerun/{name}-{hashlib.sha256(json.dumps(record).encode()).hexdigest()[:8]}")
-    files.check_claim(out, record, args.overwrite)
+    output_folders.check_claim(out, record, args.overwrite)
     tr = rerun(old, trust=args.trust)
     new = tr.summary(band, hold)
     differ = [k for k in new if k not in _VARYING and k in old and json.loads(json.dumps(new[k])) != old[k]]
-    files.claim(out, record, ["trajectory.csv", "summary.json"], args.overwrite)
+    output_folders.claim(out, record, ["trajectory.csv", "summary.json"], args.overwrite)
     paths = tr.write_files(out, "", band, hold)
     print(f"{tr.label}: {_summary_line(new)}")
     print(f"  wrote {paths['trajectory']} and {paths['summary']}")

@@ -30,7 +30,7 @@ imported: Gymnasium 1.x loads no plug-in entry points, and the ``"pdip_mj.gym:"`
   from that stream.  Physics is deterministic: same seed and actions, same episode.
 * **Rendering**: ``render_mode="rgb_array"`` (the mode listed in ``metadata["render_modes"]``): `render`
   returns the scene as (height, width, 3) uint8, ``width`` × ``height`` = 640 × 480 by default, off-screen
-  (EGL or OSMesa, `pdip_mj.gl`), without the videos' overlay.  ``gymnasium.make(..., render_mode=
+  (EGL or OSMesa, `pdip_mj.headless_gl`), without the videos' overlay.  ``gymnasium.make(..., render_mode=
   "rgb_array_list")`` gives the frames since the last call through Gymnasium's ``RenderCollection``.
   ``camera``: ``"follow"`` (the default, as the package's videos: a free camera that looks at the centre of
   mass through a 1 s lag, stepped once a control step), ``"track"`` or ``"fixed"`` (`pdip_mj.render`);

@@ -1,6 +1,6 @@
 """Headless MP4 videos of closed-loop runs: ``write_video(trajectories, "run.mp4")``.
 
-Frames come from `mujoco.Renderer` off-screen (EGL, else OSMesa: see `pdip_mj.gl`), the overlay is drawn
+Frames come from `mujoco.Renderer` off-screen (EGL, else OSMesa: see `pdip_mj.headless_gl`), the overlay is drawn
 with Pillow, and mediapy encodes H.264 through imageio-ffmpeg's ffmpeg binary (no system ffmpeg needed).
 Several trajectories are shown side by side, one panel each.
 
@@ -30,10 +30,10 @@ import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 from PIL.PngImagePlugin import PngInfo
 
-from pdip_mj import gl
+from pdip_mj import headless_gl
 from pdip_mj.errors import InputError, real
-from pdip_mj.files import check_writable_dir, writable_dir
 from pdip_mj.model import CAMERA_TARGET, CAMERAS, COLOURS, PIVOT_HEIGHT, build_model
+from pdip_mj.output_folders import check_writable_dir, writable_dir
 from pdip_mj.params import CART_OUTPUTS, OUTPUTS, Params, control_substeps
 from pdip_mj.progress import progress_bar
 from pdip_mj.task import Physics, SwingUp, task_class
@@ -173,7 +173,7 @@ def write_video(trajectories: Trajectory | Iterable[Trajectory], path: str | os.
     video settings, so the command that made it can be checked against it.  Side by side, the longest run sets
     the length, and a shorter one holds its last frame.  The video is written to a temporary file and moved
     into place only when complete.
-    Raises `pdip_mj.gl.RenderingUnavailable` if no off-screen OpenGL context can be created.
+    Raises `pdip_mj.headless_gl.RenderingUnavailable` if no off-screen OpenGL context can be created.
     """
     import imageio_ffmpeg  # loaded only to write a video
     import mediapy
@@ -252,7 +252,7 @@ class SceneRenderer:
     q = [x1, θ1, x2, θ2].  The ``follow`` camera (`FOLLOW`) looks at the centre of mass through a first-order
     lag of one step per frame at ``fps``: `follow` advances it to the next frame's pose (`reset_follow` starts
     it afresh), or `render` takes the look-at point; the model's cameras ignore both.  `close` frees the
-    OpenGL context.  Raises `pdip_mj.gl.RenderingUnavailable` if no off-screen context can be created.
+    OpenGL context.  Raises `pdip_mj.headless_gl.RenderingUnavailable` if no off-screen context can be created.
     """
 
     def __init__(self, params: Params | None = None, size: Sequence[int] = DEFAULT_SIZE, camera: str = DEFAULT_CAMERA,
@@ -262,8 +262,8 @@ class SceneRenderer:
         if isinstance(quality, str) and quality not in QUALITY:
             raise InputError(f"quality must be one of {sorted(QUALITY)}, got {quality!r}")
         settings = QUALITY[quality] if isinstance(quality, str) else quality
-        if gl.problem:
-            raise gl.unavailable()
+        if headless_gl.problem:
+            raise headless_gl.unavailable()
         model = build_model(params)
         buffer = model.vis.global_
         buffer.offwidth, buffer.offheight = max(size[0], buffer.offwidth), max(size[1], buffer.offheight)
@@ -272,7 +272,7 @@ class SceneRenderer:
         try:
             self.renderer = mujoco.Renderer(model, height=size[1], width=size[0])
         except Exception as error:  # no display, library or device: whatever the backend raises
-            raise gl.unavailable(f"{type(error).__name__}: {error}") from error
+            raise headless_gl.unavailable(f"{type(error).__name__}: {error}") from error
         self.model, self.data = model, mujoco.MjData(model)
         self.camera: str | mujoco.MjvCamera = camera
         #: The follow camera's look-at point at the last `follow` (None: not started).
@@ -323,8 +323,8 @@ class _Panel:
     """One run's frames: the MuJoCo scene (`SceneRenderer`) at the frame times and the overlay on top."""
 
     def __init__(self, trajectory: Trajectory, fps: float, size: Sequence[int], camera: str, quality: Quality) -> None:
-        if gl.problem:
-            raise gl.unavailable()
+        if headless_gl.problem:
+            raise headless_gl.unavailable()
         self.trajectory = trajectory
         self._t_physics, self._q_physics = _replay(trajectory)
         self.t = frame_times(trajectory, fps)

@@ -73,10 +73,10 @@ from pdip_mj import controllers, paper
 from pdip_mj.controllers.observer import OBSERVERS
 from pdip_mj.controllers.presets import PRESETS
 from pdip_mj.errors import InputError, integer, real
-from pdip_mj.files import check_writable_dir, writable_dir
+from pdip_mj.output_folders import check_writable_dir, writable_dir
 from pdip_mj.params import UNITS, Params
 from pdip_mj.progress import progress_bar
-from pdip_mj.run import Run
+from pdip_mj.run_description import Run
 from pdip_mj.sweep import BASE_RUN, MAX_RUNS, Axis, Sweep, check_preset, run_sweeps
 from pdip_mj.trajectory import SUCCESS_DOC, as_band, band_text, success_doc
 

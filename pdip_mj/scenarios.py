@@ -13,7 +13,7 @@ from pdip_mj import paper
 from pdip_mj.disturbance import Disturbance
 from pdip_mj.errors import InputError
 from pdip_mj.params import DEFAULT_DURATION, Params
-from pdip_mj.run import Run
+from pdip_mj.run_description import Run
 
 __all__ = ["DESCRIPTIONS", "DRY_FRICTION", "SCENARIOS", "STRESS_BOX", "get", "stress_starts"]
 

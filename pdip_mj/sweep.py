@@ -77,14 +77,14 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from pdip_mj import controllers, plots
+from pdip_mj.closed_loop import simulate
 from pdip_mj.controllers.presets import PRESETS, preset_options
 from pdip_mj.errors import InputError, integer, real
-from pdip_mj.files import writable_dir
 from pdip_mj.frozen import freeze, plain
+from pdip_mj.output_folders import writable_dir
 from pdip_mj.params import STATES, Params
 from pdip_mj.progress import progress_bar
-from pdip_mj.run import Run
-from pdip_mj.runner import simulate
+from pdip_mj.run_description import Run
 from pdip_mj.task import task_class
 from pdip_mj.trajectory import SETTLING_BAND, STEADY_WINDOW, SUCCESS_DOC, as_band, success_doc
 from pdip_mj.version import __version__

@@ -11,10 +11,10 @@ import pathlib
 import numpy as np
 from numpy.typing import ArrayLike
 
-from pdip_mj import files
+from pdip_mj import output_folders
 from pdip_mj.errors import InputError, real
 from pdip_mj.params import CART_OUTPUTS, OUTPUTS, POLE_OUTPUTS, STATES, Params
-from pdip_mj.run import Run
+from pdip_mj.run_description import Run
 from pdip_mj.task import CATCH_ANGLE, CATCH_HOLD, FALL_ANGLE, task_class
 
 __all__ = ["FALL_ANGLE", "SETTLING_BAND", "SETTLING_HOLD", "STEADY_WINDOW", "SUCCESS_DOC", "SUMMARY_DOC", "Trajectory",
@@ -71,7 +71,7 @@ SUMMARY_DOC = {
     "ise": "integral of y_i^2 dt over the run",
     "steady_state_offset": f"mean of y_i over the last {STEADY_WINDOW:g} s (angles modulo 2 pi for the swing-up)",
     "solve_time_us": "wall time of the whole controller step (estimate, QP data, solve, fallback), microseconds",
-    "run": "what ran, whole (pdip_mj.Run.from_dict reads it back; pdip_mj.runner.rerun simulates it again)",
+    "run": "what ran, whole (pdip_mj.Run.from_dict reads it back; pdip_mj.closed_loop.rerun simulates it again)",
     "controller_settings": "every setting of the controller in effect, defaults resolved (null: not recorded)",
     "control_timestep_s": "the control period Ts used: consecutive samples of trajectory.csv are Ts apart",
     "simulated_s": "time simulated: the run's duration, unless it diverged or stop_on_fall ended it earlier",
@@ -285,16 +285,16 @@ class Trajectory:
         """Write ``{stem}trajectory.csv`` and ``{stem}summary.json`` (its settling for ``band`` held ``hold`` s)
         under ``out_dir``; return their paths.
 
-        The folder is guarded as the CLI's are (`pdip_mj.files.claim`): it must be new, empty, or hold this
+        The folder is guarded as the CLI's are (`pdip_mj.output_folders.claim`): it must be new, empty, or hold this
         run's own outputs (which are replaced whole); a folder holding other runs' outputs is refused unless
         ``overwrite``, which replaces them whole, so a folder never mixes runs."""
         names = [f"{stem}trajectory.csv", f"{stem}summary.json"]
-        out = files.claim(out_dir, [self.run.to_dict()], names, overwrite)
+        out = output_folders.claim(out_dir, [self.run.to_dict()], names, overwrite)
         return self.write_files(out, stem, band, hold)
 
     def write_files(self, out_dir: str | os.PathLike[str], stem: str = "", band: ArrayLike = SETTLING_BAND,
                     hold: float = SETTLING_HOLD) -> dict:
-        """`save` into a folder already claimed for this run's outputs (`pdip_mj.files.claim`: what the CLI
+        """`save` into a folder already claimed for this run's outputs (`pdip_mj.output_folders.claim`: what the CLI
         does for a comparison's runs together), without the guard."""
         out = pathlib.Path(out_dir)
         csv_path = self.to_csv(out / f"{stem}trajectory.csv")

@@ -1,5 +1,5 @@
 """The controllers build and step with one BLAS thread, and leave the process's setting as they found it
-(`pdip_mj.controllers.threads`)."""
+(`pdip_mj.controllers.blas_threads`)."""
 
 import threading
 
@@ -10,7 +10,7 @@ from threadpoolctl import threadpool_info, threadpool_limits
 
 from pdip_mj import controllers, paper
 from pdip_mj.controllers import design
-from pdip_mj.controllers.threads import one_blas_thread
+from pdip_mj.controllers.blas_threads import one_blas_thread
 
 
 def _blas_threads() -> list:

@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from pdip_mj import checks, controllers
+from pdip_mj import controllers, crosschecks
 from pdip_mj.cli import main
 
 
@@ -17,7 +17,7 @@ def test_check_model_prints_the_reviewer_numbers(capsys):
     errors = [float(v) for v in re.findall(r"max relative qacc error.*?:\s+([0-9.e+-]+)", out)]
     assert len(errors) == 2 and max(errors) <= 1e-9
     assert "paper spring geometry" in out.lower() and "open-loop poles" in out
-    cmp = checks.linearization_vs_paper()  # the numbers themselves are pinned in test_crosscheck
+    cmp = crosschecks.linearization_vs_paper()  # the numbers themselves are pinned in test_crosscheck
     assert cmp.agrees and f"stiffness columns {cmp.stiffness:.4f}, B {cmp.B:.1e}: agree within" in out
 
 

@@ -80,7 +80,7 @@ def _unsound_steps(controller, duration=3.0, **case) -> list:
     fallback), or a solved MPC step whose own input u(k) = u(k−1) + Δu breaks the QP's limit ±u_max by more
     than OSQP's primal tolerance eps_abs = 1e-5 (measured: 3e-8 where OSQP's answer is not refined).
     """
-    env = pdip_mj.runner.environment(pdip_mj.Run(duration=duration, **case))
+    env = pdip_mj.closed_loop.environment(pdip_mj.Run(duration=duration, **case))
     ts, bad = env.reset(), []
     while not ts.last():
         u = controller(ts)

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from pdip_mj import Params, build_model, checks, lagrangian
+from pdip_mj import Params, build_model, crosschecks, lagrangian
 from pdip_mj.model import PIVOT_HEIGHT
 
 HEAVY_STIFF = Params(M1=2.0, M2=1.5, m1=0.2, ks=60.0, lo=0.15)  # heavier carts, a stiffer spring
@@ -15,18 +15,18 @@ HEAVY_STIFF = Params(M1=2.0, M2=1.5, m1=0.2, ks=60.0, lo=0.15)  # heavier carts,
 @pytest.mark.parametrize("params", [Params(), HEAVY_STIFF, Params(h=0.3, d=0.25, l1=0.3, mu1=0.05, v2=0.02)],
                          ids=["table1", "heavy-stiff", "other-geometry"])
 def test_mujoco_qacc_equals_exact_lagrangian(params):
-    assert checks.max_relative_qacc_error(params, n=200, seed=1) <= 1e-9
+    assert crosschecks.max_relative_qacc_error(params, n=200, seed=1) <= 1e-9
 
 
 def test_qacc_check_detects_a_wrong_model():
     """The check is not vacuous: MuJoCo built for other parameters fails it."""
-    assert checks.max_relative_qacc_error(Params(), model=build_model(Params(ks=25.0))) > 1e-4
+    assert crosschecks.max_relative_qacc_error(Params(), model=build_model(Params(ks=25.0))) > 1e-4
 
 
 # 2. Mass matrix: mj_fullM equals M(q) to 1e-12 (absolute, kg and kg·m).
 def test_mass_matrix():
-    mj = checks.MujocoDynamics(build_model(HEAVY_STIFF))
-    for q, _, _ in zip(*checks.sample(np.random.default_rng(2), 50, **checks.CHECK_BOX)):
+    mj = crosschecks.MujocoDynamics(build_model(HEAVY_STIFF))
+    for q, _, _ in zip(*crosschecks.sample(np.random.default_rng(2), 50, **crosschecks.CHECK_BOX)):
         np.testing.assert_allclose(mj.mass_matrix(q), lagrangian.mass_matrix(q, HEAVY_STIFF), atol=1e-12, rtol=0)
 
 
@@ -81,30 +81,30 @@ def test_passive_trajectory_matches_solve_ivp(timestep, bound):
 def test_linearization_matches_mujoco_finite_differences():
     for params in (Params(), HEAVY_STIFF):
         A, B = lagrangian.linearize(params)
-        A_fd, B_fd = checks.mujoco_linearization(params)
+        A_fd, B_fd = crosschecks.mujoco_linearization(params)
         np.testing.assert_allclose(A, A_fd, atol=1e-6, rtol=0)
         np.testing.assert_allclose(B, B_fd, atol=1e-9, rtol=0)
 
 
 def test_linearization_matches_the_paper():
     """ERRATA 7: the stiffness columns and B agree with the print; the damping columns do not."""
-    cmp = checks.linearization_vs_paper()
+    cmp = crosschecks.linearization_vs_paper()
     assert cmp.agrees, cmp  # measured: worst stiffness entry 0.0192 (0.20 %), B 4.5e-5 (rounding 5e-5)
     assert cmp.damping > 1e-3  # the printed damping columns are off; this records it
     # The check can fail: a 2 % stiffer spring, or the uniform-rod inertia 1/3 m l² instead of 4/3 m l².
     rod = 1 / 3 * Params().m1 * Params().l1 ** 2
     for wrong in (Params(ks=25.0), Params(J1=rod, J2=rod)):
-        assert not checks.linearization_vs_paper(wrong).agrees
+        assert not crosschecks.linearization_vs_paper(wrong).agrees
 
 
 # 6. Paper geometry: same linearisation; accelerations ~0.1–0.2 % apart near the upright, a few % further out.
 def test_paper_geometry_against_exact():
-    near = checks.paper_geometry_deviation(checks.NEAR_UPRIGHT)
-    far = checks.paper_geometry_deviation(checks.FAR_FROM_UPRIGHT)
+    near = crosschecks.paper_geometry_deviation(crosschecks.NEAR_UPRIGHT)
+    far = crosschecks.paper_geometry_deviation(crosschecks.FAR_FROM_UPRIGHT)
     print(f"paper geometry deviation: near upright {near:.3%}, far {far:.3%}")
     assert 1e-4 < near < 5e-3  # ERRATA 6: about 0.2 %
     assert 1e-2 < far < 0.1  # ERRATA 6: about 6 %
-    assert checks.max_relative_qacc_error(Params(), geometry="paper", box=checks.FAR_FROM_UPRIGHT) > 1e-2
+    assert crosschecks.max_relative_qacc_error(Params(), geometry="paper", box=crosschecks.FAR_FROM_UPRIGHT) > 1e-2
     for params in (Params(), HEAVY_STIFF):
         A_exact, B_exact = lagrangian.linearize(params, "exact")
         A_paper, B_paper = lagrangian.linearize(params, "paper")
@@ -114,14 +114,14 @@ def test_paper_geometry_against_exact():
 
 def test_jacobian_at_any_state_matches_mujoco_finite_differences():
     """lagrangian.jacobian(x, u), analytic, against central differences of MuJoCo's q̈ at 20 states and inputs
-    far from the upright, in `checks.CHECK_BOX`.  Measured: 2.1e-10 relative (A), 2.7e-8 (B), the differences'
+    far from the upright, in `crosschecks.CHECK_BOX`.  Measured: 2.1e-10 relative (A), 2.7e-8 (B), the differences'
     truncation and round-off; bound 1e-7.  The upright linearisation is far off there."""
     A0, _ = lagrangian.linearize()
     far = 0.0
-    for q, qdot, u in zip(*checks.sample(np.random.default_rng(0), 20, **checks.CHECK_BOX)):
+    for q, qdot, u in zip(*crosschecks.sample(np.random.default_rng(0), 20, **crosschecks.CHECK_BOX)):
         x = np.concatenate([q, qdot])
         A, B = lagrangian.jacobian(x, u)
-        A_fd, B_fd = checks.mujoco_linearization(x0=x, u0=u)
+        A_fd, B_fd = crosschecks.mujoco_linearization(x0=x, u0=u)
         scale = max(1.0, np.abs(A_fd).max())
         assert np.abs(A - A_fd).max() / scale <= 1e-7
         assert np.abs(B - B_fd).max() <= 1e-7
@@ -131,8 +131,8 @@ def test_jacobian_at_any_state_matches_mujoco_finite_differences():
 
 
 def test_describe_box_is_the_text_of_the_box():
-    """`checks.describe_box` renders the boxes the checks sample, as ``pdip-mj check-model`` prints them."""
-    assert checks.describe_box() == "|x| <= 0.8 m, |theta| <= 0.5 rad, |qdot| <= 2, |u| <= 5 N"
-    assert checks.describe_box(checks.CHECK_BOX) == checks.describe_box()
-    assert checks.describe_box(checks.NEAR_UPRIGHT) == "|x| <= 0.05 m, |theta| <= 0.05 rad, qdot = 0, u = 0 N"
-    assert checks.describe_box({"x": 0.3, "theta": 0.2}) == "|x| <= 0.3 m, |theta| <= 0.2 rad"
+    """`crosschecks.describe_box` renders the boxes the checks sample, as ``pdip-mj check-model`` prints them."""
+    assert crosschecks.describe_box() == "|x| <= 0.8 m, |theta| <= 0.5 rad, |qdot| <= 2, |u| <= 5 N"
+    assert crosschecks.describe_box(crosschecks.CHECK_BOX) == crosschecks.describe_box()
+    assert crosschecks.describe_box(crosschecks.NEAR_UPRIGHT) == "|x| <= 0.05 m, |theta| <= 0.05 rad, qdot = 0, u = 0 N"
+    assert crosschecks.describe_box({"x": 0.3, "theta": 0.2}) == "|x| <= 0.3 m, |theta| <= 0.2 rad"

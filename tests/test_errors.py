@@ -130,12 +130,12 @@ def test_export_model_bad_paths(tmp_path, capsys):
 
 def test_a_bug_keeps_its_traceback(monkeypatch):
     """Only InputError becomes exit 2; any other exception propagates (it is a bug to report, not bad input)."""
-    from pdip_mj import checks
+    from pdip_mj import crosschecks
 
     def broken(*args, **kwargs):
         raise ValueError("a bug")
 
-    monkeypatch.setattr(checks, "max_relative_qacc_error", broken)
+    monkeypatch.setattr(crosschecks, "max_relative_qacc_error", broken)
     with pytest.raises(ValueError, match="a bug"):
         main(["check-model"])
 

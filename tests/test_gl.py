@@ -1,4 +1,4 @@
-"""The OpenGL backend choice (`pdip_mj.gl`): headless by default, and never in the way of another GL user.
+"""The OpenGL backend choice (`pdip_mj.headless_gl`): headless by default, and never in the way of another GL user.
 
 Each case that depends on import order or the environment runs in a fresh interpreter.
 """
@@ -9,7 +9,7 @@ import sys
 
 import pytest
 
-from pdip_mj import gl
+from pdip_mj import headless_gl
 
 RENDER = ("env = pdip_mj.load(); env.reset(); "
           "print(os.environ.get('MUJOCO_GL'), env.physics.render(48, 64, camera_id='fixed').mean())")
@@ -33,31 +33,31 @@ def test_backend_choice(monkeypatch, requested, egl, osmesa, chosen):
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     monkeypatch.delitem(sys.modules, "dm_control.mujoco")  # as if dm_control were not imported yet
-    monkeypatch.setattr(gl, "_PROBES", {"egl": lambda: egl, "osmesa": lambda: osmesa})
-    monkeypatch.setattr(gl, "_rebind_mujoco", lambda backend: None)  # this process's mujoco stays as it is
+    monkeypatch.setattr(headless_gl, "_PROBES", {"egl": lambda: egl, "osmesa": lambda: osmesa})
+    monkeypatch.setattr(headless_gl, "_rebind_mujoco", lambda backend: None)  # this process's mujoco stays as it is
     for name in ("problem", "requested"):
-        monkeypatch.setattr(gl, name, getattr(gl, name))
+        monkeypatch.setattr(headless_gl, name, getattr(headless_gl, name))
     if requested is None:
         monkeypatch.delenv("MUJOCO_GL", raising=False)
     else:
         monkeypatch.setenv("MUJOCO_GL", requested)
-    gl.configure()
+    headless_gl.configure()
     assert os.environ["MUJOCO_GL"] == chosen
-    assert (gl.problem is not None) == (chosen == "disable")
+    assert (headless_gl.problem is not None) == (chosen == "disable")
     if chosen == "disable":
-        message = str(gl.unavailable())
+        message = str(headless_gl.unavailable())
         assert "MUJOCO_GL" in message and "libegl1 libgl1-mesa-dri" in message and "libosmesa6" in message
 
 
 def test_a_failed_probe_leaves_an_imported_dm_control_alone(monkeypatch):
     """dm_control already chose its renderer on import: MUJOCO_GL is not changed under it, the reason is kept."""
-    monkeypatch.setattr(gl, "_PROBES", {"egl": lambda: "no EGL device", "osmesa": lambda: None})
+    monkeypatch.setattr(headless_gl, "_PROBES", {"egl": lambda: "no EGL device", "osmesa": lambda: None})
     for name in ("problem", "requested"):
-        monkeypatch.setattr(gl, name, getattr(gl, name))
+        monkeypatch.setattr(headless_gl, name, getattr(headless_gl, name))
     monkeypatch.setenv("MUJOCO_GL", "egl")
     assert "dm_control.mujoco" in sys.modules
-    gl.configure()
-    assert os.environ["MUJOCO_GL"] == "egl" and gl.problem == "egl: no EGL device"
+    headless_gl.configure()
+    assert os.environ["MUJOCO_GL"] == "egl" and headless_gl.problem == "egl: no EGL device"
 
 
 def test_importing_mujoco_first_still_renders_headless():
@@ -92,10 +92,10 @@ def test_the_users_backend_is_kept():
 
 
 def test_egl_device_id_is_honoured():
-    ok = _python("import os, pdip_mj; print(os.environ['MUJOCO_GL'], pdip_mj.gl.problem)",
+    ok = _python("import os, pdip_mj; print(os.environ['MUJOCO_GL'], pdip_mj.headless_gl.problem)",
                  MUJOCO_GL="egl", MUJOCO_EGL_DEVICE_ID="0")
     assert ok.stdout.split() == ["egl", "None"]
-    bad = _python("import os, pdip_mj; print(os.environ['MUJOCO_GL']); print(pdip_mj.gl.problem)",
+    bad = _python("import os, pdip_mj; print(os.environ['MUJOCO_GL']); print(pdip_mj.headless_gl.problem)",
                   MUJOCO_GL="egl", MUJOCO_EGL_DEVICE_ID="99")
     backend, reason = bad.stdout.splitlines()
     assert backend == "disable" and "MUJOCO_EGL_DEVICE_ID=99" in reason

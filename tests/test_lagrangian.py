@@ -5,7 +5,7 @@ import pytest
 import scipy.integrate
 
 from pdip_mj import InputError, Params, lagrangian
-from pdip_mj.checks import CHECK_BOX, sample
+from pdip_mj.crosschecks import CHECK_BOX, sample
 
 STATES = list(zip(*sample(np.random.default_rng(3), 20, **CHECK_BOX)))
 

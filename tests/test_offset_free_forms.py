@@ -5,11 +5,11 @@ import pytest
 
 import pdip_mj
 from pdip_mj import Disturbance, Params, controllers, paper
+from pdip_mj.closed_loop import rerun
 from pdip_mj.controllers import design
 from pdip_mj.controllers.offset_free import AugmentedKalman, DeadbeatDisturbance, DisturbanceMPC, rank_condition
 from pdip_mj.controllers.qp import Solution
 from pdip_mj.errors import InputError
-from pdip_mj.runner import rerun
 
 #: The particular disturbance model, observer and cost that make the velocity form (Pannocchia et al. 2015).
 VELOCITY_AS_DISTURBANCE = {"form": "disturbance", "cost": "moves", "observer": "full",

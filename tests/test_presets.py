@@ -59,7 +59,7 @@ def test_a_run_with_a_preset_reruns_exactly(tmp_path):
               noise_snr_db=35, seed=2)
     tr = pdip_mj.simulate(run)
     assert tr.label == "LQR + disturbance Kalman"
-    again = pdip_mj.runner.rerun(tr.summary())
+    again = pdip_mj.closed_loop.rerun(tr.summary())
     np.testing.assert_array_equal(tr.u, again.u)
 
 

@@ -70,7 +70,7 @@ def test_summary_holds_the_run_whole_and_rerun_simulates_it(tmp_path):
     assert tr.run == run and tr.params == run.params
     summary = json.loads(tr.save(tmp_path)["summary"].read_text())
     assert Run.from_dict(summary["run"]) == run
-    again = pdip_mj.runner.rerun(tmp_path / "summary.json")
+    again = pdip_mj.closed_loop.rerun(tmp_path / "summary.json")
     np.testing.assert_array_equal(again.x, tr.x)
     np.testing.assert_array_equal(again.u, tr.u)
 
@@ -97,7 +97,7 @@ def test_a_plain_callable_runs_but_cannot_be_rebuilt_by_name(tmp_path):
     assert tr.run.options is None and tr.Ts == pdip_mj.CONTROL_TIMESTEP
     tr.save(tmp_path)
     with pytest.raises(InputError, match="cannot be rebuilt by name"):
-        pdip_mj.runner.rerun(tmp_path / "summary.json")
+        pdip_mj.closed_loop.rerun(tmp_path / "summary.json")
 
 
 def test_a_scenario_is_a_named_run():
@@ -124,7 +124,7 @@ def test_the_cli_checks_its_run_before_any_folder_exists(tmp_path, capsys, monke
         raise AssertionError("an environment was built")
 
     monkeypatch.setattr(pdip_mj.task, "load", refuse)
-    monkeypatch.setattr(pdip_mj.runner, "load", refuse)
+    monkeypatch.setattr(pdip_mj.closed_loop, "load", refuse)
     for argv, message in ((["--duration", "0.07"], "whole number of control periods"),
                           (["--option", "Ts=0.051"], "not a whole number of physics steps of 0.0025 s"),
                           (["--initial-state", "3,0,0,0"], "outside the rails")):

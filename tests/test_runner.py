@@ -129,7 +129,7 @@ def test_simulate_equals_stepping_the_dm_control_environment(kind):
     kwargs = dict(initial_state=paper.X_BARBAR, duration=1.5, noise_snr_db=35, seed=4, disturbance=dist)
     tr = pdip_mj.simulate(controllers.make("ofmpc", observer="disturbance"), **kwargs)
     c = controllers.make("ofmpc", observer="disturbance")
-    inputs, states = step_by_hand(pdip_mj.runner.environment(tr.run), c)
+    inputs, states = step_by_hand(pdip_mj.closed_loop.environment(tr.run), c)
     np.testing.assert_array_equal(tr.u, inputs)
     np.testing.assert_array_equal(tr.x, states)
 
@@ -155,7 +155,7 @@ def test_reward_is_dm_controls_tolerance_written_out():
                                            ("ofmpc", {"solver": "osqp", "Q": np.diag([2.0, 0.1, 2.0, 0.1])})])
 def test_summary_json_says_what_ran_and_reruns_to_the_same_trajectory(name, options, tmp_path):
     """summary.json records the plant, every controller setting in effect, the seed and the versions; reloaded
-    from disk, `pdip_mj.runner.rerun` repeats the run bit for bit."""
+    from disk, `pdip_mj.closed_loop.rerun` repeats the run bit for bit."""
     tr = pdip_mj.simulate(controllers.make(name, **options), paper.X_BARBAR, 1.5, noise_snr_db=35, seed=3,
                           params=Params().scaled_masses(1.1), disturbance=Disturbance((0.5, 0, 0, 0), "step", 0.4))
     path = tr.save(tmp_path)["summary"]
@@ -165,7 +165,7 @@ def test_summary_json_says_what_ran_and_reruns_to_the_same_trajectory(name, opti
     assert {"pdip-mj", "mujoco", "dm-control"} <= set(summary["versions"])
     if "observer" in options:
         assert summary["controller_settings"]["observer_options"]["Qd"] == 3e4
-    again = pdip_mj.runner.rerun(path)
+    again = pdip_mj.closed_loop.rerun(path)
     np.testing.assert_array_equal(again.u, tr.u)
     np.testing.assert_array_equal(again.x, tr.x)
 

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import pdip_mj
-from pdip_mj import Disturbance, InputError, Params, Run, controllers, paper, render, runner
+from pdip_mj import Disturbance, InputError, Params, Run, closed_loop, controllers, paper, render
 from pdip_mj.cli import main
 from pdip_mj.robustness import Report
 from pdip_mj.sweep import MAX_RUNS, Sweep
@@ -72,9 +72,9 @@ def test_a_summary_naming_a_shell_command_runs_nothing(tmp_path, capsys):
     marker = tmp_path / "pwned"
     path = _summary_naming(tmp_path, "os:system", {"command": f"touch {marker}"})
     with pytest.raises(InputError, match="not registered, and this run was read from a file.*trust=True"):
-        runner.rerun(path)
+        closed_loop.rerun(path)
     with pytest.raises(InputError, match="'os:system' is not a controller class"):
-        runner.rerun(path, trust=True)
+        closed_loop.rerun(path, trust=True)
     for argv in (["rerun", str(path), "--out", str(tmp_path / "a")], ["rerun", str(path), "--trust", "--out",
                                                                       str(tmp_path / "b")]):
         with pytest.raises(SystemExit) as exit_info:
@@ -107,8 +107,8 @@ def test_an_unregistered_plugin_in_a_file_needs_trust(plugin, tmp_path, capsys):
     with pytest.raises(InputError, match="trust"):
         Run.from_json(json.dumps(json.loads(path.read_text())["run"]))
     with pytest.raises(InputError, match="trust"):
-        runner.rerun(path)
-    np.testing.assert_array_equal(runner.rerun(path, trust=True).x, tr.x)
+        closed_loop.rerun(path)
+    np.testing.assert_array_equal(closed_loop.rerun(path, trust=True).x, tr.x)
     with pytest.raises(SystemExit) as exit_info:
         main(["rerun", str(path), "--out", str(tmp_path / "again")])
     assert exit_info.value.code == 2 and "--trust" in capsys.readouterr().err

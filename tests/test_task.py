@@ -250,7 +250,7 @@ def test_every_task_simulate_equals_stepping_the_environment(name):
     """pdip_mj.simulate of a run of the task is what env.step gives, bit for bit (noise and observer too)."""
     run = pdip_mj.Run("lqr", observer="kalman", task=name, duration=1.0, noise_std=0.002, seed=3)
     tr = pdip_mj.simulate(run)
-    inputs, states = step_by_hand(pdip_mj.runner.environment(run), run.make_controller())
+    inputs, states = step_by_hand(pdip_mj.closed_loop.environment(run), run.make_controller())
     np.testing.assert_array_equal(tr.u, inputs)
     np.testing.assert_array_equal(tr.x, states)
 

@@ -6,7 +6,7 @@ duration, the noise, the seed and the disturbance.  The control period T_s is th
 once, when it is made (an `InputError` names the field; the controller's options by the controller's own
 checks), converts to JSON and back exactly (``Run.from_json(run.to_json()) == run``), is hashable, and is what
 `pdip_mj.simulate` runs, what a scenario names, what a sweep makes for each row, what the CLI builds from its
-arguments, and what ``summary.json`` holds whole (``pdip_mj.runner.rerun(summary)`` simulates it again).
+arguments, and what ``summary.json`` holds whole (``pdip_mj.closed_loop.rerun(summary)`` simulates it again).
 
 Names, one per fact, the same in the API, the CLI (``--initial-state``, ``--duration``, ...) and the files:
 ``task``, ``controller``, ``options``, ``observer``, ``observer_options``, ``params`` (the plant),

@@ -33,7 +33,7 @@ from pdip_mj.disturbance import Disturbance
 from pdip_mj.errors import InputError
 from pdip_mj.params import ACTUATORS, CART_OUTPUTS, STATES, Params, control_substeps
 from pdip_mj.progress import progress_bar
-from pdip_mj.run import Run, check_duration
+from pdip_mj.run_description import Run, check_duration
 from pdip_mj.task import check_action, check_period, load, reusing_physics
 from pdip_mj.trajectory import Trajectory
 from pdip_mj.version import __version__
