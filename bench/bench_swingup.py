@@ -3,7 +3,7 @@ its switch.  Run: ``.venv/bin/python bench/bench_swingup.py [SEEDS]`` (default 1
 
 All runs: the ``swingup`` task (hanging start, θ_j = π + 0.01 N(0, 1), the rest 0.01 N(0, 1)), full state,
 10 s unless said.  "settled": `Trajectory.settling_time` (1 cm / 0.01 rad, angles modulo 2π) before the end;
-"caught": the first sample with both |wrap θ_j| ≤ `pdip_mj.task.CATCH_ANGLE`; "fell": the task's rule
+"caught": the first sample with both |wrap θ_j| ≤ `pdip_mj.tasks.CATCH_ANGLE`; "fell": the task's rule
 (`Trajectory.fell_at`: past horizontal after a catch, which a run that passes the catch region without a
 feasible catch and is caught on a later swing does too).
 
@@ -32,7 +32,7 @@ import pdip_mj
 from pdip_mj import Disturbance, Params, controllers
 from pdip_mj.controllers.base import Diagnostics
 from pdip_mj.controllers.swingup import SwingUp
-from pdip_mj.task import CATCH_ANGLE
+from pdip_mj.tasks import CATCH_ANGLE
 
 MASSES = ("M1", "M2", "m1", "m2")
 

@@ -70,7 +70,7 @@ class Action(np.ndarray):
     """The cart forces [u1, u2] in N, carrying ``Ts``, the control period the controller was designed for (s).
 
     A plain float array everywhere; a task's ``before_step`` reads ``Ts`` to refuse an environment stepped at
-    another period (`pdip_mj.task`), the mistake a hand-written loop would otherwise make silently.
+    another period (`pdip_mj.tasks`), the mistake a hand-written loop would otherwise make silently.
     """
 
     Ts: float | None = None

@@ -59,7 +59,7 @@ from pdip_mj import lagrangian
 from pdip_mj.controllers.base import CLOSED_FORM, Controller, Diagnostics
 from pdip_mj.errors import InputError, real
 from pdip_mj.params import Params
-from pdip_mj.task import CATCH_ANGLE, wrap
+from pdip_mj.tasks import CATCH_ANGLE, wrap
 
 __all__ = ["BALANCER_Q", "PUMP_SHARE", "RELEASE_ANGLE", "SwingUp"]
 
@@ -82,7 +82,7 @@ class SwingUp(Controller):
     Args:
       params: design model `Params` (default Table I), of the pumping and of the balancer; the plant may differ.
       Ts: control period, s (default `pdip_mj.params.CONTROL_TIMESTEP`), the balancer's too.
-      catch_angle: both |wrap θ_j| within it hand over to the balancer, rad (default `pdip_mj.task.CATCH_ANGLE`).
+      catch_angle: both |wrap θ_j| within it hand over to the balancer, rad (default `pdip_mj.tasks.CATCH_ANGLE`).
       release_angle: one |wrap θ_j| beyond it hands back to pumping, rad (> catch_angle; default 0.8).
       balancer: a registered controller's name (default ``"nmpc"``).  balancer_options: its options, less
         ``params``, ``Ts`` and the observer, which the swing-up sets; default ``{"Q": BALANCER_Q}`` and, for an

@@ -45,7 +45,7 @@ from pdip_mj.model import export
 from pdip_mj.params import OUTPUTS, STATES, Params
 from pdip_mj.run_description import Run
 from pdip_mj.sweep import BASE_RUN, Sweep, check_preset
-from pdip_mj.task import SUITE, task_class
+from pdip_mj.tasks import SUITE, task_class
 from pdip_mj.trajectory import SETTLING_BAND, SETTLING_HOLD, STEADY_WINDOW, Trajectory, as_band, band_text
 from pdip_mj.version import __version__
 

@@ -6,7 +6,7 @@ The controller is called once per control period T_s with a dm_control ``TimeSte
 
 The loop is the dm_control environment's (`pdip_mj.load` of the run's task, at that period), minus what a
 closed-loop run never reads: the task's ``before_step`` (the action is checked here), the physics steps
-(`pdip_mj.task.Physics.advance`, one MuJoCo call per stretch of constant force), its ``after_step`` (the
+(`pdip_mj.tasks.Physics.advance`, one MuJoCo call per stretch of constant force), its ``after_step`` (the
 next noise draw) and ``get_observation``, in the environment's order.  The reward is not computed (the time
 steps carry ``reward=None``), nor the derived MuJoCo fields between steps.  The trajectory equals stepping
 the environment, bit for bit (tested for every task).
@@ -19,6 +19,7 @@ import importlib.metadata
 import json
 import math
 import pathlib
+import threading
 from collections.abc import Callable, Mapping
 from typing import TYPE_CHECKING, Any
 
@@ -34,7 +35,7 @@ from pdip_mj.errors import InputError
 from pdip_mj.params import ACTUATORS, CART_OUTPUTS, STATES, Params, control_substeps
 from pdip_mj.progress import progress_bar
 from pdip_mj.run_description import Run, check_duration
-from pdip_mj.task import check_action, check_period, load, reusing_physics
+from pdip_mj.tasks import Physics, check_action, check_period, load, physics_from
 from pdip_mj.trajectory import Trajectory
 from pdip_mj.version import __version__
 
@@ -55,9 +56,26 @@ def environment(run: Run, Ts: float | None = None) -> control.Environment:
                 environment_kwargs=None if Ts is None else {"control_timestep": Ts})
 
 
+#: Each thread's reused `Physics`, by plant: at most `_REUSED_MAX`, the oldest dropped first.
+_reused = threading.local()
+_REUSED_MAX = 8
+
+
+def _reused_physics(params: Params) -> Physics:
+    """This thread's `Physics` of ``params``, built once: building one costs ~3 ms (dm_control's wrapper), a tenth
+    of a 10 s run.  Safe because `simulate` resets the environment before stepping it and keeps one at a time."""
+    cache: dict[Params, Physics] = _reused.__dict__.setdefault("physics", {})
+    if params not in cache:
+        if len(cache) >= _REUSED_MAX:
+            cache.pop(next(iter(cache)))
+        cache[params] = Physics.from_params(params)
+    return cache[params]
+
+
 def _environment(run: Run, Ts: float | None) -> control.Environment:
-    """`environment` on this thread's reused `Physics` of the run's plant (`pdip_mj.task.reusing_physics`)."""
-    with reusing_physics():
+    """`environment` on this thread's reused `Physics` of the run's plant (`_reused_physics`); every other
+    caller of the tasks gets a new `Physics`, so two environments never share one."""
+    with physics_from(_reused_physics):
         return environment(run, Ts)
 
 
@@ -76,7 +94,7 @@ def simulate(controller: Run | Policy | Callable, initial_state: ArrayLike | Non
 
     If MuJoCo finds the physics diverged (e.g. a velocity of 1e6), the run ends there: the trajectory holds
     every step computed, and ``diverged_at_s`` says when.  With ``stop_on_fall``, the run also ends at the first
-    control step where the run has fallen by its task's rule (`pdip_mj.task.Balance.fall_rule`: a pendulum
+    control step where the run has fallen by its task's rule (`pdip_mj.tasks.Balance.fall_rule`: a pendulum
     past horizontal) or a cart is past the rail end (|x_j| > x_max), and ``stopped_at_s`` says when (a sweep's
     runs then cost about their time to fall).
     """

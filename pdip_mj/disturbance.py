@@ -87,7 +87,7 @@ class Disturbance:
 
     def stretches(self, t: float, dt: float, nstep: int) -> list[tuple[int, np.ndarray]]:
         """How ``nstep`` physics steps of ``dt`` from time ``t`` apply this profile: (count, force) pairs, the
-        force held over ``count`` steps.  The one schedule of the plant: `pdip_mj.task.Physics.advance` steps
+        force held over ``count`` steps.  The one schedule of the plant: `pdip_mj.tasks.Physics.advance` steps
         it, and the video's replay steps it too, so they cannot drift apart.
 
         A constant force is one stretch; a step switches at the physics step where t ≥ start first holds; a

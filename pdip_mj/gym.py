@@ -13,7 +13,7 @@ imported: Gymnasium 1.x loads no plug-in entry points, and the ``"pdip_mj.gym:"`
   the angles are not wrapped).  The positions are the task's ``measured`` ones: exact unless ``task_kwargs``
   ask for sensor noise (``noise_snr_db`` or ``noise_std``), then with that white Gaussian noise, drawn anew
   each step; the velocities are exact.  ``info["state"]`` holds the exact 8-state, ``info["time"]`` the time.
-* **Reward**: the task's (``get_reward`` of `pdip_mj.task.Balance`, `pdip_mj.task.SwingUp`), each step: for
+* **Reward**: the task's (``get_reward`` of `pdip_mj.tasks.Balance`, `pdip_mj.tasks.SwingUp`), each step: for
   ``Balance`` and ``SwingUp`` the smooth reward in [0, 1], the product of upright Π (1 + cos θ_j)/2,
   centred (1 + Π g(x_j/x_max))/2, small control (4 + Π max(0, 1 − (u_j/u_max)²))/5 and small velocity
   (1 + min g(q̇_i/5))/2 with g(z) = 0.1^{z²}: 1 only upright, centred, at rest and unforced; for
@@ -55,7 +55,7 @@ from gymnasium import spaces
 from pdip_mj import render
 from pdip_mj.errors import InputError, integer
 from pdip_mj.params import ACTUATORS, CART_OUTPUTS, CONTROL_TIMESTEP, STATES
-from pdip_mj.task import SUITE, FallRule, Physics, check_action, load, task_class
+from pdip_mj.tasks import SUITE, FallRule, Physics, check_action, load, task_class
 
 __all__ = ["ACTIONS", "ENV_ID", "ENV_IDS", "PdipEnv", "env_id", "make_env", "register_tasks"]
 

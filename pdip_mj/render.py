@@ -36,7 +36,7 @@ from pdip_mj.model import CAMERA_TARGET, CAMERAS, COLOURS, PIVOT_HEIGHT, build_m
 from pdip_mj.output_folders import check_writable_dir, writable_dir
 from pdip_mj.params import CART_OUTPUTS, OUTPUTS, Params, control_substeps
 from pdip_mj.progress import progress_bar
-from pdip_mj.task import Physics, SwingUp, task_class
+from pdip_mj.tasks import Physics, SwingUp, task_class
 from pdip_mj.trajectory import Trajectory
 
 __all__ = ["DEFAULT_CAMERA", "DEFAULT_FPS", "DEFAULT_QUALITY", "DEFAULT_SIZE", "FOLLOW", "FOLLOW_SWING",
@@ -429,7 +429,7 @@ class Overlay:
 
 def _replay(tr: Trajectory) -> tuple[np.ndarray, np.ndarray]:
     """Times and positions q at every physics step of the run, re-simulated from x(0) with the recorded u and
-    the run's disturbance, stretch by stretch as `pdip_mj.task.Physics.advance` steps it."""
+    the run's disturbance, stretch by stretch as `pdip_mj.tasks.Physics.advance` steps it."""
     physics = Physics.from_params(tr.params)
     physics.set_state_vector(tr.x[0])
     model, data = physics.model.ptr, physics.data.ptr

@@ -36,7 +36,7 @@ from pdip_mj.errors import InputError, checked_arguments, integer, real
 from pdip_mj.frozen import freeze, plain
 from pdip_mj.model import check_integrable
 from pdip_mj.params import CONTROL_TIMESTEP, DEFAULT_DURATION, OUTPUTS, Params, as_params, control_substeps
-from pdip_mj.task import NOISE_SNR_RANGE_DB, SUITE, check_state
+from pdip_mj.tasks import NOISE_SNR_RANGE_DB, SUITE, check_state
 
 if TYPE_CHECKING:  # for the annotations only
     from pdip_mj.controllers.base import Policy
@@ -79,7 +79,7 @@ class Run:
     estimate (`pdip_mj.controllers.observer`; None: the controller's default).  params: the plant (default
     Table I), which may differ from the design model.  initial_state: x0 = [x1, θ1, x2, θ2, ẋ1, θ̇1, ẋ2, θ̇2]
     (m, rad, m/s, rad/s), or None for the task's random start.  duration: s, a whole number of control
-    periods.  noise_snr_db or noise_std: the sensors' white Gaussian noise (`pdip_mj.task`).  seed: of the
+    periods.  noise_snr_db or noise_std: the sensors' white Gaussian noise (`pdip_mj.tasks`).  seed: of the
     random start and the noise.  disturbance: a `Disturbance`, or None.  stop_on_fall: end the run at the
     first control step where a pendulum has fallen or a cart is past the rail end.
     """

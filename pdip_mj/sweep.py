@@ -6,7 +6,7 @@ r"""Sweeps: where each controller works, over a grid of starts or plant paramete
 **Axes.** ``NAME=START:STOP:COUNT`` sweeps a state (`STATES`: ``x1``, ``theta1``, … ``theta2_dot``) over
 ``numpy.linspace(START, STOP, COUNT)``.  A linked axis sets several states at once, with signs:
 ``x1,-x2=-0.1:0.1:21`` is x1 = v, x2 = −v.  States no axis sets are those of ``initial_state``
-(default: the task's nominal start, `pdip_mj.task.Balance.nominal_start`: at rest, upright and centred;
+(default: the task's nominal start, `pdip_mj.tasks.Balance.nominal_start`: at rest, upright and centred;
 hanging for the swing-up).  A parameter axis does the same for `Params` fields (``M1=0.8:1.6:9``).
 
 **Monte-Carlo** (``samples=N``): sample i draws each of ``vary`` (default the masses and k_s) as
@@ -85,7 +85,7 @@ from pdip_mj.output_folders import writable_dir
 from pdip_mj.params import STATES, Params
 from pdip_mj.progress import progress_bar
 from pdip_mj.run_description import Run
-from pdip_mj.task import task_class
+from pdip_mj.tasks import task_class
 from pdip_mj.trajectory import SETTLING_BAND, STEADY_WINDOW, SUCCESS_DOC, as_band, success_doc
 from pdip_mj.version import __version__
 

@@ -15,7 +15,7 @@ from pdip_mj import output_folders
 from pdip_mj.errors import InputError, real
 from pdip_mj.params import CART_OUTPUTS, OUTPUTS, POLE_OUTPUTS, STATES, Params
 from pdip_mj.run_description import Run
-from pdip_mj.task import CATCH_ANGLE, CATCH_HOLD, FALL_ANGLE, task_class
+from pdip_mj.tasks import CATCH_ANGLE, CATCH_HOLD, FALL_ANGLE, task_class
 
 __all__ = ["FALL_ANGLE", "SETTLING_BAND", "SETTLING_HOLD", "STEADY_WINDOW", "SUCCESS_DOC", "SUMMARY_DOC", "Trajectory",
            "as_band", "band_text", "success_doc"]
@@ -155,7 +155,7 @@ class Trajectory:
     @property
     def goal_error(self) -> np.ndarray:
         """The outputs relative to the task's goal, (K+1, 4): y itself for the balance task, with the angles
-        modulo 2π for the swing-up (`pdip_mj.task.Balance.goal_error`).  The settling band bounds these."""
+        modulo 2π for the swing-up (`pdip_mj.tasks.Balance.goal_error`).  The settling band bounds these."""
         return task_class(self.run.task).goal_error(self.y)
 
     @property
@@ -164,7 +164,7 @@ class Trajectory:
 
     @property
     def fell_at(self) -> float | None:
-        """When the run fell by its task's rule (`pdip_mj.task.Balance.fall_rule`): the first sample at which a
+        """When the run fell by its task's rule (`pdip_mj.tasks.Balance.fall_rule`): the first sample at which a
         pendulum is past `FALL_ANGLE` (for the swing-up, after the catch, or the last sample if it never came
         up), s; None if it did not fall."""
         rule = task_class(self.run.task).fall_rule()

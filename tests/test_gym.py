@@ -13,7 +13,7 @@ import pytest
 
 import pdip_mj
 from pdip_mj import controllers, render
-from pdip_mj.task import FALL_ANGLE, SUITE
+from pdip_mj.tasks import FALL_ANGLE, SUITE
 
 gymnasium = pytest.importorskip("gymnasium")
 from gymnasium.utils.env_checker import check_env  # noqa: E402

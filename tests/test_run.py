@@ -123,7 +123,7 @@ def test_the_cli_checks_its_run_before_any_folder_exists(tmp_path, capsys, monke
     def refuse(*args, **kwargs):
         raise AssertionError("an environment was built")
 
-    monkeypatch.setattr(pdip_mj.task, "load", refuse)
+    monkeypatch.setattr(pdip_mj.tasks.registry, "load", refuse)
     monkeypatch.setattr(pdip_mj.closed_loop, "load", refuse)
     for argv, message in ((["--duration", "0.07"], "whole number of control periods"),
                           (["--option", "Ts=0.051"], "not a whole number of physics steps of 0.0025 s"),

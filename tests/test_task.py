@@ -182,12 +182,12 @@ def test_task_kwargs_go_straight_to_the_factory(monkeypatch):
 
     def windy(time_limit=1.0, gust=0.0, environment_kwargs=None):
         seen["gust"] = gust
-        return pdip_mj.task.balance(time_limit=time_limit, environment_kwargs=environment_kwargs)
+        return pdip_mj.tasks.balance.balance(time_limit=time_limit, environment_kwargs=environment_kwargs)
 
     suite = containers.TaggedTasks()
-    suite.add("paper")(pdip_mj.task.balance)
+    suite.add("paper")(pdip_mj.tasks.balance.balance)
     suite.add("extra")(windy)
-    monkeypatch.setattr(pdip_mj.task, "SUITE", suite)
+    monkeypatch.setattr(pdip_mj.tasks.registry, "SUITE", suite)
     env = pdip_mj.load("windy", task_kwargs={"gust": 2.0}, environment_kwargs={"control_timestep": 0.025})
     assert seen == {"gust": 2.0} and env.control_timestep() == pytest.approx(0.025)
 
@@ -303,7 +303,7 @@ def test_observation_spec_inference_does_not_shift_the_noise():
 def test_a_swing_up_falls_only_after_a_catch_or_if_never_caught():
     """The swing-up's rule: hanging is no fall; a swing through the top is no catch; held 0.5 s within 0.3 rad
     it is caught, and leaving the upright region after that is a fall.  A run never caught fell at its end."""
-    rule = pdip_mj.task.task_class("swingup").fall_rule()
+    rule = pdip_mj.tasks.task_class("swingup").fall_rule()
     hanging, top, low = [0, np.pi, 0, np.pi], [0, 2 * np.pi + 0.1, 0, -0.05], [0, 2 * np.pi + 1.8, 0, 0]
     samples = [(0.0, hanging), (0.5, top), (0.55, low), (1.0, top), (1.3, top), (1.5, top), (1.6, low)]
     assert [rule(t, np.array(y, float)) for t, y in samples] == [False] * 6 + [True]
