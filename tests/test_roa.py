@@ -1,9 +1,10 @@
 """roa.png: every run of a sweep in exactly one drawn cell, coloured as results.csv says, its axes with units.
 
 Each sweep below is run as `pdip-mj sweep` runs it; the figure `Sweep.run` saves as roa.png is caught on its way
-out of `plots.plot_roa` and read back: each panel's image (`AxesImage` RGBA data and extent), its title, the
-block and figure titles, and the axis labels.  The layout read is the one `plot_roa` documents: dimensions are
-the state axes then the parameter axes; the first two are a panel's x and y, the others are named in its title.
+out of `pdip_mj.sweep.roa_map.plot_roa` and read back: each panel's image (`AxesImage` RGBA data and extent), its
+title, the block and figure titles, and the axis labels.  The layout read is the one `plot_roa` documents:
+dimensions are the state axes then the parameter axes; the first two are a panel's x and y, the others are named
+in its title.
 """
 
 import csv
@@ -15,8 +16,9 @@ import pytest
 from matplotlib import colormaps
 from matplotlib.colors import to_rgba
 
-from pdip_mj import Params, plots, sweep
+from pdip_mj import Params, sweep
 from pdip_mj.params import STATES, UNITS
+from pdip_mj.sweep import roa_map, storage
 
 SWEEPS = {
     "two states": dict(axes=["theta1=-0.2:0.2:3", "x1,-x2=-0.1:0.1:3"]),
@@ -33,9 +35,9 @@ DURATION = 3.0
 def drawn(tmp_path_factory):
     """name → (the sweep, the rows of its results.csv, the figure it saved as roa.png)."""
     figures, out = [], {}
-    real = plots.plot_roa
-    with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(plots, "plot_roa", lambda *args, **kwargs: figures.append(real(*args, **kwargs)))
+    real = roa_map.plot_roa
+    with pytest.MonkeyPatch.context() as patch:  # the figure each sweep saves, as storage writes it
+        patch.setattr(storage, "plot_roa", lambda *args, **kwargs: figures.append(real(*args, **kwargs)))
         for name, fields in SWEEPS.items():
             folder = tmp_path_factory.mktemp("roa")
             s = sweep.Sweep.build("lqr,ofmpc", duration=DURATION, **fields)
@@ -73,11 +75,11 @@ def _on_scale(rgba, name):
 def _decode(rgba, pooled):
     """A drawn cell's colour read back: the fraction on the fraction scale, or an outcome and settling time."""
     if pooled:
-        return _on_scale(rgba, plots._ROA_FRACTION_CMAP)
-    for kind, (_, colour) in plots._ROA_OUTCOMES.items():
+        return _on_scale(rgba, roa_map._ROA_FRACTION_CMAP)
+    for kind, (_, colour) in roa_map._ROA_OUTCOMES.items():
         if np.allclose(rgba, to_rgba(colour)):
             return kind, None
-    return "stabilised", _on_scale(rgba, plots._ROA_SETTLE_CMAP) * DURATION
+    return "stabilised", _on_scale(rgba, roa_map._ROA_SETTLE_CMAP) * DURATION
 
 
 def _panel_values(title, dims):
@@ -205,8 +207,8 @@ def test_units_cover_every_state_and_parameter():
 
 
 def test_outcome_colours_are_apart_from_each_other_and_from_the_settling_scale():
-    colours = [np.array(to_rgba(c)) for _, c in plots._ROA_OUTCOMES.values()]
-    scale = colormaps[plots._ROA_SETTLE_CMAP](np.linspace(0, 1, 256))
+    colours = [np.array(to_rgba(c)) for _, c in roa_map._ROA_OUTCOMES.values()]
+    scale = colormaps[roa_map._ROA_SETTLE_CMAP](np.linspace(0, 1, 256))
     for i, colour in enumerate(colours):
         assert np.abs(scale - colour)[:, :3].sum(axis=1).min() > 0.2
         assert all(np.abs(colour - other).sum() > 0.2 for other in colours[i + 1:])

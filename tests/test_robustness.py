@@ -11,6 +11,7 @@ import pdip_mj
 from pdip_mj import InputError, Params, Run, paper, robustness, sweep
 from pdip_mj.cli import main
 from pdip_mj.controllers.presets import preset_options
+from pdip_mj.sweep import executors
 from pdip_mj.trajectory import SUCCESS_DOC, success_doc
 
 #: Figs 8-9 (the paper's Kalman OfMPC from x̿, 35 dB): seed 0 is inside 2 cm over the last 2 s, never
@@ -142,7 +143,7 @@ def test_a_killed_report_resumes_with_only_the_missing_runs(tiny, tmp_path, monk
     shutil.rmtree(copy / "ofmpc+disturbance" / "joint")
     calls = []
     real = sweep.run_one
-    monkeypatch.setattr(sweep, "run_one", lambda row: calls.append(row["key"]) or real(row))
+    monkeypatch.setattr(executors, "run_one", lambda row: calls.append(row["key"]) or real(row))
     again = robustness.Report(**TINY).run(copy, progress=False)
     assert len(calls) == 2 + 3 and again == result
     assert (copy / "ofmpc-paper" / "oat" / "M1" / "results.csv").read_bytes() == \

@@ -10,6 +10,7 @@ import pdip_mj
 from pdip_mj import InputError, Params, controllers, sweep
 from pdip_mj.cli import main
 from pdip_mj.controllers.presets import preset_options
+from pdip_mj.sweep import executors
 
 GRID = dict(controllers="ofmpc,lqr", axes=["theta1=-0.2:0.2:3", "x1,-x2=-0.03:0.03:3"], duration=6.0)
 
@@ -43,7 +44,7 @@ def test_a_killed_sweep_resumes_and_computes_only_what_is_missing(reference, tmp
     (tmp_path / "runs.jsonl").write_text("\n".join(lines[:7]) + "\n" + lines[7][:40])  # killed mid-line
     calls = []
     real = sweep.run_one
-    monkeypatch.setattr(sweep, "run_one", lambda row: calls.append(row["key"]) or real(row))
+    monkeypatch.setattr(executors, "run_one", lambda row: calls.append(row["key"]) or real(row))
     sweep.Sweep.build(**GRID).run(tmp_path, jobs=1, progress=False)
     assert len(calls) == len(lines) - 7 == 11  # the 7 whole lines are kept, the cut one is redone
     assert (tmp_path / "results.csv").read_bytes() == (out / "results.csv").read_bytes()
@@ -140,7 +141,7 @@ def test_runs_made_by_another_version_are_computed_again(tmp_path, capsys, monke
     results = (tmp_path / "results.csv").read_bytes()
     assert main(argv) == 0 and versions() == [pdip_mj.__version__] * 3  # resumed: nothing computed again
     capsys.readouterr()
-    monkeypatch.setattr(sweep, "__version__", "99.0.0")
+    monkeypatch.setattr(pdip_mj.version, "__version__", "99.0.0")
     assert main(argv) == 0
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "Traceback" not in err, err
@@ -161,7 +162,7 @@ def test_several_folders_of_another_version_warn_once(tmp_path, monkeypatch):
     """One sweep call over many folders (as the robustness report makes) gives one warning, not one per folder."""
     studies = [(sweep.Sweep.build("lqr", [f"theta1=-0.1:0.1:{n}"], duration=1.0), tmp_path / str(n)) for n in (2, 3)]
     sweep.run_sweeps(studies, progress=False, plot=False)
-    monkeypatch.setattr(sweep, "__version__", "99.0.0")
+    monkeypatch.setattr(pdip_mj.version, "__version__", "99.0.0")
     with pytest.warns(UserWarning) as caught:
         sweep.run_sweeps(studies, progress=False, plot=False)
     assert len(caught) == 1, [str(w.message) for w in caught]
@@ -225,7 +226,7 @@ def test_a_preset_reaches_every_controller_and_a_changed_one_is_not_resumed(tmp_
     s = sweep.Sweep.build("ofmpc,lqr", samples=1, duration=1.0, options={"preset": "robust"})
     assert {r["run"].controller: r["run"].options["preset"] for r in s.runs()} == {"ofmpc": "robust", "lqr": "robust"}
     resolved = {n: preset_options(n, "robust") for n in ("ofmpc", "lqr")}  # the design model's scales included
-    assert s.spec()["presets"] == json.loads(json.dumps(resolved, default=sweep._jsonable))
+    assert s.spec()["presets"] == json.loads(json.dumps(resolved, default=sweep.grid._jsonable))
     s.run(tmp_path, progress=False, plot=False)
     assert not (tmp_path / "roa.png").exists()
     monkeypatch.setitem(controllers.PRESETS["lqr"], "robust", {"observer": "kalman"})
