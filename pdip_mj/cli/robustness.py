@@ -6,9 +6,13 @@ import argparse
 import dataclasses
 from typing import Any
 
-from pdip_mj import robustness
+import numpy as np
+from numpy.typing import ArrayLike
 
-__all__ = ["add_parser"]
+from pdip_mj import robustness
+from pdip_mj.errors import InputError
+
+__all__ = ["add_parser", "report_of"]
 
 
 def add_parser(sub: Any) -> None:
@@ -54,8 +58,31 @@ def add_parser(sub: Any) -> None:
 
 
 def _robustness(args: argparse.Namespace) -> int:
-    report = robustness.report_of(args)
+    report = report_of(args)
     result = report.run(args.out, jobs=args.jobs, progress=not args.quiet)
     print(robustness.summary_table(result), end="")
     print(f"  wrote {args.out}/report.md and report.json")
     return 0
+
+
+def report_of(args: argparse.Namespace) -> robustness.Report:
+    """The `Report` of a ``robustness`` command's arguments, every input checked."""
+    try:
+        low, high = (float(v) for v in args.mass_range.split(":"))
+    except ValueError:
+        raise InputError(f"--mass-range takes LOW:HIGH, e.g. 0.1:3, got {args.mass_range!r}") from None
+    band: ArrayLike = [float(v) for v in _numbers(args.band, "--band")]
+    return robustness.Report(configs=args.configs, seeds=args.seeds, samples=args.samples, params=args.params,
+                             steps=args.steps, spread=args.spread, duration=args.duration,
+                             noise_snr_db=args.noise_snr_db, seed=args.seed, band=tuple(np.atleast_1d(band).tolist()),
+                             hold=args.hold, mass_step=args.mass_step, mass_range=(low, high))
+
+
+def _numbers(text: str, flag: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise InputError(f"{flag} takes a number or 4 comma-separated, got {text!r}") from None
+    if len(values) not in (1, 4):
+        raise InputError(f"{flag} takes 1 or 4 numbers (m, rad), got {text!r}")
+    return values
