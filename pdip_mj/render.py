@@ -18,79 +18,44 @@ the replay checks the recorded states, so a video cannot show a trajectory other
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import os
 import pathlib
 from collections.abc import Iterable, Sequence
-from typing import Any, NamedTuple
+from typing import Any
 
 import mujoco
 import numpy as np
-from PIL import Image, ImageDraw, ImageFont
+from PIL import Image
 from PIL.PngImagePlugin import PngInfo
 
 from pdip_mj import headless_gl
 from pdip_mj.errors import InputError, real
-from pdip_mj.model import CAMERA_TARGET, CAMERAS, COLOURS, PIVOT_HEIGHT, build_model
 from pdip_mj.output_folders import check_writable_dir, writable_dir
-from pdip_mj.params import CART_OUTPUTS, OUTPUTS, Params, control_substeps
+from pdip_mj.overlay import Overlay
+from pdip_mj.params import OUTPUTS, control_substeps
 from pdip_mj.progress import progress_bar
-from pdip_mj.tasks import Physics, SwingUp, task_class
+from pdip_mj.scene import (
+    DEFAULT_CAMERA,
+    DEFAULT_FPS,
+    DEFAULT_QUALITY,
+    DEFAULT_SIZE,
+    FOLLOW,
+    FOLLOW_SWING,
+    QUALITY,
+    VIDEO_CAMERAS,
+    Follow,
+    Quality,
+    SceneRenderer,
+    follow_for,
+)
+from pdip_mj.tasks import Physics
 from pdip_mj.trajectory import Trajectory
 
 __all__ = ["DEFAULT_CAMERA", "DEFAULT_FPS", "DEFAULT_QUALITY", "DEFAULT_SIZE", "FOLLOW", "FOLLOW_SWING",
            "POSTER_KEY", "QUALITY", "VIDEO_CAMERAS", "Follow", "Overlay", "Quality", "SceneRenderer",
            "check_settings", "check_video_args", "follow_for", "frame_positions", "frame_times", "frames",
            "poster_metadata", "show", "write_video"]
-
-DEFAULT_FPS = 30.0
-DEFAULT_SIZE = (640, 480)  # width, height of one panel, pixels
-DEFAULT_CAMERA = "follow"
-#: The `QUALITY` videos get unless told otherwise.
-DEFAULT_QUALITY = "fast"
-#: The renderer's own camera: (distance m, azimuth and elevation in degrees as in `pdip_mj.model.CAMERAS`,
-#: time constant s).  It looks at the system's centre of mass through a first-order lag, so the rig moves
-class Follow(NamedTuple):
-    """The renderer's own camera: distance from its aim (m), azimuth and elevation (degrees, as in
-    `pdip_mj.model.CAMERAS`), the time constant of its lag (s) and the height it aims at (m)."""
-
-    distance: float
-    azimuth: float
-    elevation: float
-    tau: float
-    height: float
-
-
-#: The ``follow`` camera: it looks at the system's centre of mass through a first-order lag, so the rig moves
-#: on screen when the carts travel and the view catches up within about a second.
-FOLLOW = Follow(1.6, 26.0, 15.0, 1.0, CAMERA_TARGET[2])
-#: The ``follow`` camera of a swing-up: farther and aimed at the pivots, so a hanging pendulum is in view.
-FOLLOW_SWING = Follow(2.3, 26.0, 8.0, 1.0, PIVOT_HEIGHT - 0.1)
-
-
-def follow_for(task: str) -> Follow:
-    """The ``follow`` camera for runs of ``task``: `FOLLOW_SWING` for a swing-up, else `FOLLOW`."""
-    return FOLLOW_SWING if issubclass(task_class(task), SwingUp) else FOLLOW
-#: Every camera a video can use: the model's and ``follow``.
-VIDEO_CAMERAS = ("follow", *CAMERAS)
-
-
-@dataclasses.dataclass(frozen=True)
-class Quality:
-    """Render and encode settings: MSAA samples, whether the key light casts shadows (they show the rig
-    standing on its legs, at about 4× the render cost), and the libx264 preset and CRF."""
-
-    offsamples: int
-    shadows: bool
-    preset: str
-    crf: int
-
-
-#: ``fast`` (default) renders and encodes several times faster than ``high``; see ``make bench``.
-QUALITY = {"fast": Quality(offsamples=0, shadows=False, preset="ultrafast", crf=23),
-           "high": Quality(offsamples=4, shadows=True, preset="medium", crf=18)}
-
 
 def check_video_args(path: str | os.PathLike[str], fps: float = DEFAULT_FPS, size: Sequence[int] = DEFAULT_SIZE,
                      camera: str = DEFAULT_CAMERA, quality: str = DEFAULT_QUALITY,
@@ -243,82 +208,6 @@ def show(trajectories: Trajectory | Iterable[Trajectory], fps: float = DEFAULT_F
     return mediapy.show_video(frames(trajectories, fps, size, camera), fps=fps, **kwargs)
 
 
-class SceneRenderer:
-    """The rig's MuJoCo scene off-screen, pose by pose, from one of `VIDEO_CAMERAS`: what each video panel
-    draws under its overlay, and what `pdip_mj.gym` renders.
-
-    ``SceneRenderer(params, size, camera, quality, fps)`` builds its own model of ``params`` (a `Params`,
-    default Table I) for the scene, so rendering never touches a simulation's.  `render` draws positions
-    q = [x1, θ1, x2, θ2].  The ``follow`` camera (`FOLLOW`) looks at the centre of mass through a first-order
-    lag of one step per frame at ``fps``: `follow` advances it to the next frame's pose (`reset_follow` starts
-    it afresh), or `render` takes the look-at point; the model's cameras ignore both.  `close` frees the
-    OpenGL context.  Raises `pdip_mj.headless_gl.RenderingUnavailable` if no off-screen context can be created.
-    """
-
-    def __init__(self, params: Params | None = None, size: Sequence[int] = DEFAULT_SIZE, camera: str = DEFAULT_CAMERA,
-                 quality: str | Quality = DEFAULT_QUALITY, fps: float = DEFAULT_FPS, follow: Follow = FOLLOW) -> None:
-        if camera not in VIDEO_CAMERAS:
-            raise InputError(f"camera must be one of {sorted(VIDEO_CAMERAS)}, got {camera!r}")
-        if isinstance(quality, str) and quality not in QUALITY:
-            raise InputError(f"quality must be one of {sorted(QUALITY)}, got {quality!r}")
-        settings = QUALITY[quality] if isinstance(quality, str) else quality
-        if headless_gl.problem:
-            raise headless_gl.unavailable()
-        model = build_model(params)
-        buffer = model.vis.global_
-        buffer.offwidth, buffer.offheight = max(size[0], buffer.offwidth), max(size[1], buffer.offheight)
-        model.vis.quality.offsamples = settings.offsamples
-        model.light_castshadow[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_LIGHT, "key")] = settings.shadows
-        try:
-            self.renderer = mujoco.Renderer(model, height=size[1], width=size[0])
-        except Exception as error:  # no display, library or device: whatever the backend raises
-            raise headless_gl.unavailable(f"{type(error).__name__}: {error}") from error
-        self.model, self.data = model, mujoco.MjData(model)
-        self.camera: str | mujoco.MjvCamera = camera
-        #: The follow camera's look-at point at the last `follow` (None: not started).
-        self.lookat: np.ndarray | None = None
-        self._follow = follow
-        self._gain = 1.0 - np.exp(-1.0 / (fps * follow.tau))
-        if camera == "follow":
-            free = mujoco.MjvCamera()
-            distance, azimuth, elevation = follow.distance, follow.azimuth, follow.elevation
-            free.type = mujoco.mjtCamera.mjCAMERA_FREE
-            # MuJoCo's free camera: azimuth of the viewing direction (90: along +y), elevation negative looks down
-            free.distance, free.azimuth, free.elevation = distance, 90.0 + azimuth, -elevation
-            self.camera = free
-
-    def _pose(self, q: np.ndarray) -> np.ndarray:
-        """Set the scene to positions ``q`` (kinematics, centre of mass for ``track``, the spring's path) and
-        return the point ``follow`` aims at: the centre of mass at the camera's aim height."""
-        self.data.qpos[:] = q
-        mujoco.mj_fwdPosition(self.model, self.data)
-        return np.array([self.data.subtree_com[0][0], self.data.subtree_com[0][1], self._follow.height])
-
-    def reset_follow(self) -> None:
-        """Start the follow camera afresh: the next `follow` looks straight at its pose's centre of mass."""
-        self.lookat = None
-
-    def follow(self, q: np.ndarray) -> np.ndarray:
-        """Advance the follow camera's look-at point by one frame, to the pose ``q``, and return it."""
-        com = self._pose(q)
-        self.lookat = com if self.lookat is None else self.lookat + self._gain * (com - self.lookat)
-        return self.lookat
-
-    def render(self, q: np.ndarray, lookat: np.ndarray | None = None) -> np.ndarray:
-        """The frame (height, width, 3) of uint8 of positions ``q``; the follow camera looks at ``lookat``
-        (default: where the last `follow` left it, or at ``q``'s centre of mass if it has not started)."""
-        com = self._pose(q)
-        if isinstance(self.camera, mujoco.MjvCamera):
-            self.camera.lookat[:] = lookat if lookat is not None else com if self.lookat is None else self.lookat
-        self.renderer.update_scene(self.data, camera=self.camera)
-        return self.renderer.render()
-
-    def close(self) -> None:
-        if getattr(self, "renderer", None) is not None:
-            self.renderer.close()
-            self.renderer = None
-
-
 class _Panel:
     """One run's frames: the MuJoCo scene (`SceneRenderer`) at the frame times and the overlay on top."""
 
@@ -356,75 +245,6 @@ class _Panel:
     def close(self) -> None:
         if getattr(self, "scene", None) is not None:
             self.scene.close()
-
-
-class Overlay:
-    """Controller name and time (top left), a red "FALLEN" mark (top right) from the moment a pendulum passes
-    horizontal; u1, u2 against ±u_max and x1, x2 against ±x_max (bottom).
-
-    Gauge row 0 is u1, row 1 u2, row 2 the carts; `gauge` gives each one's box, `strip_top` the strip's top.
-    """
-
-    #: Gauge rows: (name, unit); the value's scale is u_max for N and x_max for m.
-    ROWS = (("u1", "N"), ("u2", "N"), ("x1, x2", "m"))
-
-    def __init__(self, size: Sequence[int], trajectory: Trajectory) -> None:
-        self.width, self.height = size
-        s = self.height / 480
-        self.s, self.trajectory = s, trajectory
-        self.big, self.small = (ImageFont.load_default(size=max(9, round(n * s))) for n in (20, 14))
-        self.colours = {j: tuple(round(255 * c) for c in COLOURS[f"cart{j}"][:3]) for j in (1, 2)}
-        self.k_max = len(trajectory.u) - 1
-        self.fell_at = trajectory.fell_at
-
-    @property
-    def strip_top(self) -> float:
-        """Top of the gauge strip, pixels from the top of the frame."""
-        return self.height - 86 * self.s
-
-    def gauge(self, row: int) -> tuple[float, float, float, float]:
-        """Box (left, top, right, bottom) of gauge ``row``, in pixels; its centre line is zero."""
-        y = self.strip_top + (8 + 26 * row) * self.s
-        return 92 * self.s, y + 2 * self.s, self.width - 120 * self.s, y + 16 * self.s
-
-    def draw(self, frame: np.ndarray, t: float, q: np.ndarray) -> np.ndarray:
-        """``frame`` with the overlay for time ``t`` and positions ``q`` drawn on it."""
-        tr, s, w, h = self.trajectory, self.s, self.width, self.height
-        p = tr.params
-        u = tr.u[min(int(t / tr.Ts + 1e-9), self.k_max)]
-        image = Image.fromarray(frame)
-        d = ImageDraw.Draw(image, "RGBA")
-        d.rounded_rectangle([8 * s, 8 * s, 8 * s + max(d.textlength(tr.label, self.big), 120 * s) + 16 * s, 62 * s],
-                            6 * s, fill=(255, 255, 255, 200))
-        d.text((16 * s, 12 * s), tr.label, fill=(20, 20, 20), font=self.big)
-        d.text((16 * s, 38 * s), f"t = {t:5.2f} s", fill=(50, 50, 50), font=self.small)
-        if self.fell_at is not None and t >= self.fell_at - 1e-9:  # from the moment |θ| passes π/2
-            text = f"FALLEN at {self.fell_at:.2f} s"
-            x0 = w - d.textlength(text, self.big) - 28 * s
-            d.rounded_rectangle([x0, 8 * s, w - 8 * s, 44 * s], 6 * s, fill=(200, 30, 30, 230))
-            d.text((x0 + 10 * s, 14 * s), text, fill=(255, 255, 255), font=self.big)
-        d.rectangle([0, self.strip_top, w, h], fill=(255, 255, 255, 200))
-        values = ([u[0]], [u[1]], list(q[list(CART_OUTPUTS)]))
-        for row, ((name, unit), value) in enumerate(zip(self.ROWS, values)):
-            scale = p.u_max if unit == "N" else p.x_max
-            x0, top, x1, bottom = self.gauge(row)
-            mid, half, y = (x0 + x1) / 2, (x1 - x0) / 2, top - 2 * s
-            d.text((10 * s, y), f"{name} ±{scale:g} {unit}", fill=(30, 30, 30), font=self.small)
-            saturated = any(abs(v) >= scale - 1e-9 for v in value)
-            d.rectangle([x0, top, x1, bottom], outline=(200, 30, 30) if saturated else (110, 110, 110),
-                        width=max(1, round(s)))
-            d.line([mid, y, mid, y + 18 * s], fill=(110, 110, 110), width=max(1, round(s)))
-            if unit == "N":
-                end = mid + np.clip(value[0] / scale, -1, 1) * half
-                d.rectangle([min(mid, end), y + 4 * s, max(mid, end), y + 14 * s], fill=self.colours[row + 1])
-                text = f"{value[0]:+6.2f} N"
-            else:
-                for j, v in zip((1, 2), value):  # cart 1 in the upper half, cart 2 in the lower
-                    c = mid + np.clip(v / scale, -1, 1) * half
-                    d.rectangle([c - 3 * s, y + (9 * j - 9) * s, c + 3 * s, y + (9 * j) * s], fill=self.colours[j])
-                text = f"{value[0]:+.2f} {value[1]:+.2f} m"
-            d.text((x1 + 8 * s, y), text, fill=(30, 30, 30), font=self.small)
-        return np.asarray(image)
 
 
 def _replay(tr: Trajectory) -> tuple[np.ndarray, np.ndarray]:
