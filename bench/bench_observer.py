@@ -20,7 +20,7 @@ import numpy as np
 import pdip_mj
 from pdip_mj import Disturbance, Params, controllers, lagrangian, paper
 from pdip_mj.controllers import design
-from pdip_mj.controllers.observer import DisturbanceKalman, Kalman
+from pdip_mj.controllers.observers import DisturbanceKalman, Kalman
 
 HEAVY = Params().scaled_masses(1.2)
 TUNING_SEEDS = 20

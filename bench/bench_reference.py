@@ -1,6 +1,7 @@
 """How good the package NMPC's successive linearisation is: the package NMPC (one QP per step on
 the model linearised at the current estimate) against the converged NMPC of the same problem (CasADi +
-IPOPT, multiple shooting) and the same problem in do-mpc (`reference_nmpc`), on the same machine in the
+IPOPT, multiple shooting) and the same problem in do-mpc (`pdip_mj.controllers.reference`, the ``bench``
+extra), on the same machine in the
 same run.  Run: ``make bench`` or ``.venv/bin/python bench/bench_reference.py`` (needs the ``bench`` extra).
 
 1. **Settling and step times.**  From the README's NMPC starts (x̄, x̿, and opposite cart offsets x1 = −x2
@@ -18,7 +19,7 @@ same run.  Run: ``make bench`` or ``.venv/bin/python bench/bench_reference.py`` 
 3. **What closes the gap.**  The package NMPC solves a step whose QP is infeasible (the LQR tail's inputs
    held within ±u_max over all 30 moves) without the tail's input rows (fallback ``tail_limits_dropped``,
    `pdip_mj.controllers.nmpc`), where the converged NMPC applies IPOPT's least-infeasible iterate.  Beside it:
-   the NMPC iterated (`iterated_nmpc`, a prototype: the package's step, then up to 2 further linearisations
+   the NMPC iterated (``nmpc-iterated``, a prototype: the package's step, then up to 2 further linearisations
    along the predicted trajectory), and the package NMPC with its input limits held over the free moves only
    (``input_horizon=8``, a package option, another problem), in both of the above; and the converged NMPC
    with ``input_horizon=8`` from the starts where that NMPC does not stabilise (cached in
@@ -33,7 +34,6 @@ import os
 import pathlib
 import platform
 import subprocess
-import sys
 import time
 
 import numpy as np
@@ -41,11 +41,7 @@ import numpy as np
 import pdip_mj
 from pdip_mj import controllers, paper
 
-BENCH = pathlib.Path(__file__).resolve().parent
-ROOT = BENCH.parent
-sys.path.insert(0, str(BENCH))
-import iterated_nmpc  # noqa: E402
-import reference_nmpc  # noqa: E402
+ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 DURATION = 10.0
 STARTS = {"x̄": paper.X_BAR, "x̿": paper.X_BARBAR,
@@ -54,9 +50,9 @@ NMPC, CONVERGED, DOMPC = "NMPC (package)", "converged NMPC (IPOPT)", "do-mpc"
 ITERATED, INPUT8 = "NMPC iterated ≤ 3× (prototype)", "NMPC, input_horizon=8"
 #: label: (controller name, options, map folder)
 CONTROLLERS = {NMPC: ("nmpc", {}, "reference_nmpc"),
-               CONVERGED: ("reference_nmpc:ConvergedNMPC", {}, "reference_converged"),
-               DOMPC: ("reference_nmpc:DoMPC", {}, "reference_dompc"),
-               ITERATED: ("iterated_nmpc:IteratedNMPC", {}, "reference_iterated"),
+               CONVERGED: ("converged-nmpc", {}, "reference_converged"),
+               DOMPC: ("do-mpc", {}, "reference_dompc"),
+               ITERATED: ("nmpc-iterated", {}, "reference_iterated"),
                INPUT8: ("nmpc", {"input_horizon": 8}, "reference_nmpc_input8")}
 MAP_AXES = ["--axis", "x1,-x2=-0.1:0.1:21", "--axis", "theta1,-theta2=-0.2:0.2:21", "--duration", "8"]
 FLOOR_SPEED, FLOOR_AREA = 50.0, 0.90
@@ -64,19 +60,12 @@ MAPS = ROOT / "out" / "maps"
 INPUT8_CHECK = MAPS / "reference_converged_input8_on_nmpc_failures.json"
 
 
-def build(name: str, options: dict):
-    if name == "nmpc":
-        return controllers.make("nmpc", **options)
-    module, _, attr = name.partition(":")
-    return getattr({"reference_nmpc": reference_nmpc, "iterated_nmpc": iterated_nmpc}[module], attr)(**options)
-
-
 def closed_loop() -> dict:
     """Settling times and pooled step times, the controllers interleaved start by start."""
     built = {}
     for label, (name, options, _) in CONTROLLERS.items():
         start = time.perf_counter()
-        built[label] = build(name, options)
+        built[label] = controllers.make(name, **options)
         print(f"built {label} in {time.perf_counter() - start:.1f} s", flush=True)
     settle: dict[str, dict] = {s: {} for s in STARTS}
     steps: dict[str, list] = {label: [] for label in built}
@@ -101,12 +90,11 @@ def closed_loop() -> dict:
 def run_map(name: str, options: dict, folder: str) -> pathlib.Path:
     """One controller's antisymmetric map, by the CLI (resumed from its folder)."""
     out = MAPS / folder
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(BENCH), os.environ.get("PYTHONPATH")]))}
     flags = [f for key, value in options.items() for f in ("--option", f"{key}={value}")]
     command = [str(ROOT / ".venv" / "bin" / "pdip-mj"), "sweep", "--controllers", name, *flags, *MAP_AXES,
                "--jobs", "1", "--out", str(out), "--quiet"]
     start = time.perf_counter()
-    subprocess.run(command, check=True, env=env, cwd=ROOT, stdout=subprocess.DEVNULL)
+    subprocess.run(command, check=True, cwd=ROOT, stdout=subprocess.DEVNULL)
     print(f"map {folder}: {time.perf_counter() - start:.0f} s", flush=True)
     return out
 
@@ -130,7 +118,7 @@ def converged_input8(cells: dict) -> list:
         cached = json.loads(INPUT8_CHECK.read_text())
         if sorted((c["x1"], c["theta1"]) for c in cached) == starts:
             return cached
-    controller, out = reference_nmpc.ConvergedNMPC(input_horizon=8), []
+    controller, out = controllers.make("converged-nmpc", input_horizon=8), []
     for x1, theta1 in starts:
         tr = pdip_mj.simulate(controller, [x1, theta1, -x1, -theta1, 0, 0, 0, 0], duration=8, stop_on_fall=True)
         summary = tr.summary()

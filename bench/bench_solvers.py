@@ -10,7 +10,7 @@ import warnings
 
 import pdip_mj
 from pdip_mj import controllers, paper
-from pdip_mj.controllers.ofmpc import PAPER_LAW_HORIZON, REFUSED_HORIZON
+from pdip_mj.controllers.mpc_qp import PAPER_LAW_HORIZON, REFUSED_HORIZON
 from pdip_mj.scenarios import stress_starts
 
 

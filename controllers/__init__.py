@@ -1,213 +1,26 @@
-"""Controller plug-ins for pdip-mj.
+"""Controller plug-ins for pdip-mj, installed as ``pdip_mj.controllers``.
 
 ``controllers.make(name, **options)`` builds one by name; ``controllers.available()`` lists them, and
-``controllers.describe(name)`` gives one's options.  Built in: ``"ofmpc"`` (`pdip_mj.controllers.ofmpc.OfMPC`),
-``"nmpc"`` (`pdip_mj.controllers.nmpc.NMPC`), ``"nmpc-rti"`` (its real-time-iteration split,
-`pdip_mj.controllers.nmpc.RTINMPC`), ``"lqr"`` (`pdip_mj.controllers.lqr.LQR`) and ``"swingup"``
-(`pdip_mj.controllers.swingup.SwingUp`).  Third parties
-register theirs through the entry-point group ``pdip_mj.controllers`` (``name = "package.module:Class"``), or
-name it directly as ``"module:Class"`` (imported on use, as Gymnasium's ``"module:Env-v0"`` ids are; a
-sweep's spawned workers import it too, so the module must be importable there: on ``PYTHONPATH``).  Such a name
-must resolve to a controller class (a `Controller`, or a class with ``__call__`` and ``reset``, the `Policy`
-protocol), checked before anything is called.  Data read from a file (`pdip_mj.Run.from_dict`, ``rerun``)
-may name one only when trusted (`untrusted`): importing a module runs its code.
-A controller is a `Policy`: ``action = controller(time_step)`` with ``name``, ``label`` and ``reset()``; a
-plain callable works too (`as_policy`).
+``controllers.describe(name)`` gives one's options (`pdip_mj.controllers.registry`).  A controller is a
+`Policy`: ``action = controller(time_step)`` with ``name``, ``label`` and ``reset()``; a plain callable works too
+(`as_policy`).  Where each part lives: `base` (the `Policy` protocol, `Controller`, `Diagnostics`), `options`
+(options as data), `lqr`, `velocity_form` (the paper's OfMPC), `disturbance_form`, `nmpc` (with
+`condensed_qp`), `swingup`, `mpc_qp` (the QP the MPCs share), `qp` (its exact solvers), `design` (the offline
+maths), `observers`, `presets`, `blas_threads` (one BLAS thread per step).
 """
 
-from __future__ import annotations
+from pdip_mj.controllers.base import Controller, ControllerOptions, Diagnostics, Policy, as_policy
+from pdip_mj.controllers.presets import PRESETS
+from pdip_mj.controllers.registry import (
+    ENTRY_POINT_GROUP,
+    available,
+    check,
+    describe,
+    is_controller_class,
+    make,
+    options_class,
+    untrusted,
+)
 
-import contextlib
-import contextvars
-import dataclasses
-import functools
-import importlib
-import importlib.metadata
-import inspect
-import warnings
-from collections.abc import Iterator, Mapping
-from typing import Any
-
-import numpy as np
-
-from pdip_mj.controllers.base import Controller, Diagnostics, Policy, as_policy
-from pdip_mj.controllers.presets import OBSERVER_BOUND, PRESETS, preset_options
-from pdip_mj.errors import InputError
-
-__all__ = ["ENTRY_POINT_GROUP", "PRESETS", "Controller", "Diagnostics", "Policy", "as_policy", "available", "check",
-           "describe", "make", "untrusted"]
-
-ENTRY_POINT_GROUP = "pdip_mj.controllers"
-_BUILTIN = {"ofmpc": "pdip_mj.controllers.ofmpc:OfMPC", "lqr": "pdip_mj.controllers.lqr:LQR",
-            "nmpc": "pdip_mj.controllers.nmpc:NMPC", "nmpc-rti": "pdip_mj.controllers.nmpc:RTINMPC",
-            "swingup": "pdip_mj.controllers.swingup:SwingUp"}
-
-
-def _registry() -> dict[str, str]:
-    found = {ep.name: ep.value for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP)}
-    return {**found, **_BUILTIN}
-
-
-def available() -> list[str]:
-    """Names of every registered controller."""
-    return sorted(_registry())
-
-
-def _load(target: str) -> Any:
-    module, _, attr = target.partition(":")
-    return getattr(importlib.import_module(module), attr)
-
-
-#: False while data from a file is read (`untrusted`): a ``"module:Class"`` name it holds is then refused.
-_trusted: contextvars.ContextVar[bool] = contextvars.ContextVar("pdip_mj_controllers_trusted", default=True)
-
-
-@contextlib.contextmanager
-def untrusted(trust: bool = False) -> Iterator[None]:
-    """Within it (unless ``trust``), a ``"module:Class"`` name that is not registered is an `InputError` instead
-    of an import: how `pdip_mj.Run.from_dict` and ``rerun`` read a file, so that a summary.json received from
-    someone else cannot run code (importing a module runs it).  Registered names are unaffected."""
-    token = _trusted.set(bool(trust))
-    try:
-        yield
-    finally:
-        _trusted.reset(token)
-
-
-def is_controller_class(obj: Any) -> bool:
-    """``obj`` is a class whose instances are controllers: a `Controller`, or one defining ``__call__`` and
-    ``reset`` (the `Policy` protocol; ``name`` and ``label`` may be set by its constructor)."""
-    if not inspect.isclass(obj):
-        return False
-    if issubclass(obj, Controller):
-        return True
-    own = [vars(k) for k in obj.__mro__ if k is not object]
-    return all(any(callable(v.get(method)) for v in own) for method in ("__call__", "reset"))
-
-
-def _factory(name: str) -> Any:
-    """The class (or function) registered as ``name``, or named by ``"module:Class"`` (a controller class,
-    `is_controller_class`), else an `InputError` listing the registered ones."""
-    if not isinstance(name, str) or not name:
-        raise InputError(f"a controller is named by text, got {name!r}")
-    if ":" in name and name not in _BUILTIN and name not in _registry():
-        if not _trusted.get():
-            raise InputError(f"controller {name!r} is not registered, and this run was read from a file: importing "
-                             "its module would run code the file names; pass trust=True (pdip-mj: --trust) if you "
-                             "trust where the file came from")
-        try:
-            found = _load(name)
-        except (ImportError, AttributeError, ValueError) as error:
-            raise InputError(f"controller {name!r}: cannot import it ({error}); a 'module:Class' name needs the "
-                             f"module importable (installed, or on PYTHONPATH)") from None
-        if not is_controller_class(found):
-            raise InputError(f"controller {name!r} is not a controller class ({type(found).__name__} "
-                             f"{getattr(found, '__qualname__', '')}): a 'module:Class' name must name a class with "
-                             "__call__(time_step) and reset() (the Policy protocol), or a Controller subclass")
-        return found
-    registry = _BUILTIN if name in _BUILTIN else _registry()  # the entry-point scan costs ~2 ms: only when needed
-    if name not in registry:
-        raise InputError(f"unknown controller {name!r}; available: {', '.join(sorted(registry))}")
-    return _load(registry[name])
-
-
-def describe(name: str) -> tuple[str, dict[str, Any]]:
-    """(first line of its docstring, {option: default}) of controller ``name``; a required option's default is
-    `inspect.Parameter.empty`.  A controller with `PRESETS` also takes ``preset`` (default None).
-    ``pdip-mj controllers`` prints these."""
-    factory = _factory(name)
-    doc = (inspect.getdoc(factory) or "").splitlines()
-    options = {option: p.default for option, p in inspect.signature(factory).parameters.items()
-               if p.kind not in (p.VAR_KEYWORD, p.VAR_POSITIONAL)}
-    if name in PRESETS:
-        options["preset"] = None
-    return (doc[0] if doc else ""), options
-
-
-def check(name: str, options: Mapping[str, Any] | None = None, observer: str | None = None,
-          observer_options: Mapping[str, Any] | None = None) -> None:
-    """An `InputError` unless controller ``name`` takes ``options`` (with the observer and its options): the
-    controller's own checks, run by building it once per distinct set of options (`pdip_mj.Run` calls this when
-    it is made, so a bad option is named there, not when the run is simulated)."""
-    from pdip_mj.frozen import freeze
-
-    _checked(name, freeze("options", dict(options or {})), observer, freeze("observer_options", observer_options),
-             _trusted.get())
-
-
-@functools.lru_cache(maxsize=512)
-def _checked(name: str, options: Mapping[str, Any], observer: str | None,
-             observer_options: Mapping[str, Any] | None, trusted: bool) -> None:
-    from pdip_mj.frozen import plain
-    from pdip_mj.params import Params
-
-    built: dict[str, Any] = {k: (v if isinstance(v, Params) else plain(v)) for k, v in options.items()}
-    if observer is not None:
-        built["observer"] = observer
-    if observer_options is not None:
-        built["observer_options"] = plain(observer_options)
-    with warnings.catch_warnings():  # the controller built to run warns, not its check
-        warnings.simplefilter("ignore")
-        make(name, **built)
-
-
-def make(name: str, *, preset: str | None = None, **options: Any) -> Any:
-    """Build controller ``name`` with ``options`` (e.g. ``params=``, ``Ts=``, ``N=``, ``observer="kalman"``): a
-    `Controller` for the built-in ones, whatever its factory returns for a plug-in (`as_policy` takes it).
-
-    preset: a named configuration of `PRESETS` (``"paper"``, ``"robust"``) whose options, its observer
-    included, are the defaults under ``options``: an option given here wins, ``observer_options`` key by key
-    (another ``observer`` drops the preset's settings of its own, `OBSERVER_BOUND`), and ``params`` is the
-    rig's nominal model, which the preset's design scales apply to (`pdip_mj.controllers.presets`).
-
-    Raises:
-      InputError: unknown name (the message lists the registered ones), unknown preset (the message lists the
-        controller's), or an option the controller does not take (the message lists those it does), or a bad
-        option value.
-    """
-    factory = _factory(name)
-    if preset is not None:
-        defaults = preset_options(name, preset, options.pop("params", None))
-        if options.get("observer", defaults.get("observer")) != defaults.get("observer"):
-            for key in OBSERVER_BOUND:  # the preset's settings of its observer fit no other observer
-                defaults.pop(key, None)
-        elif options.get("observer_options") is not None and "observer_options" in defaults:
-            options["observer_options"] = {**defaults["observer_options"], **options["observer_options"]}
-        options = {**defaults, **options}
-    parameters = inspect.signature(factory).parameters
-    if not any(p.kind is p.VAR_KEYWORD for p in parameters.values()):
-        unknown = set(options) - set(parameters)
-        if unknown:
-            raise InputError(f"controller {name!r} takes no option(s) {sorted(unknown)}; "
-                             f"its options: {', '.join(parameters) or 'none'}")
-    controller = factory(**options)
-    try:  # what summary.json records, so that a run can be repeated (`pdip_mj.closed_loop.rerun`)
-        bound = inspect.signature(factory).bind(**options)
-        bound.apply_defaults()
-        settings = {"name": name, **({"preset": preset} if preset is not None else {}),
-                    **{k: _jsonable(v) for k, v in bound.arguments.items()}}
-        # the values in effect where an option was left to its default
-        for key, value in (("Q", getattr(controller, "Q", None)), ("R", getattr(controller, "R", None)),
-                           ("tail", getattr(controller, "tail", None)),
-                           ("solver_settings", getattr(getattr(controller, "backend", None), "settings", None)),
-                           ("observer_options", getattr(getattr(controller, "observer", None), "options", None))):
-            if key in settings and value is not None:
-                settings[key] = _jsonable(value)
-        controller.settings = settings
-    except (TypeError, AttributeError):  # **kwargs factories, or objects that take no attributes
-        pass
-    return controller
-
-
-def _jsonable(value: Any) -> Any:
-    """A setting as JSON: arrays as lists, `Params` as their fields."""
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return dataclasses.asdict(value)
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, dict):
-        return {k: _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    return value
-
+__all__ = ["ENTRY_POINT_GROUP", "PRESETS", "Controller", "ControllerOptions", "Diagnostics", "Policy", "as_policy",
+           "available", "check", "describe", "is_controller_class", "make", "options_class", "untrusted"]

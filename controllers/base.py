@@ -5,29 +5,32 @@ cart forces [u1, u2] in N, always finite and within ±u_max.  So it plugs into t
 ``dm_control.viewer.launch(env, policy=controller)`` alike.  `Policy` is that protocol; after each call
 the optional ``diagnostics`` holds the step's `Diagnostics`.  `as_policy` makes a plain callable one.
 
-A `Controller` builds itself and runs each step with one BLAS thread (`controllers.blas_threads`): on matrices
-this small the threads OpenBLAS starts only slow a step down, several-fold on a busy machine.
+`Controller` is the package's base class: ``Controller(**options)`` checks its options once, as its class's
+``Options`` dataclass (`ControllerOptions` and its subclasses, documented field by field), then designs itself
+(``_design``) with one BLAS thread, and runs each step with one BLAS thread too (`controllers.blas_threads`: on
+matrices this small the threads OpenBLAS starts only slow a step down, several-fold on a busy machine).  Its
+``settings`` are its options with the values the design resolved (what summary.json records).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 import time
 from collections.abc import Callable, Mapping
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
-from pdip_mj.controllers import design
-from pdip_mj.controllers import observer as observers
+from pdip_mj.controllers import design, observers
 from pdip_mj.controllers.blas_threads import one_blas_thread
 from pdip_mj.controllers.design import N_INPUTS
-from pdip_mj.errors import real
+from pdip_mj.controllers.options import CheckedOptions, ObserverOptions, option
+from pdip_mj.errors import InputError, real
+from pdip_mj.frozen import freeze, plain
 from pdip_mj.params import CONTROL_TIMESTEP, Params, as_params, control_substeps
 
-__all__ = ["CLOSED_FORM", "Action", "Controller", "Diagnostics", "Policy", "as_policy"]
+__all__ = ["CLOSED_FORM", "Action", "Controller", "ControllerOptions", "Diagnostics", "Policy", "as_policy"]
 
 #: Solver statuses a controller may report besides the solver's own.
 CLOSED_FORM = "closed-form"
@@ -126,45 +129,107 @@ def as_policy(controller: Any) -> Policy:
     return _Callable(controller, name, str(getattr(controller, "label", name)))
 
 
-def _one_blas_thread_init(init: Callable[..., None]) -> Callable[..., None]:
-    """``init`` run with one BLAS thread: a controller's design (Riccati recursions, Kalman gains, QPs).  The
-    wrapper keeps ``init``'s signature, which `pdip_mj.controllers.describe` reads."""
-    @functools.wraps(init)
-    def wrapper(self: Any, *args: Any, **kwargs: Any) -> None:
-        with one_blas_thread:
-            init(self, *args, **kwargs)
+@dataclasses.dataclass(frozen=True)
+class ControllerOptions(CheckedOptions):
+    """What every controller of the package takes: its design model, its period, its state estimate."""
 
-    return wrapper
+    #: The observers this controller may use, by name (None: `pdip_mj.controllers.observers.OBSERVERS`).
+    OBSERVER_REGISTRY: ClassVar[Any] = None
+    #: The value in effect of an option whose default is None, where it is one fixed value (the listings show it).
+    IN_EFFECT: ClassVar[dict[str, Any]] = {"Ts": CONTROL_TIMESTEP}
+
+    params: Params | None = option(None, "design model (default Table I, the paper's); the plant may differ")
+    Ts: float | None = option(None, "control period, s (default the paper's 0.05); a whole number of 2.5 ms "
+                                    "physics steps")
+    observer: str | None = option(None, "state estimate: 'full' (default, the true state), or an observer of the "
+                                        "noisy measured positions (pdip-mj controllers lists them)")
+    observer_options: Mapping[str, Any] | None = option(None, "the observer's options (its covariances, a number c "
+                                                              "standing for c times the identity)")
+
+    def __post_init__(self) -> None:
+        self._put("params", None if self.params is None else as_params(self.params))
+        if self.Ts is not None:
+            self._put("Ts", real("Ts", self.Ts, low=0.0, strict_low=True, unit="s"))
+            control_substeps(self.Ts)  # the loop holds u(k) over whole physics steps
+        if self.observer is not None and not isinstance(self.observer, str):
+            raise InputError(f"observer must be an observer's name, got {self.observer!r}")
+        if self.observer_options is not None and not isinstance(self.observer_options, Mapping):
+            raise InputError(f"observer_options must be a dict of the observer's options, got "
+                             f"{self.observer_options!r}")
+        self._put("observer_options", None if self.observer_options is None
+                  else freeze("observer_options", self.observer_options))
+        self.observer_class_options()  # the observer's name and options checked here, not at its design
+
+    @property
+    def design_model(self) -> Params:
+        """The design model in effect (Table I when ``params`` is None)."""
+        return as_params(self.params)
+
+    @property
+    def period(self) -> float:
+        """The control period in effect, s."""
+        return CONTROL_TIMESTEP if self.Ts is None else self.Ts
+
+    def observer_class_options(self) -> ObserverOptions:
+        """The observer's options, checked (`pdip_mj.controllers.observers.observer_options`)."""
+        return observers.observer_options(self.observer, self.observer_options, self.OBSERVER_REGISTRY)
 
 
 class Controller:
-    """Base class: estimator handling, input bookkeeping and the output guard.
+    """Base class: options, estimator handling, input bookkeeping and the output guard (module docstring).
 
-    Subclasses set `name` and `title` and implement ``_control(x_hat, y) -> (u, Diagnostics)``, the law on the
-    estimate x̂(k) and the observer's outputs y(k), and may extend ``reset`` and ``_prepare``.  Construction
-    and each call run with one BLAS thread (`controllers.blas_threads`): a subclass's own ``__init__`` is wrapped
-    when the subclass is defined.
+    A subclass sets `name`, `title` and its ``Options`` (a `ControllerOptions` subclass), extends ``_design`` (the
+    offline design from ``self.options``, run with one BLAS thread) and implements ``_control(x_hat, y) -> (u,
+    Diagnostics)``, the law on the estimate x̂(k) and the observer's outputs y(k); it may extend ``reset`` and
+    ``_prepare``.
     """
 
     name = "controller"
     #: The controller's own name in plots and videos; `label` adds the observer's.
     title = "controller"
+    #: Its options: checked once, documented field by field.
+    Options: type[ControllerOptions] = ControllerOptions
+    #: The options whose value in effect the design resolves (a None default), as ``settings`` records them.
+    RESOLVED = ("Q", "R", "tail")
 
-    def __init_subclass__(cls, **kwargs: Any) -> None:
-        super().__init_subclass__(**kwargs)
-        if "__init__" in cls.__dict__:
-            cls.__init__ = _one_blas_thread_init(cls.__dict__["__init__"])  # type: ignore[method-assign]
+    def __init__(self, **options: Any) -> None:
+        self.options = self.Options(**options)
+        #: The preset it was made with (`pdip_mj.controllers.make`), which ``settings`` records, or None.
+        self.preset: str | None = None
+        with one_blas_thread:
+            self._design()
 
-    @_one_blas_thread_init
-    def __init__(self, params: Params | None = None, Ts: float | None = None, observer: str | None = None,
-                 observer_options: Mapping[str, Any] | None = None) -> None:
-        self.params = as_params(params)
-        self.Ts = CONTROL_TIMESTEP if Ts is None else real("Ts", Ts, low=0.0, strict_low=True, unit="s")
-        control_substeps(self.Ts)  # the loop holds u(k) over whole physics steps
+    def _design(self) -> None:
+        """The design model, the period, the discrete plant, the observer; every subclass extends it."""
+        options = self.options
+        self.params = options.design_model
+        self.Ts = options.period
         self.plant = design.Plant.from_params(self.params, self.Ts)
-        self.observer = observers.make_observer(observer, self.plant, observer_options)
+        self.observer = self._make_observer()
         self.u_max = self.params.u_max
         Controller.reset(self)
+
+    def _make_observer(self) -> Any:
+        """The state estimate of ``observer`` and ``observer_options`` on the design plant."""
+        return observers.make_observer(self.options.observer, self.plant, self.options.observer_options)
+
+    @property
+    def settings(self) -> dict[str, Any]:
+        """Every option in effect, the design's resolved values included (summary.json's ``controller_settings``):
+        ``name``, ``preset`` (if one was used) and the options, with the weights, the tail law, the solver's
+        settings and the observer's options as the design resolved them."""
+        out: dict[str, Any] = {"name": self.name, **({"preset": self.preset} if self.preset is not None else {}),
+                               **self.options.settings()}
+        for key in self.RESOLVED:
+            value = getattr(self, key, None)
+            if key in out and value is not None:
+                out[key] = plain(np.asarray(value).tolist() if isinstance(value, np.ndarray) else value)
+        backend = getattr(self, "backend", None)
+        if "solver_settings" in out and backend is not None:
+            out["solver_settings"] = plain(backend.settings)
+        if getattr(self.observer, "options", None) is not None:
+            out["observer_options"] = plain(self.observer.options)
+        return out
 
     @property
     def label(self) -> str:

@@ -21,7 +21,7 @@ import scipy.linalg
 from numpy.typing import ArrayLike
 
 from pdip_mj import lagrangian
-from pdip_mj.errors import InputError
+from pdip_mj.controllers.options import matrix
 from pdip_mj.params import ACTUATORS, CONTROL_TIMESTEP, OUTPUTS, STATES, Params, as_params
 
 __all__ = ["C_OUT", "N_INPUTS", "N_OUTPUTS", "N_S", "N_STATES", "N_VELOCITY_STATE", "Plant", "Prediction",
@@ -49,27 +49,10 @@ R_PAPER = 0.05 * np.eye(N_INPUTS)
 
 
 def weights(Q: ArrayLike | None = None, R: ArrayLike | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """(Q, R): the paper's weights where None; else checked: Q 4×4 symmetric PSD, R 2×2 symmetric PD, finite."""
-    return (_weight("Q", Q_PAPER if Q is None else Q, N_OUTPUTS, definite=False),
-            _weight("R", R_PAPER if R is None else R, N_INPUTS, definite=True))
-
-
-def _weight(name: str, value: ArrayLike, n: int, definite: bool) -> np.ndarray:
-    try:
-        W = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be a {n}x{n} matrix of numbers, got {value!r}") from None
-    if W.shape != (n, n):
-        raise InputError(f"{name} must be {n}x{n}, got shape {W.shape}")
-    if not np.isfinite(W).all():
-        raise InputError(f"{name} must be finite, got {W.tolist()}")
-    if not np.allclose(W, W.T, rtol=1e-12, atol=0):
-        raise InputError(f"{name} must be symmetric, got {W.tolist()}")
-    lowest = np.linalg.eigvalsh(W).min()
-    if (lowest <= 0) if definite else (lowest < -1e-12 * max(1.0, np.abs(W).max())):
-        raise InputError(f"{name} must be positive {'definite' if definite else 'semi-definite'}; "
-                         f"its smallest eigenvalue is {lowest:.3g}")
-    return W
+    """(Q, R): the paper's weights where None; else checked (`pdip_mj.controllers.options.matrix`): Q 4×4 symmetric
+    positive semi-definite, R 2×2 symmetric positive definite, finite."""
+    return (np.array(matrix("Q", Q_PAPER if Q is None else Q, N_OUTPUTS, definite=False)),
+            np.array(matrix("R", R_PAPER if R is None else R, N_INPUTS, definite=True)))
 
 
 @dataclasses.dataclass(frozen=True)

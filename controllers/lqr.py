@@ -14,51 +14,64 @@ u = −K x̂ − d̂ makes the LQR offset-free under constant pushes and model e
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from typing import Any
+import dataclasses
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from pdip_mj.controllers import design
-from pdip_mj.controllers.base import CLOSED_FORM, Controller, Diagnostics
-from pdip_mj.controllers.observer import DisturbanceEKF, DisturbanceKalman
+from pdip_mj.controllers.base import CLOSED_FORM, Controller, ControllerOptions, Diagnostics
+from pdip_mj.controllers.design import N_INPUTS, N_OUTPUTS
+from pdip_mj.controllers.observers import DisturbanceEKF, DisturbanceKalman
+from pdip_mj.controllers.options import matrix, option
 from pdip_mj.errors import InputError
-from pdip_mj.params import Params
 
-__all__ = ["LQR"]
+__all__ = ["LQR", "LQROptions"]
+
+#: The observers that estimate the push d̂ that ``cancel_disturbance`` subtracts.
+_ESTIMATING = (DisturbanceKalman.name, DisturbanceEKF.name)
+
+
+@dataclasses.dataclass(frozen=True)
+class LQROptions(ControllerOptions):
+    """The saturated LQR's options."""
+
+    IN_EFFECT = {**ControllerOptions.IN_EFFECT, "Q": design.Q_PAPER, "R": design.R_PAPER}
+
+    Q: ArrayLike | None = option(None, "4×4 output weight, moved onto the state as CᵀQC (None: the paper's diag(1.5, "
+                                       "0.1, 1.5, 0.1))")
+    R: ArrayLike | None = option(None, "2×2 input weight (None: the paper's 0.05 I)")
+    cancel_disturbance: bool = option(False, "subtract the observer's estimated push d̂ from the input, u = −K x̂ − d̂ "
+                                             "(needs observer 'disturbance' or 'disturbance-ekf')")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.Q is not None:
+            self._put("Q", matrix("Q", self.Q, N_OUTPUTS, definite=False))
+        if self.R is not None:
+            self._put("R", matrix("R", self.R, N_INPUTS, definite=True))
+        if not isinstance(self.cancel_disturbance, bool):
+            raise InputError(f"cancel_disturbance must be True or False, got {self.cancel_disturbance!r}")
+        if self.cancel_disturbance and self.observer not in _ESTIMATING:
+            raise InputError(f"cancel_disturbance=True needs an observer that estimates the push d̂ "
+                             f"(observer='disturbance' or 'disturbance-ekf'), not {self.observer or 'full'!r}")
 
 
 class LQR(Controller):
     """Saturated discrete LQR, u = clip(−K x̂, ±u_max).
 
-    Args:
-      params: design model `Params` (default: nominal Table I); the plant may differ.
-      Ts: sampling period, s (default `pdip_mj.params.CONTROL_TIMESTEP`).
-      Q: 4×4 output weight (default the paper's); R: 2×2 input weight (default 0.05 I).
-      observer: ``"full"`` (default, true state), ``"kalman"`` or ``"disturbance"`` (noisy ``measured``
-        positions); observer_options: its covariances (`pdip_mj.controllers.observer`).
-      cancel_disturbance: subtract the observer's d̂ from the input (module docstring); needs an observer
-        that estimates it (``"disturbance"`` or ``"disturbance-ekf"``).
-
-    Raises:
-      InputError: ``cancel_disturbance`` with an observer that estimates no disturbance.
+    Options: `LQROptions` (the design model, the period, Q, R, the observer and ``cancel_disturbance``).
     """
 
     name = "lqr"
     title = "LQR"
+    Options = LQROptions
+    options: LQROptions
 
-    def __init__(self, *, params: Params | None = None, Ts: float | None = None, Q: ArrayLike | None = None,
-                 R: ArrayLike | None = None, observer: str | None = None,
-                 observer_options: Mapping[str, Any] | None = None, cancel_disturbance: bool = False) -> None:
-        super().__init__(params, Ts, observer, observer_options)
-        if not isinstance(cancel_disturbance, bool):
-            raise InputError(f"cancel_disturbance must be True or False, got {cancel_disturbance!r}")
-        if cancel_disturbance and not isinstance(self.observer, (DisturbanceKalman, DisturbanceEKF)):
-            raise InputError(f"cancel_disturbance=True needs an observer that estimates the push d̂ "
-                             f"(observer='disturbance' or 'disturbance-ekf'), not {self.observer.name!r}")
-        self.cancel_disturbance = cancel_disturbance
-        self.Q, self.R = design.weights(Q, R)
+    def _design(self) -> None:
+        super()._design()
+        self.cancel_disturbance = self.options.cancel_disturbance
+        self.Q, self.R = design.weights(self.options.Q, self.options.R)
         self.K, self.P = design.output_lqr(self.plant, self.Q, self.R)
 
     def _control(self, x_hat: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, Diagnostics]:

@@ -48,6 +48,7 @@ rest at u = 0 (measured in ``bench/bench_swingup.py``).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
 from typing import Any
@@ -56,12 +57,14 @@ import dm_env
 import numpy as np
 
 from pdip_mj import lagrangian
-from pdip_mj.controllers.base import CLOSED_FORM, Controller, Diagnostics
+from pdip_mj.controllers import registry
+from pdip_mj.controllers.base import CLOSED_FORM, Controller, ControllerOptions, Diagnostics
+from pdip_mj.controllers.options import option
 from pdip_mj.errors import InputError, real
-from pdip_mj.params import Params
-from pdip_mj.tasks import CATCH_ANGLE, wrap
+from pdip_mj.frozen import freeze, plain
+from pdip_mj.tasks.swingup import CATCH_ANGLE, wrap
 
-__all__ = ["BALANCER_Q", "PUMP_SHARE", "RELEASE_ANGLE", "SwingUp"]
+__all__ = ["BALANCER_Q", "PUMP_SHARE", "RELEASE_ANGLE", "SwingUp", "SwingUpOptions"]
 
 #: Default release angle, rad: the balancer hands back to pumping once a pendulum is farther from the upright.
 RELEASE_ANGLE = 0.8
@@ -76,73 +79,98 @@ _OWN_OPTIONS = ("params", "Ts", "observer", "observer_options")
 _POLES = [1, 3]
 
 
+@dataclasses.dataclass(frozen=True)
+class SwingUpOptions(ControllerOptions):
+    """The swing-up's options: the pumping law's gains, the switch, and the balancer (module docstring)."""
+
+    catch_angle: float = option(CATCH_ANGLE, "both |wrap θ_j| within it hand over to the balancer, rad")
+    release_angle: float = option(RELEASE_ANGLE, "one |wrap θ_j| beyond it hands back to pumping, rad "
+                                                 "(> catch_angle)")
+    balancer: str = option("nmpc", "the balancing controller, a registered name other than 'swingup'")
+    balancer_options: Mapping[str, Any] | None = option(
+        None, "its options, less params, Ts and the observer, which the swing-up sets (None: Q = BALANCER_Q and, "
+              "for an MPC, input_horizon = its Nu, the input limits over its free moves only; {}: its defaults)")
+    energy_gain: float = option(10.0, "k_E, the pumping gain, s")
+    max_acceleration: float | None = option(None, "a_max, the pumping acceleration, m/s² (None: PUMP_SHARE "
+                                                  "u_max / (M_j + m_j), the heavier cart's)")
+    rail_gain: float = option(3.0, "k_x, the rail term's stiffness, 1/s²")
+    rail_damping: float = option(2.0, "k_v, the rail term's damping, 1/s")
+    rail_range: float = option(0.3, "x_r, how far the rail term stiffens towards the rail ends, m")
+    sync_gain: float = option(25.0, "k_sx, the synchronising stiffness, 1/s²")
+    sync_damping: float = option(10.0, "k_sv, the synchronising damping, 1/s")
+    top_share: float = option(0.3, "κ: 0 keeps the carts together, 1 the pendulum tops")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self._put("catch_angle", real("catch_angle", self.catch_angle, low=0.0, strict_low=True, high=math.pi,
+                                      unit="rad"))
+        self._put("release_angle", real("release_angle", self.release_angle, low=self.catch_angle, strict_low=True,
+                                        high=math.pi, unit="rad"))
+        self._put("energy_gain", real("energy_gain", self.energy_gain, low=0.0, strict_low=True, unit="s"))
+        if self.max_acceleration is not None:
+            self._put("max_acceleration", real("max_acceleration", self.max_acceleration, low=0.0, strict_low=True,
+                                               unit="m/s²"))
+        for name, strict, unit in (("rail_gain", False, "1/s²"), ("rail_damping", False, "1/s"),
+                                   ("rail_range", True, "m"), ("sync_gain", False, "1/s²"),
+                                   ("sync_damping", False, "1/s")):
+            self._put(name, real(name, getattr(self, name), low=0.0, strict_low=strict, unit=unit))
+        self._put("top_share", real("top_share", self.top_share, low=0.0, high=1.0))
+        if not isinstance(self.balancer, str) or self.balancer == SwingUp.name:
+            raise InputError(f"balancer must be the name of a balancing controller other than {SwingUp.name!r}, "
+                             f"got {self.balancer!r}")
+        if self.balancer_options is not None and not isinstance(self.balancer_options, Mapping):
+            raise InputError(f"balancer_options must be a dict of the balancer's options, got "
+                             f"{self.balancer_options!r}")
+        own = sorted(set(self.balancer_options or {}) & set(_OWN_OPTIONS))
+        if own:
+            raise InputError(f"balancer_options may not set {own}: the swing-up gives the balancer its design "
+                             "model, its Ts and the state estimate")
+        self._put("balancer_options", None if self.balancer_options is None
+                  else freeze("balancer_options", self.balancer_options))
+        try:  # the balancer's own checks, on the options it will be made with
+            registry.check(self.balancer, self.balancer_build_options())
+        except InputError as error:
+            raise InputError(f"balancer {self.balancer!r}: {error}") from None
+
+    def balancer_build_options(self) -> dict[str, Any]:
+        """The options the balancer is made with: its own (`balancer_options`, or the swing-up's defaults for it)
+        and the swing-up's design model and period."""
+        if self.balancer_options is None:
+            options: dict[str, Any] = {"Q": BALANCER_Q}
+            takes = registry.describe(self.balancer)[1] if self.balancer in registry.available() else {}
+            if "input_horizon" in takes:  # an MPC: input limits over its free moves only, so a catch is feasible
+                options["input_horizon"] = takes["Nu"]
+        else:
+            options = {k: plain(v) for k, v in self.balancer_options.items()}
+        return {**options, "params": self.design_model, "Ts": self.period}
+
+
 class SwingUp(Controller):
     """Energy-pumping swing-up in common mode, then a balancing controller; see the module docstring.
 
-    Args:
-      params: design model `Params` (default Table I), of the pumping and of the balancer; the plant may differ.
-      Ts: control period, s (default `pdip_mj.params.CONTROL_TIMESTEP`), the balancer's too.
-      catch_angle: both |wrap θ_j| within it hand over to the balancer, rad (default `pdip_mj.tasks.CATCH_ANGLE`).
-      release_angle: one |wrap θ_j| beyond it hands back to pumping, rad (> catch_angle; default 0.8).
-      balancer: a registered controller's name (default ``"nmpc"``).  balancer_options: its options, less
-        ``params``, ``Ts`` and the observer, which the swing-up sets; default ``{"Q": BALANCER_Q}`` and, for an
-        MPC, ``input_horizon`` = its N_u (the input limits held over its free moves only: held over the LQR
-        tail too, the QP was infeasible at 12 steps in 100 swing-ups from noisy outputs); ``{}`` for the
-        balancer's own defaults.
-      energy_gain: k_E, s.  max_acceleration: a_max, m/s² (default `PUMP_SHARE` u_max / (M_j + m_j)).
-      rail_gain, rail_damping, rail_range: k_x (1/s²), k_v (1/s), x_r (m).
-      sync_gain, sync_damping, top_share: k_sx (1/s²), k_sv (1/s), κ (0: the carts together, 1: the tops).
-      observer, observer_options: the state estimate (`pdip_mj.controllers.observer`; default the full state).
+    Options: `SwingUpOptions` (the design model, of the pumping and of the balancer, the period, the balancer's
+    too, the pumping gains, the switch, the balancer and the state estimate).
     """
 
     name = "swingup"
     title = "Swing-up"
+    Options = SwingUpOptions
+    options: SwingUpOptions
 
-    def __init__(self, *, params: Params | None = None, Ts: float | None = None, catch_angle: float = CATCH_ANGLE,
-                 release_angle: float = RELEASE_ANGLE, balancer: str = "nmpc",
-                 balancer_options: Mapping[str, Any] | None = None, energy_gain: float = 10.0,
-                 max_acceleration: float | None = None, rail_gain: float = 3.0, rail_damping: float = 2.0,
-                 rail_range: float = 0.3, sync_gain: float = 25.0, sync_damping: float = 10.0,
-                 top_share: float = 0.3, observer: str | None = None,
-                 observer_options: Mapping[str, Any] | None = None) -> None:
-        from pdip_mj import controllers  # the registry imports this module
-
-        super().__init__(params, Ts, observer, observer_options)
-        p = self.params
-        self.catch_angle = real("catch_angle", catch_angle, low=0.0, strict_low=True, high=math.pi, unit="rad")
-        self.release_angle = real("release_angle", release_angle, low=self.catch_angle, strict_low=True,
-                                  high=math.pi, unit="rad")
-        self.energy_gain = real("energy_gain", energy_gain, low=0.0, strict_low=True, unit="s")
-        a_max = PUMP_SHARE * p.u_max / max(p.M1 + p.m1, p.M2 + p.m2) if max_acceleration is None else max_acceleration
-        self.max_acceleration = real("max_acceleration", a_max, low=0.0, strict_low=True, unit="m/s²")
-        self.rail_gain = real("rail_gain", rail_gain, low=0.0, unit="1/s²")
-        self.rail_damping = real("rail_damping", rail_damping, low=0.0, unit="1/s")
-        self.rail_range = real("rail_range", rail_range, low=0.0, strict_low=True, unit="m")
-        self.sync_gain = real("sync_gain", sync_gain, low=0.0, unit="1/s²")
-        self.sync_damping = real("sync_damping", sync_damping, low=0.0, unit="1/s")
-        self.top_share = real("top_share", top_share, low=0.0, high=1.0)
-        if not isinstance(balancer, str) or balancer == self.name:
-            raise InputError(f"balancer must be the name of a balancing controller other than {self.name!r}, "
-                             f"got {balancer!r}")
-        if balancer_options is None:
-            options: dict[str, Any] = {"Q": np.array(BALANCER_Q)}
-            takes = controllers.describe(balancer)[1] if balancer in controllers.available() else {}
-            if "input_horizon" in takes:  # an MPC: input limits over its free moves only, so a catch is feasible
-                options["input_horizon"] = takes["Nu"]
-        elif isinstance(balancer_options, Mapping):
-            options = dict(balancer_options)
-        else:
-            raise InputError(f"balancer_options must be a dict of the balancer's options, got {balancer_options!r}")
-        own = sorted(set(options) & set(_OWN_OPTIONS))
-        if own:
-            raise InputError(f"balancer_options may not set {own}: the swing-up gives the balancer its design "
-                             "model, its Ts and the state estimate")
+    def _design(self) -> None:
+        super()._design()
+        o, p = self.options, self.params
+        self.catch_angle, self.release_angle, self.energy_gain = o.catch_angle, o.release_angle, o.energy_gain
+        self.max_acceleration = (PUMP_SHARE * p.u_max / max(p.M1 + p.m1, p.M2 + p.m2)
+                                 if o.max_acceleration is None else o.max_acceleration)
+        self.rail_gain, self.rail_damping, self.rail_range = o.rail_gain, o.rail_damping, o.rail_range
+        self.sync_gain, self.sync_damping, self.top_share = o.sync_gain, o.sync_damping, o.top_share
         try:
-            self.balancer = controllers.make(balancer, params=p, Ts=self.Ts, **options)
+            self.balancer = registry.make(o.balancer, **o.balancer_build_options())
         except InputError as error:
-            raise InputError(f"balancer {balancer!r}: {error}") from None
+            raise InputError(f"balancer {o.balancer!r}: {error}") from None
         if getattr(self.balancer, "Ts", self.Ts) != self.Ts:
-            raise InputError(f"balancer {balancer!r} runs at Ts = {self.balancer.Ts:g} s, not at the swing-up's "
+            raise InputError(f"balancer {o.balancer!r} runs at Ts = {self.balancer.Ts:g} s, not at the swing-up's "
                              f"{self.Ts:g} s")
         assert p.J1 is not None and p.J2 is not None  # Params fills them in
         self._mgl = np.array([p.m1 * p.g * p.l1, p.m2 * p.g * p.l2])

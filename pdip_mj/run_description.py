@@ -30,7 +30,7 @@ import numpy as np
 
 from pdip_mj import controllers
 from pdip_mj.controllers.base import as_policy
-from pdip_mj.controllers.observer import OBSERVERS
+from pdip_mj.controllers.observers import OBSERVERS
 from pdip_mj.disturbance import Disturbance
 from pdip_mj.errors import InputError, checked_arguments, integer, real
 from pdip_mj.frozen import freeze, plain
@@ -76,7 +76,7 @@ class Run:
     (`pdip_mj.controllers.available`).  options: its options, as `pdip_mj.controllers.make` takes them (``Ts``,
     ``N``, ``Q``, ``params`` = its design model, ...); None for a controller object that cannot be rebuilt by
     name (a plain callable), which such a run is simulated with.  observer, observer_options: its state
-    estimate (`pdip_mj.controllers.observer`; None: the controller's default).  params: the plant (default
+    estimate (`pdip_mj.controllers.observers`; None: the controller's default).  params: the plant (default
     Table I), which may differ from the design model.  initial_state: x0 = [x1, θ1, x2, θ2, ẋ1, θ̇1, ẋ2, θ̇2]
     (m, rad, m/s, rad/s), or None for the task's random start.  duration: s, a whole number of control
     periods.  noise_snr_db or noise_std: the sensors' white Gaussian noise (`pdip_mj.tasks`).  seed: of the

@@ -103,7 +103,7 @@ def test_robustness_the_law_stays_sound(name, observer):
 
 def test_robustness_check_catches_a_broken_law(monkeypatch):
     """The check above fails for a law that returns NaN or breaks its input limit."""
-    from pdip_mj.controllers.ofmpc import OfMPC
+    from pdip_mj.controllers.velocity_form import OfMPC
 
     real_control = OfMPC._control
     monkeypatch.setattr(OfMPC, "_control", lambda self, x, y: (np.full(2, np.nan), real_control(self, x, y)[1]))

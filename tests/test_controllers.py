@@ -12,9 +12,9 @@ from pdip_mj.cli import main
 from pdip_mj.controllers import design
 from pdip_mj.controllers.lqr import LQR
 from pdip_mj.controllers.nmpc import NMPC
-from pdip_mj.controllers.observer import OBSERVERS, DisturbanceKalman, Observer, describe_observer, make_observer
-from pdip_mj.controllers.ofmpc import OfMPC
+from pdip_mj.controllers.observers import OBSERVERS, DisturbanceKalman, Observer, describe_observer, make_observer
 from pdip_mj.controllers.qp import SOLVERS, QPSolver, Solution
+from pdip_mj.controllers.velocity_form import OfMPC
 from pdip_mj.sweep import Sweep
 
 

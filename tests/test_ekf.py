@@ -1,4 +1,4 @@
-"""The extended Kalman filter, ``observer="ekf"`` (`pdip_mj.controllers.observer.ExtendedKalman`).
+"""The extended Kalman filter, ``observer="ekf"`` (`pdip_mj.controllers.observers.ExtendedKalman`).
 
 Measured with the defaults at noise_std = 0.002: the OfMPC settles from x̿ within 2 cm / 0.02 rad in 1.9–2.25 s
 (seeds 0–19; with the paper's Kalman filter 1.85–2.25 s); while both pendulums whirl through ~30 rad the estimate
@@ -13,7 +13,7 @@ from scipy.integrate import solve_ivp
 import pdip_mj
 from pdip_mj import InputError, controllers, lagrangian, paper
 from pdip_mj.controllers import design
-from pdip_mj.controllers.observer import OBSERVERS, ExtendedKalman, Observer, describe_observer, make_observer
+from pdip_mj.controllers.observers import OBSERVERS, ExtendedKalman, Observer, describe_observer, make_observer
 
 PLANT = design.Plant.from_params()
 PARAMS = PLANT.params

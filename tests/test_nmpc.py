@@ -3,7 +3,7 @@ on the MuJoCo plant, and its upright design.
 
 Every QP the NMPC solves in these tests is checked against the construction it replaced (`reference_qp`:
 `lagrangian.jacobian`, `lagrangian.discretize`, `design.velocity_form`, `design.prediction`,
-`ofmpc.build_qp`, at the point the controller linearised at): H, q, A, l and u to 1e-9 of each one's largest
+`mpc_qp.build_qp`, at the point the controller linearised at): H, q, A, l and u to 1e-9 of each one's largest
 entry, the infinite bounds exactly (the autouse fixture `every_qp_is_the_reference`).
 """
 
@@ -17,8 +17,8 @@ from pdip_mj import Disturbance, controllers, lagrangian, paper, scenarios
 from pdip_mj.cli import main
 from pdip_mj.controllers import design
 from pdip_mj.controllers.design import N_INPUTS
+from pdip_mj.controllers.mpc_qp import MAX_PARAMETER, build_qp
 from pdip_mj.controllers.nmpc import INFEASIBLE, NMPC, PREDICTION_SUBSTEPS, TAIL_LIMITS_DROPPED
-from pdip_mj.controllers.ofmpc import MAX_PARAMETER, build_qp
 from pdip_mj.controllers.qp import INFINITY
 from pdip_mj.sweep import Sweep
 

@@ -1,4 +1,4 @@
-"""The disturbance-model form of the OfMPC (`controllers.offset_free`) beside the paper's velocity form."""
+"""The disturbance-model form of the OfMPC (`pdip_mj.controllers.disturbance_form`) beside the paper's velocity form."""
 
 import numpy as np
 import pytest
@@ -7,7 +7,8 @@ import pdip_mj
 from pdip_mj import Disturbance, Params, controllers, paper
 from pdip_mj.closed_loop import rerun
 from pdip_mj.controllers import design
-from pdip_mj.controllers.offset_free import AugmentedKalman, DeadbeatDisturbance, DisturbanceMPC, rank_condition
+from pdip_mj.controllers.disturbance_form import DisturbanceMPC
+from pdip_mj.controllers.observers.disturbance_models import AugmentedKalman, DeadbeatDisturbance, rank_condition
 from pdip_mj.controllers.qp import Solution
 from pdip_mj.errors import InputError
 

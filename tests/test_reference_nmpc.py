@@ -1,8 +1,6 @@
-"""The reference NMPCs of bench/reference_nmpc.py (the ``bench`` extra: CasADi, do-mpc): their model is the
+"""The reference NMPCs (`pdip_mj.controllers.reference`, the ``bench`` extra: CasADi, do-mpc): their model is the
 package's, their problem is the package NMPC's, and they balance.  Skipped without the extra."""
 
-import pathlib
-import sys
 import types
 
 import numpy as np
@@ -11,12 +9,10 @@ import pytest
 ca = pytest.importorskip("casadi")
 pytest.importorskip("do_mpc")
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "bench"))
-import reference_nmpc  # noqa: E402
-
 import pdip_mj  # noqa: E402
 from pdip_mj import controllers, lagrangian, paper  # noqa: E402
 from pdip_mj.controllers import design  # noqa: E402
+from pdip_mj.controllers.reference import problem  # noqa: E402
 
 
 def time_step(x, first):
@@ -25,8 +21,8 @@ def time_step(x, first):
 
 
 def test_casadi_model_is_lagrangian():
-    f = reference_nmpc.continuous_dynamics()
-    F = reference_nmpc.discrete_dynamics(substeps=4)
+    f = problem.continuous_dynamics()
+    F = problem.discrete_dynamics(substeps=4)
     scalar = lagrangian.ScalarModel()
     rng = np.random.default_rng(7)
     for _ in range(50):
@@ -40,7 +36,7 @@ def test_casadi_model_is_lagrangian():
 
 @pytest.fixture(scope="module")
 def converged():
-    return reference_nmpc.ConvergedNMPC(compile=False)
+    return controllers.make("converged-nmpc", compile=False)
 
 
 def test_converged_nmpc_solves_the_nmpcs_problem(converged):
@@ -90,15 +86,15 @@ def test_converged_nmpc_input_limits_and_cold_start(converged):
 
 
 def test_failed_solves_are_counted_and_not_applied():
-    controller = reference_nmpc.ConvergedNMPC(compile=False, max_iter=2)
+    controller = controllers.make("converged-nmpc", compile=False, max_iter=2)
     tr = pdip_mj.simulate(controller, paper.X_BAR, duration=0.2)
     assert [status for _, status in controller.failures] == ["Maximum_Iterations_Exceeded"] * 4
     assert list(tr.fallback) == ["iterate", "shifted_plan", "shifted_plan", "shifted_plan"]
 
 
-@pytest.mark.parametrize("name", ["ConvergedNMPC", "DoMPC"])
+@pytest.mark.parametrize("name", ["converged-nmpc", "do-mpc"])
 def test_closed_loop_from_xbar(name):
-    controller = getattr(reference_nmpc, name)(compile=False)
+    controller = controllers.make(name, compile=False)
     tr = pdip_mj.simulate(controller, paper.X_BAR, duration=2.0)
     summary = tr.summary()
     assert not summary["fell"] and summary["max_abs_theta_rad"] < 0.05
@@ -107,18 +103,16 @@ def test_closed_loop_from_xbar(name):
 
 
 def test_iterated_nmpc_is_the_nmpc_at_one_iteration_and_converges():
-    import iterated_nmpc
-
-    one, nmpc = iterated_nmpc.IteratedNMPC(iterations=1), controllers.make("nmpc")
+    one, nmpc = controllers.make("nmpc-iterated", iterations=1), controllers.make("nmpc")
     a, b = pdip_mj.simulate(one, paper.X_BARBAR, duration=1.0), pdip_mj.simulate(nmpc, paper.X_BARBAR, duration=1.0)
     assert np.array_equal(a.u, b.u)
     # from ½x̿ at rest, the first step: the iterations approach the converged NMPC's input
-    converged = reference_nmpc.ConvergedNMPC(compile=False)
+    converged = controllers.make("converged-nmpc", compile=False)
     x0 = 0.5 * paper.X_BARBAR
     u_converged = converged.solve_ocp(x0, np.zeros(2))["U"][0]
     errors = []
     for iterations in (1, 3, 8):
-        controller = iterated_nmpc.IteratedNMPC(iterations=iterations, tol=1e-9)
+        controller = controllers.make("nmpc-iterated", iterations=iterations, tol=1e-9)
         u = np.array(controller(time_step(x0, True)))
         errors.append(np.abs(u - u_converged).max())
     assert errors[0] > 1.0 and errors[1] < 0.05 and errors[2] < 1e-3

@@ -204,7 +204,8 @@ def test_the_controllers_listing_says_the_tail_is_chosen(capsys):
     assert main(["controllers"]) == 0
     out = capsys.readouterr().out
     ofmpc = out[out.index("ofmpc:"):]
-    assert "--option tail=…  (default None: 'zero', the paper's law, while N*Ts <= 1 s, else 'lqr')" in ofmpc
+    line = next(line for line in ofmpc.splitlines() if "--option tail=" in line)
+    assert "(default None)" in line and "None: 'zero' while N*Ts <= 1 s, else 'lqr'" in line, line
 
 
 @pytest.mark.parametrize("argv, size", [

@@ -7,7 +7,7 @@ import pytest
 
 import pdip_mj
 from pdip_mj import Disturbance, InputError, Params, controllers
-from pdip_mj.controllers.observer import OBSERVERS
+from pdip_mj.controllers.observers import OBSERVERS
 from pdip_mj.controllers.swingup import BALANCER_Q, SwingUp
 from pdip_mj.tasks import CATCH_ANGLE
 

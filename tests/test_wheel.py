@@ -53,7 +53,8 @@ def test_wheel_has_one_top_level_name(wheel):
         assert archive.read(top_level).decode().split() == ["pdip_mj"]
     roots = {n.split("/")[0] for n in names}
     assert {r for r in roots if not r.endswith(".dist-info")} == {"pdip_mj"}, roots
-    for member in ("pdip_mj/py.typed", "pdip_mj/models/pdip.xml", "pdip_mj/controllers/ofmpc.py"):
+    for member in ("pdip_mj/py.typed", "pdip_mj/models/pdip.xml", "pdip_mj/controllers/velocity_form.py",
+                   "pdip_mj/controllers/observers/linear.py"):
         assert member in names
 
 

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from pdip_mj import render
-from pdip_mj.controllers.observer import OBSERVERS
+from pdip_mj.controllers.observers import OBSERVERS
 from pdip_mj.errors import InputError
 from pdip_mj.params import OUTPUTS
 from pdip_mj.run_description import Run

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import argparse
 import inspect
-import warnings
 from typing import Any
 
 import numpy as np
@@ -13,9 +12,8 @@ import numpy as np
 from pdip_mj import controllers, scenarios
 from pdip_mj.cli.common import summary_line
 from pdip_mj.closed_loop import simulate
-from pdip_mj.controllers import observer as observers
-from pdip_mj.controllers import presets
-from pdip_mj.controllers.ofmpc import PAPER_LAW_HORIZON
+from pdip_mj.controllers import observers, presets
+from pdip_mj.controllers.options import option_docs
 
 __all__ = ["add_parsers"]
 
@@ -34,27 +32,8 @@ def add_parsers(sub: Any) -> None:
 _OWN_FLAGS = ("params", "observer", "observer_options", "preset")
 
 
-def _resolved_defaults(name: str, options: dict) -> dict:
-    """The values a controller resolves its None defaults to (Q, R, Ts, tail, ...), read from one built with
-    its defaults; {} for a controller that needs options or records no settings."""
-    if any(default is inspect.Parameter.empty for default in options.values()):
-        return {}
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        controller = controllers.make(name)
-    settings = dict(getattr(controller, "settings", None) or {})
-    for option in options:
-        if settings.get(option) is None and getattr(controller, option, None) is not None:
-            settings[option] = getattr(controller, option)
-    return settings
-
-
-#: Options whose None default is decided from the others when the controller is built, not one value.
-_AUTOMATIC = {"tail": f"None: 'zero', the paper's law, while N*Ts <= {PAPER_LAW_HORIZON:g} s, else 'lqr'"}
-
-
 def _value(value: Any) -> str:
-    """A resolved default as the CLI takes it back: a diagonal matrix as diag(...), numbers in short form."""
+    """A default as the CLI takes it back: a diagonal matrix as diag(...), numbers in short form."""
     array = np.asarray(value) if isinstance(value, (list, tuple, np.ndarray)) else None
     if array is not None and array.ndim == 2 and array.shape[0] == array.shape[1] and \
             np.array_equal(array, np.diag(np.diag(array))):
@@ -64,21 +43,34 @@ def _value(value: Any) -> str:
     return "none" if value is None else repr(value)
 
 
+def option_lines(name: str) -> list[str]:
+    """``--option NAME=…  (default D)  what it is`` for each option of controller ``name``, from its ``Options``
+    dataclass (a None default shown as the value in effect where that is one value), or its signature."""
+    options_type = controllers.options_class(name)
+    if options_type is None:
+        return [f"    --option {option}=…  (default {'required' if d is inspect.Parameter.empty else _value(d)})"
+                for option, d in controllers.describe(name)[1].items() if option not in _OWN_FLAGS]
+    in_effect = getattr(options_type, "IN_EFFECT", {})
+    lines = []
+    for spec in option_docs(options_type):
+        if spec.name in _OWN_FLAGS:
+            continue
+        default = _value(in_effect[spec.name]) if spec.default is None and spec.name in in_effect else \
+            repr(spec.default)
+        lines.append(f"    --option {spec.name}=…  (default {default})  {spec.doc}")
+    return lines
+
+
 def _controllers(args: argparse.Namespace) -> int:
     """Every registered controller with its options and defaults, and the observers with theirs."""
     for name in controllers.available():
-        summary, options = controllers.describe(name)
+        summary, _ = controllers.describe(name)
         print(f"{name}: {summary}")
-        resolved = _resolved_defaults(name, options)
-        for option, default in options.items():
-            if option not in _OWN_FLAGS:
-                text = ("required" if default is inspect.Parameter.empty else
-                        _AUTOMATIC[option] if default is None and option in _AUTOMATIC else
-                        _value(resolved.get(option)) if default is None else repr(default))
-                print(f"    --option {option}=…  (default {text})")
+        for line in option_lines(name):
+            print(line)
         for preset, values in controllers.PRESETS.get(name, {}).items():
             shown = [f"{k}={_value(v) if not isinstance(v, str) else v}" for k, v in values.items()]
-            scales = getattr(presets, "DESIGN_SCALES", {}).get((name, preset), {})
+            scales = presets.DESIGN_SCALES.get((name, preset), {})
             if scales:
                 shown.append("design model " + ", ".join(f"{k} x{v:g}" for k, v in scales.items()))
             print(f"    --preset {preset}  ({', '.join(shown) or 'the defaults'})")

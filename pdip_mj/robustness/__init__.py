@@ -11,7 +11,7 @@ r"""The robustness report: how far each controller and observer holds a plant un
 
 **Configurations** (``--configs``, comma-separated): ``CONTROLLER[:PRESET][+OBSERVER]``, a registered
 controller (or ``module:Class``), optionally one of its presets (`pdip_mj.controllers.PRESETS`) and an
-observer (`pdip_mj.controllers.observer.OBSERVERS`, overriding the preset's).  Default, `DEFAULT_CONFIGS`:
+observer (`pdip_mj.controllers.observers.OBSERVERS`, overriding the preset's).  Default, `DEFAULT_CONFIGS`:
 ``ofmpc:paper`` (the paper's configuration: OfMPC with its steady-state Kalman filter), ``ofmpc:robust``,
 ``nmpc:robust``, ``lqr:robust``, and ``ofmpc+disturbance`` (the OfMPC's defaults with the plain disturbance
 observer, the best configuration before the presets, for comparison).

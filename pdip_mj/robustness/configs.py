@@ -8,7 +8,7 @@ import re
 from collections.abc import Iterable
 
 from pdip_mj import controllers
-from pdip_mj.controllers.observer import OBSERVERS
+from pdip_mj.controllers.observers import OBSERVERS
 from pdip_mj.controllers.presets import PRESETS
 from pdip_mj.errors import InputError
 from pdip_mj.run_description import Run

@@ -1,10 +1,13 @@
-r"""Reference NMPCs for the package's NMPC (`pdip_mj.controllers.nmpc`): the optimal control problem it
+r"""The reference NMPCs for the package's NMPC (`pdip_mj.controllers.nmpc`): the optimal control problem it
 approximates with one QP per step, solved to convergence, in CasADi + IPOPT and in do-mpc.
 
-Both are controller plug-ins (`pdip_mj.controllers.Controller`, full-state feedback by default): they run
-through ``pdip_mj.simulate`` and, named ``"reference_nmpc:ConvergedNMPC"`` and ``"reference_nmpc:DoMPC"``
-with ``bench/`` on ``PYTHONPATH``, through ``pdip-mj sweep``.  They need the ``bench`` extra
-(``pip install -e '.[bench]'``: do-mpc, CasADi, pandas).
+Both are registered controllers of the package's ``bench`` extra (``pip install -e '.[bench]'``: do-mpc,
+CasADi, pandas), ``"converged-nmpc"`` (`pdip_mj.controllers.reference.converged.ConvergedNMPC`) and
+``"do-mpc"`` (`pdip_mj.controllers.reference.dompc.DoMPC`), full-state feedback by default: they run through
+``pdip_mj.simulate`` and ``pdip-mj sweep --controllers converged-nmpc``; without the extra, making one is an
+`InputError` saying how to install it.  So is ``"nmpc-iterated"`` (`pdip_mj.controllers.reference.iterated`),
+a prototype of the package NMPC iterated.  This module holds what they share: the model in CasADi and the
+problem (`OCP`).
 
 **The model.**  ẋ = f(x, u) of `pdip_mj.lagrangian` (exact spring geometry), re-derived here in CasADi
 symbolics from its Lagrangian: with T = ½ q̇ᵀM(q)q̇ and V = Σ_j m_j g l_j cos θ_j + ½ k_s (l_d − l_o)²,
@@ -18,7 +21,8 @@ tests hold it to `lagrangian.dynamics` to 1e-10.  The discrete model is its zero
 tested).  At 4 steps of 12.5 ms it is within 1e-4 of the exact flow (256 steps) over |ẋ_j| ≤ 0.5 m/s,
 |θ̇_j| ≤ 2 rad/s, |u_j| ≤ 5 N; 1 step is 3e-2 off, 2 steps 2e-3 (the spring's mode is fast).
 
-**The optimal control problem** (the package NMPC's, `controllers.ofmpc` and `controllers.design`, on the
+**The optimal control problem** (the package NMPC's, `pdip_mj.controllers.mpc_qp` and
+`pdip_mj.controllers.design`, on the
 nonlinear model).  At step k, with x_0 = x̂(k), u_{−1} = u(k−1), y_i = C x_i (the four positions),
 Δu_i = u_i − u_{i−1} and the velocity-form state x̃_i = [x_i − x_{i−1}; C x_{i−1}]:
 
@@ -33,7 +37,7 @@ nonlinear model).  At step k, with x_0 = x̂(k), u_{−1} = u(k−1), y_i = C x_
    -x_{max} - ε \le x_{j,i} \le x_{max} + ε,\ i = 1..N,\ j = 1, 2.
 
 Q, R, N, N_u, the terminal weight P_N (the Riccati-recursion weight of the upright velocity form), the tail
-gain K (the Riccati gain; 0 for the paper's law), J (`controllers.ofmpc.input_rows`: N with the LQR tail),
+gain K (the Riccati gain; 0 for the paper's law), J (`pdip_mj.controllers.mpc_qp.input_rows`: N with the LQR tail),
 ρ = ``soft_penalty`` and w = ``slack_weight`` are read from the package NMPC built with the same options,
 so the numbers are its own.  The package's QP is this problem with F linearised at (x̂(k), u(k−1)) in
 velocity form: it predicts x_{i+1} − x_i = A_k (x_i − x_{i−1}) + B_k Δu_i from the measured x̃_0 =
@@ -89,20 +93,15 @@ defaults allow the latter); other steps are handled as `ConvergedNMPC`'s.
 
 from __future__ import annotations
 
-import contextlib
-import io
 import tempfile
-import warnings
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
-from pdip_mj import controllers
-from pdip_mj.controllers.base import Controller, Diagnostics
 from pdip_mj.params import CART_OUTPUTS, Params, as_params
 
-__all__ = ["RK4_SUBSTEPS", "ConvergedNMPC", "DoMPC", "OCP", "compiled", "continuous_dynamics", "discrete_dynamics"]
+__all__ = ["ACCEPTABLE", "CONVERGED", "OCP", "RK4_SUBSTEPS", "compiled", "continuous_dynamics", "discrete_dynamics"]
 
 #: RK4 steps per T_s of the discrete model F.
 RK4_SUBSTEPS = 4
@@ -118,6 +117,7 @@ def continuous_dynamics(params: Params | None = None) -> ca.Function:
     x, u = ca.SX.sym("x", 8), ca.SX.sym("u", 2)
     q, qd = x[:4], x[4:]
     x1, t1, x2, t2 = q[0], q[1], q[2], q[3]
+    assert p.J1 is not None and p.J2 is not None  # Params fills them in
     M = ca.SX.zeros(4, 4)
     for k, (Mc, m, l, J, t) in enumerate(((p.M1, p.m1, p.l1, p.J1, t1), (p.M2, p.m2, p.l2, p.J2, t2))):
         i = 2 * k
@@ -238,239 +238,8 @@ class OCP:
         step), with ``clip`` each u_i clipped to ±u_max: the cold start's guess, consistent with the dynamics."""
         X, U, u = [np.asarray(x0, float)], [], np.asarray(u_prev, float)
         for i in range(self.N):
-            free = moves is not None and i < self.Nu
-            du = moves[i] if free else -self.K @ self.x_tilde(X[i], X[i - 1 if i else 0])
+            du = moves[i] if moves is not None and i < self.Nu else -self.K @ self.x_tilde(X[i], X[i - 1 if i else 0])
             u = np.clip(u + du, -self.u_max, self.u_max) if clip else u + du
             U.append(u)
             X.append(np.asarray(self.F(X[i], u)).ravel())
         return np.array(X), np.array(U)
-
-
-def _package_nmpc(params: Params | None, Ts: float | None, N: int, Nu: int, Q: Any, R: Any, terminal: str,
-                  tail: str | None, soft_penalty: float, slack_weight: float, input_horizon: int | None) -> Any:
-    """The package NMPC with these options: the source of every number of the problem (its design)."""
-    return controllers.make("nmpc", params=params, Ts=Ts, N=N, Nu=Nu, Q=Q, R=R, terminal=terminal, tail=tail,
-                            soft_penalty=soft_penalty, slack_weight=slack_weight, input_horizon=input_horizon)
-
-
-class _Reference(Controller):
-    """What the two reference NMPCs share: the step's bookkeeping, the failure count and the fallback.
-
-    A subclass sets ``ocp`` (an `OCP`) and implements ``_solve(x_hat) -> (status, iterations, U, X)`` (the
-    plan u_0 … u_{N−1}, N×2, and its states x_0 … x_N, (N+1)×8, as the solver left them) and
-    ``_accepted(status)``.
-    """
-
-    ocp: OCP
-
-    def reset(self) -> None:
-        super().reset()
-        #: Steps of the current run whose solve was not accepted: (step, IPOPT's status).
-        self.failures: list[tuple[int, str]] = []
-        self._step = 0
-        self._plan: tuple[np.ndarray, np.ndarray] | None = None  # the last accepted (U, X), and how far it is used
-        self._used = 0
-
-    def _control(self, x_hat: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, Diagnostics]:
-        status, iterations, U, X = self._solve(x_hat)
-        accepted = self._accepted(status)
-        diag = Diagnostics(0.0, iterations, {"Solve_Succeeded": "solved",
-                                             "Solved_To_Acceptable_Level": "solved to acceptable level"
-                                             }.get(status, status))
-        self._step += 1
-        if accepted:
-            self._plan, self._used = (U, X), 0
-        else:
-            self.failures.append((self._step - 1, status))
-            if self._plan is not None and self._used + 1 < self.ocp.N:
-                self._used += 1
-                diag.fallback = "shifted_plan"
-            elif np.isfinite(U).all():
-                self._plan, self._used = (U, X), 0
-                diag.fallback = "iterate"
-            else:
-                self._plan, diag.fallback = None, "zero"
-                return np.zeros(2), diag
-        assert self._plan is not None
-        U, X = self._plan
-        predicted = np.full((self.ocp.N, 4), np.nan)
-        predicted[:self.ocp.N - self._used] = X[1 + self._used:] @ self.ocp.C.T
-        diag.predicted_outputs = predicted
-        return U[self._used].copy(), diag
-
-    def _solve(self, x_hat: np.ndarray) -> tuple[str, int, np.ndarray, np.ndarray]:
-        raise NotImplementedError
-
-    def _accepted(self, status: str) -> bool:
-        raise NotImplementedError
-
-
-class ConvergedNMPC(_Reference):
-    """The package NMPC's optimal control problem on the nonlinear model, by multiple shooting in CasADi,
-    solved by IPOPT to convergence every step; see the module docstring.
-
-    Args: as `pdip_mj.controllers.nmpc.NMPC` (params, Ts, N = 30, N_u = 8, Q, R, terminal, tail,
-    soft_penalty, slack_weight, input_horizon, observer, observer_options: the problem is the NMPC's with
-    these options); ``tol``: IPOPT's tolerance; ``max_iter``: its iteration limit per step; ``substeps``:
-    RK4 steps per T_s of the model; ``compile``: the model and its derivatives as machine code (`compiled`,
-    ~1 min to build, ~10× faster steps), else evaluated by CasADi's virtual machine (built in ~1 s).
-    """
-
-    name = "converged-nmpc"
-    title = "converged NMPC"
-
-    def __init__(self, *, params: Params | None = None, Ts: float | None = None, N: int = 30, Nu: int = 8,
-                 Q: Any = None, R: Any = None, terminal: str = "riccati", tail: str | None = "lqr",
-                 soft_penalty: float = 1e4, slack_weight: float = 1.0, input_horizon: int | None = None,
-                 tol: float = 1e-8, max_iter: int = 200, substeps: int = RK4_SUBSTEPS, compile: bool = True,
-                 observer: str | None = None, observer_options: Any = None) -> None:
-        nmpc = _package_nmpc(params, Ts, N, Nu, Q, R, terminal, tail, soft_penalty, slack_weight, input_horizon)
-        super().__init__(nmpc.params, nmpc.Ts, observer, observer_options)
-        self.ocp = ocp = OCP(nmpc, substeps, compile)
-        N, Nu, n, m = ocp.N, ocp.Nu, 8, 2
-        U, X, eps = ca.MX.sym("U", m, N), ca.MX.sym("X", n, N), ca.MX.sym("eps")
-        x0, u_prev = ca.MX.sym("x0", n), ca.MX.sym("u_prev", m)
-        Xa = ca.horzcat(x0, X)  # x_0 … x_N
-        g_tail = [U[:, i] - U[:, i - 1] + ocp.K @ ocp.x_tilde(Xa[:, i], Xa[:, i - 1]) for i in range(Nu, N)]
-        carts = X[list(CART_OUTPUTS), :]
-        # continuity, the tail, the cart rows x_j − ε ≤ x_max and x_j + ε ≥ −x_max
-        g = ca.vertcat(ca.vec(ocp.F_solver.map(N)(Xa[:, :N], U) - X), *g_tail, ca.vec(carts) - eps,
-                       ca.vec(carts) + eps)
-        w = ca.vertcat(ca.vec(U), ca.vec(X), eps)
-        self._variables = [(m, N), (n, N), (1, 1)]
-        options = {"ipopt.tol": tol, "ipopt.acceptable_iter": 0, "ipopt.max_iter": max_iter,
-                   "ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False}
-        nlp = {"x": w, "p": ca.vertcat(x0, u_prev), "f": ocp.objective(Xa, U, u_prev, eps), "g": g}
-        self.solver = ca.nlpsol("converged_nmpc", "ipopt", nlp, options)
-        inf, nc = np.inf, 2 * N
-        n_eq = g.numel() - 2 * nc
-        self._lbg = np.concatenate([np.zeros(n_eq), np.full(nc, -inf), np.full(nc, -ocp.x_max)])
-        self._ubg = np.concatenate([np.zeros(n_eq), np.full(nc, ocp.x_max), np.full(nc, inf)])
-        u_lim = np.full((N, m), inf)
-        u_lim[:ocp.J] = ocp.u_max
-        self._lbx = np.concatenate([-u_lim.ravel(), np.full(n * N, -inf), [0.0]])
-        self._ubx = np.concatenate([u_lim.ravel(), np.full(n * N, inf), [inf]])
-        self.last: dict[str, Any] | None = None
-        self._guess: np.ndarray | None = None
-
-    def reset(self) -> None:
-        super().reset()
-        self._guess = None
-        self.last = None
-
-    def solve_ocp(self, x0: np.ndarray, u_prev: np.ndarray, guess: np.ndarray | None = None) -> dict[str, Any]:
-        """Solve the problem at (x0, u(k−1)) from ``guess`` (the variables [vec U; vec X; ε]; default the tail
-        law's clipped rollout, `OCP.rollout`): {``status`` (IPOPT's), ``iterations``, ``cost``, ``U`` (N×2),
-        ``X`` ((N+1)×8, x0 first), ``eps``, ``w`` (the variables), ``g`` (the constraints' values)}."""
-        N, m, n = self.ocp.N, 2, 8
-        if guess is None:
-            X, U = self.ocp.rollout(x0, u_prev, clip=True)
-            guess = np.concatenate([U.ravel(), X[1:].ravel(), [self.ocp.slack(X)]])
-        solution = self.solver(x0=guess, p=np.concatenate([x0, u_prev]), lbx=self._lbx, ubx=self._ubx,
-                               lbg=self._lbg, ubg=self._ubg)
-        stats = self.solver.stats()
-        w = np.asarray(solution["x"]).ravel()
-        U = w[:m * N].reshape(N, m)
-        X = np.vstack([x0, w[m * N:(m + n) * N].reshape(N, n)])
-        return {"status": stats["return_status"], "iterations": int(stats["iter_count"]),
-                "cost": float(solution["f"]), "U": U, "X": X, "eps": float(w[-1]), "w": w,
-                "g": np.asarray(solution["g"]).ravel()}
-
-    def _solve(self, x_hat: np.ndarray) -> tuple[str, int, np.ndarray, np.ndarray]:
-        result = self.solve_ocp(x_hat, self.u_prev, self._guess)
-        self.last = result
-        # the next guess: this solution shifted by one step, or after a failure the last guess shifted again
-        if self._accepted(result["status"]) or self._guess is not None:
-            self._guess = _shift(result["w"] if self._accepted(result["status"]) else self._guess, self._variables)
-        return result["status"], result["iterations"], result["U"], result["X"]
-
-    def _accepted(self, status: str) -> bool:
-        return status in CONVERGED
-
-
-def _shift(values: np.ndarray, blocks: list[tuple[int, int]]) -> np.ndarray:
-    """``values``, blocks of (rows, columns) stacked column-major, each shifted one column left (its last
-    column repeated): a solution over the horizon moved one step on."""
-    out, at = [], 0
-    for rows, cols in blocks:
-        block = values[at:at + rows * cols].reshape(cols, rows)
-        at += rows * cols
-        out.append(np.vstack([block[1:], block[-1:]]).ravel() if cols > 1 else block.ravel())
-    return np.concatenate(out)
-
-
-class DoMPC(_Reference):
-    """The package NMPC's problem as a do-mpc user sets it up (do-mpc's ``MPC``, its usual settings); see the
-    module docstring for what do-mpc cannot express and the choice made.
-
-    Args: params, Ts, N = 30, Q, R (diagonal), terminal, soft_penalty, observer, observer_options, as the
-    package NMPC's (the terminal weight P_N is its); ``substeps``, ``compile``: the model, as
-    `ConvergedNMPC`'s; ``nlpsol_opts``: extra options for do-mpc's IPOPT.
-    """
-
-    name = "do-mpc"
-    title = "do-mpc"
-
-    def __init__(self, *, params: Params | None = None, Ts: float | None = None, N: int = 30, Q: Any = None,
-                 R: Any = None, terminal: str = "riccati", soft_penalty: float = 1e4, substeps: int = RK4_SUBSTEPS,
-                 compile: bool = True, nlpsol_opts: dict[str, Any] | None = None, observer: str | None = None,
-                 observer_options: Any = None) -> None:
-        with warnings.catch_warnings():  # do-mpc warns on import about its optional features (ONNX, OPC UA, torch)
-            warnings.simplefilter("ignore")
-            import do_mpc
-        nmpc = _package_nmpc(params, Ts, N, min(8, N), Q, R, terminal, "lqr", soft_penalty, 1.0, None)
-        super().__init__(nmpc.params, nmpc.Ts, observer, observer_options)
-        self.ocp = ocp = OCP(nmpc, substeps, compile)
-        if np.count_nonzero(ocp.R - np.diag(np.diag(ocp.R))):
-            raise ValueError("do-mpc's move penalty (rterm) is diagonal: R must be diagonal")
-        model = do_mpc.model.Model("discrete", "MX")  # MX: the model calls the (compiled) F
-        x = model.set_variable("_x", "x", (8, 1))
-        x_prev = model.set_variable("_x", "x_prev", (8, 1))
-        u = model.set_variable("_u", "u", (2, 1))
-        model.set_rhs("x", ocp.F_solver(x, u))
-        model.set_rhs("x_prev", x)
-        model.setup()
-        mpc = do_mpc.controller.MPC(model)
-        mpc.settings.n_horizon = ocp.N
-        mpc.settings.t_step = ocp.Ts
-        mpc.settings.store_full_solution = False
-        mpc.settings.supress_ipopt_output()
-        if nlpsol_opts:
-            mpc.settings.nlpsol_opts.update(nlpsol_opts)
-        y = ocp.C @ x
-        xt = ocp.x_tilde(x, x_prev)
-        mpc.set_objective(lterm=0.5 * ca.bilin(ocp.Q, y, y), mterm=0.5 * ca.bilin(ocp.P_N, xt, xt))
-        mpc.set_rterm(u=0.5 * np.diag(ocp.R))
-        mpc.bounds["lower", "_u", "u"] = -ocp.u_max
-        mpc.bounds["upper", "_u", "u"] = ocp.u_max
-        carts = y[list(CART_OUTPUTS)]
-        mpc.set_nl_cons("cart_upper", carts, ub=ocp.x_max, soft_constraint=True, penalty_term_cons=ocp.rho)
-        mpc.set_nl_cons("cart_lower", -carts, ub=ocp.x_max, soft_constraint=True, penalty_term_cons=ocp.rho)
-        with contextlib.redirect_stdout(io.StringIO()), warnings.catch_warnings():
-            warnings.simplefilter("ignore", FutureWarning)  # casadi 3.8's notice on do-mpc's numpy calls
-            mpc.setup()
-        self.mpc = mpc
-        self._x_prev: np.ndarray | None = None
-
-    def reset(self) -> None:
-        super().reset()
-        self._x_prev = None
-
-    def _solve(self, x_hat: np.ndarray) -> tuple[str, int, np.ndarray, np.ndarray]:
-        mpc = self.mpc
-        x0 = np.concatenate([x_hat, x_hat if self._x_prev is None else self._x_prev])
-        if self._x_prev is None:  # a run's first step: do-mpc's history and initial guess from this state
-            mpc.reset_history()
-            mpc.x0, mpc.u0 = x0, np.zeros(2)
-            mpc.set_initial_guess()
-        self._x_prev = x_hat
-        mpc.u0 = self.u_prev  # do-mpc's u(k−1), its Δu penalty's start: the input applied
-        with contextlib.redirect_stdout(io.StringIO()):
-            mpc.make_step(x0)
-        stats = mpc.solver_stats
-        U = np.array([np.asarray(mpc.opt_x_num["_u", i, 0]).ravel() for i in range(self.ocp.N)])
-        X = np.array([np.asarray(mpc.opt_x_num["_x", i, 0, -1]).ravel()[:8] for i in range(self.ocp.N + 1)])
-        return stats["return_status"], int(stats["iter_count"]), U, X
-
-    def _accepted(self, status: str) -> bool:
-        return status in ACCEPTABLE

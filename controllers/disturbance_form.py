@@ -1,5 +1,6 @@
-r"""The disturbance-model offset-free MPC, beside the paper's velocity form (`controllers.ofmpc`), on the same
-QP machinery: ``controllers.make("ofmpc", form="disturbance")`` builds a `DisturbanceMPC`.
+r"""The disturbance-model offset-free MPC, beside the paper's velocity form (`pdip_mj.controllers.velocity_form`),
+on the same QP machinery (`pdip_mj.controllers.mpc_qp`): ``controllers.make("ofmpc", form="disturbance")`` builds
+a `DisturbanceMPC`.  Its two observers are `pdip_mj.controllers.observers.disturbance_models`.
 
 **Disturbance model** (Pannocchia & Rawlings 2003).  The design model (A, B, C) of `controllers.design`
 (A = A_d, B = B_d of eq. 20, y the four positions) with n_d integrating disturbances d:
@@ -18,7 +19,7 @@ with n_d = n_y its steady state reproduces the measurements exactly.  The two ob
   a constant force on each cart entering like the input and a constant offset of each angle sensor:
   B_d = [B, 0], C_d = [0, E_θ], n_d = n_y = 4, rank 12.  (Offsets of the cart sensors instead fail the
   rank condition, rank 11: the carts' common translation is then indistinguishable from the offsets.)
-  The steady-state Kalman filter of the augmented model, in filter form, as `controllers.observer.Kalman`.
+  The steady-state Kalman filter of the augmented model, in filter form, as `pdip_mj.controllers.observers.Kalman`.
 
 **Target** (Muske & Badgwell 2002; Maeder & Morari 2007; Maeder, Borrelli & Morari 2009).  Two inputs hold
 at most two outputs at a set point, so the controlled variables are the cart positions z = H y (H selects
@@ -51,8 +52,8 @@ the moves: its default is `R_TARGET`, not the paper's 0.05 I.
            Φ = \begin{bmatrix} A & B_d & B \\ 0 & I & 0 \\ 0 & 0 & I \end{bmatrix},\
            Γ = \begin{bmatrix} B \\ 0 \\ I \end{bmatrix},\ C_ξ = [C\ \ C_d\ \ 0],
 
-the QP of `controllers.ofmpc` (outputs and moves, soft cart limits, input limits over J moves, the tails)
-with ξ in place of x̃: `controllers.ofmpc.build_qp` in s = [ξ; u(k−1); 1], and P_N the Riccati-recursion
+the QP of `pdip_mj.controllers.mpc_qp` (outputs and moves, soft cart limits, input limits over J moves, the tails)
+with ξ in place of x̃: `pdip_mj.controllers.mpc_qp.build_qp` in s = [ξ; u(k−1); 1], and P_N the Riccati-recursion
 weight of (Φ, Γ, C_ξᵀ Q C_ξ, R).
 
 **The velocity form is a disturbance model** (Pannocchia, Gabiccini & Artoni 2015).  Take B_d = I, C_d = 0
@@ -80,206 +81,45 @@ saturated LQR about the target, u = u_s − K (x̂ − x_s); `Diagnostics.fallba
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import dataclasses
 from typing import Any
 
 import numpy as np
-import scipy.linalg
-from numpy.typing import ArrayLike
 
-from pdip_mj.controllers import design, ofmpc
+from pdip_mj.controllers import design
 from pdip_mj.controllers.base import Controller, Diagnostics
 from pdip_mj.controllers.design import N_INPUTS, N_OUTPUTS, N_STATES
+from pdip_mj.controllers.mpc_qp import MAX_PARAMETER, build_qp, choose_tail, input_rows, output_maps, soft_qp
+from pdip_mj.controllers.observers.disturbance_models import DISTURBANCE_MODEL_OBSERVERS
+from pdip_mj.controllers.options import option
 from pdip_mj.controllers.qp import SOLVERS, ParametricQP
-from pdip_mj.errors import InputError, real
-from pdip_mj.params import CART_OUTPUTS, Params
+from pdip_mj.controllers.velocity_form import SolvedMPCOptions
+from pdip_mj.errors import InputError
+from pdip_mj.params import CART_OUTPUTS
 
-__all__ = ["OBSERVERS", "R_TARGET", "AugmentedKalman", "DeadbeatDisturbance", "DisturbanceMPC", "build_target_qp",
-           "make_observer", "rank_condition", "target_map"]
+__all__ = ["R_TARGET", "DisturbanceMPC", "DisturbanceMPCOptions", "build_target_qp", "target_map"]
 
 #: The target cost's default R on u − u_s: its full-state loop on the linear model then has the velocity form's
 #: spectral radius (0.930 against 0.929; the paper's R = 0.05 I, meant for the moves, gives 0.981 and 1.021
 #: on 1.2x masses).
 R_TARGET = 1e-3 * np.eye(N_INPUTS)
-#: Observation: the task's ``position``, ``velocity`` and ``measured`` arrays.
-Observation = Mapping[str, Any]
 
 
-def rank_condition(plant: design.Plant, Bd: np.ndarray, Cd: np.ndarray, C: np.ndarray | None = None) -> int:
-    """rank [[I − A, −B_d], [C, C_d]] (Pannocchia & Rawlings 2003); offset-free needs n + n_d.  ``C``: the
-    measured map (default the plant's outputs)."""
-    C = plant.C if C is None else C
-    return int(np.linalg.matrix_rank(np.block([[np.eye(len(plant.A)) - plant.A, -Bd], [C, Cd]])))
+@dataclasses.dataclass(frozen=True)
+class DisturbanceMPCOptions(SolvedMPCOptions):
+    """The disturbance form's options: the OfMPC's (`SolvedMPCOptions`), with its own observers (``"full"``:
+    `DeadbeatDisturbance`, the default; ``"disturbance"``: `AugmentedKalman`) and its own cost, whose R default
+    is the cost's: `R_TARGET` on u − u_s (``"target"``), the paper's 0.05 I on Δu (``"moves"``)."""
 
+    OBSERVER_REGISTRY = DISTURBANCE_MODEL_OBSERVERS
 
-class DeadbeatDisturbance:
-    """Observer ``"full"``: the true state, and the disturbance estimated deadbeat from the model's one-step
-    residual r(k) = x(k) − A x(k−1) − B u(k−1); see the module.
+    form: str = option("disturbance", "'disturbance': the disturbance-model form (this one)")
 
-    Option ``model``: ``"input"`` (default), a constant force on each cart, B_d = B, d̂ = B⁺ r (least squares,
-    n_d = 2); or ``"state"``, a disturbance on every state, B_d = I₈, d̂ = r (n_d = 8): the velocity form's.
-    Both have C_d = 0 and pass the rank condition with the state measured.  ``Bd``, ``Cd``: the model;
-    ``d_hat``: d̂(k); ``disturbance``: the cart forces that explain r best, B⁺ r, N.
-    """
-
-    name = "full"
-    label = "full state, deadbeat disturbance"
-    #: The disturbance models by ``model`` name.
-    MODELS = ("input", "state")
-
-    def __init__(self, plant: design.Plant, model: str = "input") -> None:
-        if model not in self.MODELS:
-            raise InputError(f"observer option model must be one of {', '.join(map(repr, self.MODELS))}, "
-                             f"got {model!r}")
-        self.options: dict[str, Any] | None = {"model": model}
-        self.A, self.B = plant.A, plant.B
-        self._forces = np.linalg.pinv(plant.B)
-        self.Bd = plant.B if model == "input" else np.eye(N_STATES)
-        self._estimate = self._forces if model == "input" else np.eye(N_STATES)  # d̂ = this @ r
-        self.Cd = np.zeros((N_OUTPUTS, self.Bd.shape[1]))
-        self.reset()
-
-    def reset(self) -> None:
-        self._x: np.ndarray | None = None
-        self._r = np.zeros(N_STATES)
-
-    @property
-    def d_hat(self) -> np.ndarray:
-        return self._estimate @ self._r
-
-    @property
-    def disturbance(self) -> np.ndarray:
-        return self._forces @ self._r
-
-    def make_step(self, observation: Observation, u_prev: np.ndarray) -> np.ndarray:
-        x = np.concatenate([observation["position"], observation["velocity"]])
-        if self._x is not None:
-            self._r = x - self.A @ self._x - self.B @ u_prev
-        elif self.options is not None and self.options["model"] == "state":
-            # the velocity form's first step: the plant taken at rest, x(−1) = x(0) (its equivalence needs it)
-            self._r = x - self.A @ x - self.B @ u_prev
-        else:  # no residual before a second state: no push is invented from the start's own motion
-            self._r = np.zeros(N_STATES)
-        self._x = x
-        return x.copy()
-
-    def outputs(self, observation: Observation) -> np.ndarray:
-        return np.asarray(observation["position"], dtype=float)
-
-
-class AugmentedKalman:
-    r"""Observer ``"disturbance"``: the steady-state Kalman filter (filter form) of the model with a constant
-    force on each cart and a constant offset of each angle sensor; see the module.
-
-    On z = [x; d], d = [F₁, F₂, b_θ1, b_θ2]: z(k+1) = [[A, B_d], [0, I]] z + [B; 0] u + w, y = [C, C_d] z + v,
-    with cov(w) = diag(Q_n, Q_d I₂, Q_b I₂) and cov(v) = R_n:
-
-    .. math::  \hat z(k|k-1) = Φ_z \hat z(k-1|k-1) + Γ_z u(k-1), \qquad
-               \hat z(k|k) = \hat z(k|k-1) + L (y(k) - C_z \hat z(k|k-1)).
-
-    Options: ``Qn`` (8×8), ``Rn`` (4×4), a number c standing for c·I; ``Qd``, the variance of each cart
-    force's random-walk step (how fast a push is followed); ``Qb``, that of each angle offset.  The defaults
-    are the best of the settings `bench/bench_forms.py` tries on the MuJoCo plant (the only ones without a fall
-    at 25 and 35 dB on 0.8–1.2× masses; R_n = 1e-3 measures the same within 0.01 mm).  The first estimate
-    is ẑ(0|−1) = [y(0); 0; 0].
-    ``d_hat``: d̂(k); ``disturbance``: the cart forces [F̂₁, F̂₂], N; ``outputs``: the filtered C_z ẑ(k|k).
-    """
-
-    name = "disturbance"
-    label = "augmented Kalman"
-    #: Default process covariance of the state, × I₈.
-    DEFAULT_QN = 1.0
-    #: Default measurement covariance, × I₄.
-    DEFAULT_RN = 0.01
-    #: Default variance of a cart force's random-walk step, N² relative to Q_n (`DisturbanceKalman`'s 3e4
-    #: makes the target cost fall on noise alone at 25 dB: `bench/bench_forms.py`).
-    DEFAULT_QD = 1e3
-    #: Default variance of an angle offset's random-walk step, rad² relative to Q_n.
-    DEFAULT_QB = 1e-6
-
-    def __init__(self, plant: design.Plant, Qn: ArrayLike | None = DEFAULT_QN, Rn: ArrayLike | None = DEFAULT_RN,
-                 Qd: float | None = DEFAULT_QD, Qb: float | None = DEFAULT_QB) -> None:
-        n, m = plant.B.shape
-        Qn = _covariance("Qn", self.DEFAULT_QN if Qn is None else Qn, n)
-        Rn = _covariance("Rn", self.DEFAULT_RN if Rn is None else Rn, N_OUTPUTS)
-        qd = real("Qd", self.DEFAULT_QD if Qd is None else Qd, low=0.0, strict_low=True)
-        qb = real("Qb", self.DEFAULT_QB if Qb is None else Qb, low=0.0, strict_low=True)
-        angles = [i for i in range(N_OUTPUTS) if i not in CART_OUTPUTS]
-        self.Bd = np.hstack([plant.B, np.zeros((n, len(angles)))])
-        self.Cd = np.hstack([np.zeros((N_OUTPUTS, m)), np.eye(N_OUTPUTS)[:, angles]])
-        nd = self.Bd.shape[1]
-        rank = rank_condition(plant, self.Bd, self.Cd)
-        assert rank == n + nd, f"the disturbance model fails the rank condition: rank {rank} < {n + nd}"
-        self.A = np.block([[plant.A, self.Bd], [np.zeros((nd, n)), np.eye(nd)]])
-        self.B = np.vstack([plant.B, np.zeros((nd, m))])
-        self.C = np.hstack([plant.C, self.Cd])
-        self.options: dict[str, Any] | None = {"Qn": Qn.tolist(), "Rn": Rn.tolist(), "Qd": qd, "Qb": qb}
-        covariance = scipy.linalg.block_diag(Qn, qd * np.eye(m), qb * np.eye(len(angles)))
-        self.L, _, _ = design.kalman_gains(design.Plant(self.A, self.B, self.C, plant.Ts, plant.params),
-                                           covariance, Rn)
-        self.reset()
-
-    def reset(self) -> None:
-        self._z: np.ndarray | None = None
-
-    @property
-    def d_hat(self) -> np.ndarray:
-        """d̂(k) = [F̂₁, F̂₂, b̂_θ1, b̂_θ2] (zero before the first step)."""
-        return np.zeros(self.Bd.shape[1]) if self._z is None else self._z[N_STATES:].copy()
-
-    @property
-    def disturbance(self) -> np.ndarray | None:
-        return None if self._z is None else self._z[N_STATES:N_STATES + N_INPUTS].copy()
-
-    def make_step(self, observation: Observation, u_prev: np.ndarray) -> np.ndarray:
-        y = np.asarray(observation["measured"], dtype=float)
-        if self._z is None:
-            prior = np.concatenate([y, np.zeros(len(self.A) - N_OUTPUTS)])
-        else:
-            prior = self.A @ self._z + self.B @ u_prev
-        self._z = prior + self.L @ (y - self.C @ prior)
-        return self._z[:N_STATES].copy()
-
-    def outputs(self, observation: Observation) -> np.ndarray:
-        assert self._z is not None, "outputs() follows make_step()"
-        return self.C @ self._z
-
-
-def _covariance(name: str, value: ArrayLike, n: int) -> np.ndarray:
-    """An n×n symmetric positive definite covariance (a number c means c·I), else an `InputError`."""
-    try:
-        matrix = np.array(value, dtype=float) * (np.eye(n) if np.ndim(value) == 0 else 1.0)
-    except (TypeError, ValueError):
-        raise InputError(f"observer option {name} must be a {n}x{n} matrix or a positive number") from None
-    if matrix.shape != (n, n) or not np.isfinite(matrix).all() or not np.allclose(matrix, matrix.T) \
-            or np.linalg.eigvalsh(matrix).min() <= 0:
-        raise InputError(f"observer option {name} must be a positive number or a symmetric positive definite "
-                         f"{n}x{n} matrix, got {value!r}")
-    return matrix
-
-
-#: The disturbance form's observers by name; the first is the default.
-OBSERVERS = {DeadbeatDisturbance.name: DeadbeatDisturbance, AugmentedKalman.name: AugmentedKalman}
-
-
-def make_observer(name: str | None, plant: design.Plant, options: Mapping[str, Any] | None = None
-                  ) -> DeadbeatDisturbance | AugmentedKalman:
-    """The disturbance observer ``name`` (None: ``"full"``) on ``plant`` with ``options``.
-
-    Raises:
-      InputError: another name (the message lists these two), or an option it does not take.
-    """
-    key = DeadbeatDisturbance.name if name is None else name
-    if key not in OBSERVERS:
-        raise InputError(f"form='disturbance' estimates disturbances: observer must be one of "
-                         f"{', '.join(map(repr, OBSERVERS))} (default 'full'), got {name!r}")
-    options = dict(options or {})
-    allowed = {"disturbance": ("Qn", "Rn", "Qd", "Qb"), "full": ("model",)}[key]
-    unknown = set(options) - set(allowed)
-    if unknown:
-        raise InputError(f"observer {key!r} of form='disturbance' takes no option(s) {sorted(unknown)}; "
-                         f"its options: {', '.join(allowed) or 'none'}")
-    return OBSERVERS[key](plant, **options)
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.form != "disturbance":
+            raise InputError("DisturbanceMPC is the disturbance form (form='disturbance'); the velocity form is "
+                             "controllers.make('ofmpc')")
 
 
 def target_map(plant: design.Plant, Bd: np.ndarray, Cd: np.ndarray) -> np.ndarray:
@@ -294,7 +134,7 @@ def build_target_qp(pred: design.Prediction, J: int, *, u_max: float, x_max: flo
                     slack_weight: float) -> tuple[ParametricQP, dict[str, slice]]:
     """The target-cost QP of the module docstring on the deviation predictions ``pred`` (of (A, B, C)), in
     v = [c; ε] with s = [δx(k); u_s; y_s; 1], the input limits over J moves; its outputs are [u(k); y(k+1..k+N)]
-    (as `controllers.ofmpc.build_qp`, whose ``rows`` it has)."""
+    (as `pdip_mj.controllers.mpc_qp.build_qp`, whose ``rows`` it has)."""
     m, N, p = N_INPUTS, pred.N, N_OUTPUTS
     tiles_u = np.kron(np.ones((J, 1)), np.eye(m))
     tiles_y = np.kron(np.ones((N, 1)), np.eye(p))
@@ -306,9 +146,9 @@ def build_target_qp(pred: design.Prediction, J: int, *, u_max: float, x_max: flo
         return np.hstack([dx, np.zeros((rows, m)) if u_s is None else u_s,
                           np.zeros((rows, p)) if y_s is None else y_s, np.zeros((rows, 1))])
 
-    Ox, Oc = ofmpc.output_maps(pred)  # [δu(k); y(k+1..k+N) − y_s]
+    Ox, Oc = output_maps(pred)  # [δu(k); y(k+1..k+N) − y_s]
     outputs = of_s(Ox, np.vstack([np.eye(m), np.zeros((N * p, m))]), np.vstack([np.zeros((m, p)), tiles_y]))
-    return ofmpc.soft_qp(pred.H, of_s(pred.F.T), (of_s(pred.U_x[:m * J], tiles_u), pred.U_c[:m * J]),
+    return soft_qp(pred.H, of_s(pred.F.T), (of_s(pred.U_x[:m * J], tiles_u), pred.U_c[:m * J]),
                    (of_s(pred.Y_x[cart], y_s=tiles_y[cart]), pred.Y_c[cart]), (outputs, Oc), u_max=u_max,
                    x_max=x_max, soft_penalty=soft_penalty, slack_weight=slack_weight)
 
@@ -316,14 +156,7 @@ def build_target_qp(pred: design.Prediction, J: int, *, u_max: float, x_max: flo
 class DisturbanceMPC(Controller):
     """Disturbance-model offset-free MPC (integrating disturbances, a steady-state target); see the module.
 
-    The options are the `controllers.ofmpc.OfMPC`'s (N, Nu, Q, R, terminal, tail, soft_penalty, slack_weight,
-    input_horizon, solver, solver_settings), with:
-
-      observer: ``"full"`` (default: `DeadbeatDisturbance`) or ``"disturbance"`` (`AugmentedKalman`);
-        observer_options: the former's ``model``, the latter's ``Qn``, ``Rn``, ``Qd``, ``Qb``.
-      R: None for the cost's default: `R_TARGET` on u − u_s (``"target"``), the paper's 0.05 I on Δu
-        (``"moves"``).
-      cost: ``"target"`` (default, on x − x_s and u − u_s) or ``"moves"`` (the velocity form's, on y and Δu).
+    Options: `DisturbanceMPCOptions`, the OfMPC's with the form's observers and cost.
 
     Design (fixed after construction): the ``estimator`` (the observer, with its ``d_hat``) and its disturbance
     model ``Bd``, ``Cd``; the target map ``S`` ([x_s; u_s] = S d̂); the predictions ``pred`` of the ``tail`` law
@@ -334,26 +167,22 @@ class DisturbanceMPC(Controller):
     name = "ofmpc"
     title = "OfMPC (disturbance model)"
 
-    def __init__(self, *, params: Params | None = None, Ts: float | None = None, N: int = 10, Nu: int = 3,
-                 Q: ArrayLike | None = None, R: ArrayLike | None = None, terminal: str = "riccati",
-                 tail: str | None = None, soft_penalty: float = 1e4, slack_weight: float = 1.0,
-                 input_horizon: int | None = None, solver: str = "exact",
-                 solver_settings: Mapping[str, Any] | None = None, observer: str | None = None,
-                 observer_options: Mapping[str, Any] | None = None, cost: str | None = None) -> None:
-        self.cost = "target" if cost is None else cost
-        if self.cost not in ofmpc.COSTS:
-            raise InputError(f"cost must be one of {', '.join(map(repr, ofmpc.COSTS))} or None, got {cost!r}")
-        if R is None and self.cost == "target":
-            R = R_TARGET
-        options = ofmpc.MPCOptions(N=N, Nu=Nu, Q=Q, R=R, terminal=terminal, tail=tail, soft_penalty=soft_penalty,
-                                   slack_weight=slack_weight, input_horizon=input_horizon)
-        if solver not in SOLVERS:
-            raise InputError(f"solver must be one of {sorted(SOLVERS)}, got {solver!r}")
-        super().__init__(params, Ts)
-        self.estimator = make_observer(observer, self.plant, observer_options)  # x̂ and d̂; the base calls it
-        self.observer = self.estimator
+    Options = DisturbanceMPCOptions
+    options: DisturbanceMPCOptions
+
+    def _make_observer(self) -> Any:
+        """Its own observers, of the state and the disturbance (`DISTURBANCE_MODEL_OBSERVERS`)."""
+        return DISTURBANCE_MODEL_OBSERVERS.make(self.options.observer, self.plant, self.options.observer_options)
+
+    def _design(self) -> None:
+        super()._design()
+        options = self.options
+        self.cost = "target" if options.cost is None else options.cost
+        R = R_TARGET if options.R is None and self.cost == "target" else options.R
+        self.estimator = self.observer  # x̂ and d̂; the base calls it
         self.N, self.Nu, self.terminal = options.N, options.Nu, options.terminal
-        self.Q, self.R, self.input_horizon = options.Q, options.R, options.input_horizon
+        self.Q, self.R = design.weights(options.Q, R)
+        self.input_horizon = options.input_horizon
         self.soft_penalty, self.slack_weight = options.soft_penalty, options.slack_weight
         A, B, C = self.plant.A, self.plant.B, self.plant.C
         self.Bd, self.Cd = self.estimator.Bd, self.estimator.Cd
@@ -364,7 +193,7 @@ class DisturbanceMPC(Controller):
         if self.cost == "target":
             self.P_N = P_lqr if self.terminal == "riccati" else C.T @ self.Q @ C
             self.tail, self.pred, self.condition_number = self._choose_tail(options.tail, A, B, C, self.lqr_K)
-            J = ofmpc.input_rows(self.N, self.Nu, self.tail, self.input_horizon)
+            J = input_rows(self.N, self.Nu, self.tail, self.input_horizon)
             self.qp, self.rows = build_target_qp(self.pred, J, **limits)
         else:
             nd, m = self.Bd.shape[1], N_INPUTS
@@ -377,20 +206,20 @@ class DisturbanceMPC(Controller):
             self.P_N = P_riccati if self.terminal == "riccati" else Q_xi
             self.tail, self.pred, self.condition_number = self._choose_tail(options.tail, self.Phi, self.Gamma,
                                                                             self.C_xi, K_riccati)
-            self.qp, self.rows = ofmpc.build_qp(self.pred, self.tail, input_horizon=self.input_horizon, **limits)
+            self.qp, self.rows = build_qp(self.pred, self.tail, input_horizon=self.input_horizon, **limits)
         self._s = np.zeros(self.qp.Gq.shape[1])
         self._s[-1] = 1.0
-        self.backend = SOLVERS[solver](self.qp, solver_settings)
+        self.backend = SOLVERS[options.solver](self.qp, options.solver_settings)
         self.reset()
 
     def _choose_tail(self, tail: str | None, A: np.ndarray, B: np.ndarray, C: np.ndarray, K_tail: np.ndarray
                      ) -> tuple[str, design.Prediction, float]:
-        """`controllers.ofmpc.choose_tail` on the predictions of (A, B, C) with this controller's weights."""
+        """`pdip_mj.controllers.mpc_qp.choose_tail` on the predictions of (A, B, C) with this controller's weights."""
         def predict(K: np.ndarray | None) -> design.Prediction:
             return design.prediction(A, B, C, self.Q, self.R, self.P_N, self.N, self.Nu, K)
 
-        return ofmpc.choose_tail(tail, predict, K_tail, self.N * self.Ts, self.title, f"N={self.N}, Nu={self.Nu}",
-                                 stacklevel=7)
+        return choose_tail(tail, predict, K_tail, self.N * self.Ts, self.title, f"N={self.N}, Nu={self.Nu}",
+                           stacklevel=5)  # to the code that made the controller
 
     def reset(self) -> None:
         super().reset()
@@ -423,8 +252,8 @@ class DisturbanceMPC(Controller):
         x_s, u_s = self.target(d_hat)
         s = self._parameter(x_hat, x_s, u_s, d_hat)
         s_scale = max(map(abs, s.tolist()))
-        if s_scale > ofmpc.MAX_PARAMETER:
-            diag = Diagnostics(0.0, 0, f"state beyond the QP's range (|s| > {ofmpc.MAX_PARAMETER:.0e})")
+        if s_scale > MAX_PARAMETER:
+            diag = Diagnostics(0.0, 0, f"state beyond the QP's range (|s| > {MAX_PARAMETER:.0e})")
             return self._fall_back(diag, s, x_hat, x_s, u_s)
         solution = self.backend.solve(s, s_scale)
         diag = Diagnostics(0.0, solution.iterations, solution.status)

@@ -1,12 +1,13 @@
-r"""A prototype of the package NMPC iterated: after its one QP, further linearisations per step along the
-predicted trajectory, each warm-started from the last, towards the converged NMPC's optimum
-(`reference_nmpc`).
+r"""``"nmpc-iterated"`` (the ``bench`` extra), a prototype of the package NMPC iterated: after its one QP, further
+linearisations per step along the predicted trajectory, each warm-started from the last, towards the converged
+NMPC's optimum (`pdip_mj.controllers.reference.converged`).
 
 The package NMPC (`pdip_mj.controllers.nmpc`) linearises once per step, at (x̂(k), u(k−1)), and uses that one
 model over the whole horizon.  `IteratedNMPC` runs that step unchanged (its QP, its fallbacks), takes the
 free moves c = [Δu_0; …; Δu_{N_u−1}] of its plan (the velocity-form prediction of the linearised model under
 the LQR tail) and then runs up to ``iterations − 1`` Gauss–Newton SQP iterations on the problem of
-`reference_nmpc.OCP` (single shooting in c, the tail law Δu_i = −K x̃_i, i ≥ N_u, inside the prediction):
+`pdip_mj.controllers.reference.problem.OCP` (single shooting in c, the tail law Δu_i = −K x̃_i, i ≥ N_u, inside
+the prediction):
 
 1. roll the nonlinear model out from x̂(k) under c and the tail (`lagrangian.ScalarModel.step`, the same RK4
    F), and linearise it at every predicted (x_i, u_i): (A_i, B_i) the zero-order hold of the analytic
@@ -34,20 +35,38 @@ measurement of what iterating buys, not an implementation.
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from typing import Any
 
 import daqp
 import numpy as np
 import scipy.linalg
-from reference_nmpc import OCP, RK4_SUBSTEPS
 
 from pdip_mj.controllers.base import Diagnostics
 from pdip_mj.controllers.design import N_INPUTS, S_X_TILDE
-from pdip_mj.controllers.nmpc import NMPC
+from pdip_mj.controllers.nmpc import NMPC, NMPCOptions
+from pdip_mj.controllers.options import option
+from pdip_mj.controllers.reference import bench_extra
+from pdip_mj.errors import integer, real
 from pdip_mj.params import CART_OUTPUTS
 
-__all__ = ["LINE_SEARCH", "IteratedNMPC"]
+__all__ = ["LINE_SEARCH", "IteratedNMPC", "IteratedNMPCOptions"]
+
+
+@dataclasses.dataclass(frozen=True)
+class IteratedNMPCOptions(NMPCOptions):
+    """The iterated NMPC's options: the package NMPC's and the iterations'."""
+
+    iterations: int = option(3, "the linearisations (QPs) per step at most, the package's first")
+    tol: float = option(1e-6, "the move change that ends them, N")
+    substeps: int = option(4, "RK4 steps per Ts of the nonlinear model")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self._put("iterations", integer("iterations", self.iterations, low=1))
+        self._put("tol", real("tol", self.tol, low=0.0))
+        self._put("substeps", integer("substeps", self.substeps, low=1))
+
 
 #: The step lengths the line search tries, in order.
 LINE_SEARCH = (1.0, 0.5, 0.25, 0.125, 0.0625)
@@ -57,19 +76,22 @@ class IteratedNMPC(NMPC):
     """The package NMPC's step, then up to ``iterations − 1`` further linearisations along the predicted
     trajectory (Gauss–Newton SQP, each warm-started from the last); see the module docstring.
 
-    Args: as `pdip_mj.controllers.nmpc.NMPC`; ``iterations``: the linearisations (QPs) per step at most,
-    the package's first; ``tol``: the move change that ends them, N; ``substeps``: RK4 steps per T_s of the
-    nonlinear model.
+    Options: `IteratedNMPCOptions`, the NMPC's with the linearisations per step at most, the move change that
+    ends them and the RK4 steps of the nonlinear model.
     """
 
     name = "nmpc-iterated"
     title = "NMPC, iterated"
 
-    def __init__(self, *, iterations: int = 3, tol: float = 1e-6, substeps: int = RK4_SUBSTEPS,
-                 **options: Any) -> None:
-        super().__init__(**options)
-        self.ocp = OCP(self, substeps, compile=False)
-        self.iterations, self.tol, self.substeps = iterations, tol, substeps
+    Options = IteratedNMPCOptions
+    options: IteratedNMPCOptions
+
+    def _design(self) -> None:
+        problem = bench_extra()
+        super()._design()
+        o = self.options
+        self.ocp = problem.OCP(self, o.substeps, compile=False)
+        self.iterations, self.tol, self.substeps = o.iterations, o.tol, o.substeps
         self._E = np.zeros((10, 10))
         self._E[:4, 4:8] = self.Ts * np.eye(4)
 
