@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from pdip_mj.errors import InputError
+from pdip_mj.params import Params
 
 __all__ = ["FrozenDict", "freeze", "plain"]
 
@@ -51,8 +52,6 @@ class FrozenDict(Mapping[str, Any]):
 
 def freeze(name: str, value: Any) -> Any:
     """``value`` as immutable data (module docstring), else an `InputError` naming option ``name``."""
-    from pdip_mj.params import Params  # params imports errors, not this module: no circle, but keep it local
-
     if value is None or isinstance(value, (bool, str, Params)):
         return value
     if isinstance(value, (int, float, np.integer, np.floating, np.bool_)):

@@ -176,7 +176,7 @@ class Balance(base.Task):
 #: Tasks are tagged by what they are ("paper": the paper's balance; "swing_up"), not "benchmarking": dm_control's
 #: benchmarking tasks take actions in [-1, 1], and these take the cart forces in N (the Gymnasium
 #: environments, `pdip_mj.gym`, take [-1, 1]).
-@registered(Balance, "paper")
+@registered(Balance, "paper", default=True)
 def balance(time_limit: float = DEFAULT_DURATION, params: Params | None = None,
             initial_state: ArrayLike | None = None, random: int | np.random.RandomState | None = None,
             noise_snr_db: float | None = None, noise_std: float | None = None,

@@ -60,10 +60,19 @@ def environment(task: base.Task, time_limit: float, environment_kwargs: dict | N
     return env
 
 
-def registered(task_class: type[Balance], *tags: str) -> Callable[[Callable[..., control.Environment]],
-                                                                 Callable[..., control.Environment]]:
+#: The rules of a factory added with ``SUITE.add`` alone, without `registered`: the balance task's (its module
+#: registers it with ``default=True``).
+_default_task_class: list[type[Balance]] = []
+
+
+def registered(task_class: type[Balance], *tags: str, default: bool = False
+               ) -> Callable[[Callable[..., control.Environment]], Callable[..., control.Environment]]:
     """``@registered(TaskClass, "tag")`` adds the decorated factory to `SUITE` under its name, recording the
-    `Balance` (sub)class whose rules (`Balance.fall_rule`, `Balance.goal_error`) its runs follow."""
+    `Balance` (sub)class whose rules (`Balance.fall_rule`, `Balance.goal_error`) its runs follow; ``default``:
+    those rules are also the rules of a factory added with ``SUITE.add`` alone."""
+    if default:
+        _default_task_class[:] = [task_class]
+
     def decorate(factory: Callable[..., control.Environment]) -> Callable[..., control.Environment]:
         factory.task_class = task_class  # type: ignore[attr-defined]
         return SUITE.add(*tags)(factory)
@@ -74,12 +83,8 @@ def task_class(task_name: str) -> type[Balance]:
     """The task class of a registered task (`Balance` for a factory registered without one)."""
     if task_name not in SUITE:
         raise InputError(f"unknown task {task_name!r}; tasks: {', '.join(SUITE)}")
-    found = getattr(SUITE[task_name], "task_class", None)
-    if found is None:  # a factory added with SUITE.add alone: the balance task's rules
-        from pdip_mj.tasks.balance import Balance
-
-        return Balance
-    return found
+    found: type[Balance] | None = getattr(SUITE[task_name], "task_class", None)
+    return _default_task_class[0] if found is None else found
 
 
 def load(task_name: str = "balance", task_kwargs: dict | None = None,
