@@ -70,7 +70,7 @@ observer, A⁻¹(x(k) − B u(k−1) − d̂(k)) is exactly the measured x(k−1
 is the velocity form's x̃(k) (at the first step both take x(−1) = x(0), u(−1) = 0).  The two controllers
 solve one QP each step and apply the same u(k).  So the velocity form is the disturbance-model MPC whose
 disturbance model puts a disturbance on every state (n_d = 8 > n_y = 4), whose observer is deadbeat (the
-last residual of the model, unfiltered) and whose cost is on the moves Δu.  `tests/test_offset_free_forms.py`
+last residual of the model, unfiltered) and whose cost is on the moves Δu.  `tests/controllers/test_disturbance_form.py`
 finds the closed loops on the MuJoCo plant, the input limits active, equal to round-off.  (With an estimator
 of noisy outputs, x̃ = [x̂(k) − x̂(k−1); y(k−1)] adds the raw y(k−1): B_d = [I, 0], C_d = [0, I], n_d = 12, with
 d̂ = [x̂(k) − A x̂(k−1) − B u(k−1); y(k−1) − C x̂(k−1)] by the same algebra.)

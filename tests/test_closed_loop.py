@@ -1,137 +1,175 @@
-"""Acceptance on the MuJoCo plant: the paper's experiments, offset-freeness, LQR side by side, robustness."""
+"""Runner, noise, disturbances, outputs and the simulate CLI."""
+
+import csv
+import json
 
 import numpy as np
 import pytest
+from dm_control.utils import rewards
 
 import pdip_mj
-from pdip_mj import Disturbance, Params, controllers, paper, scenarios
+from pdip_mj import Disturbance, Params, controllers, paper
+from pdip_mj.cli import main
+from tests.stepping import step_by_hand
 
 
-def _within_from(tr, band, before):
-    """Every output within ±band from some time before ``before`` onward."""
-    t = tr.settling_time(np.array([band[0], band[1], band[0], band[1]]))
-    return t is not None and t < before, t
+def test_noise_definition_and_seed():
+    """σ = rms(y(0)) / 10^(SNR/20), one σ for the four channels, reproducible from the seed."""
+    env = pdip_mj.load(task_kwargs={"initial_state": paper.X_BARBAR, "noise_snr_db": 35, "random": 5})
+    env.reset()
+    sigma = np.sqrt(np.mean(paper.X_BARBAR[:4] ** 2)) / 10 ** (35 / 20)
+    assert env.task.noise_std == pytest.approx(sigma, rel=1e-12)
+    assert sigma == pytest.approx(1.68e-3, abs=1e-5)
+    errors = []
+    for _ in range(400):
+        ts = env.step(np.zeros(2))
+        errors.append(ts.observation["measured"] - ts.observation["position"])
+    assert np.std(errors) == pytest.approx(sigma, rel=0.06)
+    a = pdip_mj.simulate(controllers.make("lqr", observer="kalman"), paper.X_BARBAR, 1.0, noise_snr_db=35, seed=1)
+    b = pdip_mj.simulate(controllers.make("lqr", observer="kalman"), paper.X_BARBAR, 1.0, noise_snr_db=35, seed=1)
+    c = pdip_mj.simulate(controllers.make("lqr", observer="kalman"), paper.X_BARBAR, 1.0, noise_snr_db=35, seed=2)
+    np.testing.assert_array_equal(a.measured, b.measured)
+    assert not np.array_equal(a.measured, c.measured)
 
 
-def _limits(tr):
-    """The plant stayed finite and both carts on the rails (the inputs are clipped by construction)."""
-    assert tr.summary()["finite"]
-    assert np.abs(tr.x[:, [0, 2]]).max() <= 1.0
+def test_noise_errors():
+    with pytest.raises(ValueError, match="give noise_std instead"):
+        pdip_mj.load(task_kwargs={"initial_state": np.zeros(8), "noise_snr_db": 35}).reset()
+    with pytest.raises(ValueError, match="not both"):
+        pdip_mj.load(task_kwargs={"noise_snr_db": 35, "noise_std": 0.01})
 
 
-@pytest.mark.parametrize("x0", [paper.X_BAR, paper.X_BARBAR], ids=["xbar", "xbarbar"])
-def test_full_state_ofmpc_reproduces_figs_2_to_5(x0):
-    tr = pdip_mj.simulate(controllers.make("ofmpc"), x0)
-    ok, t = _within_from(tr, (0.01, 0.01), 5.0)
-    assert ok, f"settling time {t}"
-    _limits(tr)
-    assert tr.summary()["fallback_count"] == 0
-    if x0 is paper.X_BARBAR:
-        assert np.abs(tr.u).max() == pytest.approx(5.0, abs=1e-9)  # the input reaches its limit
+def test_disturbance_profiles():
+    gust = Disturbance((1, 0, 0, 0), "gust", start=1.0, duration=2.0)
+    assert gust(0.5)[0] == 0 and gust(2.0)[0] == pytest.approx(1.0) and gust(3.5)[0] == 0
+    step = Disturbance((0, 0, -2, 0), "step", start=1.0)
+    assert step(0.99)[2] == 0 and step(1.0)[2] == -2
+    for bad in (dict(magnitude=(1, 2)), dict(magnitude=(1, 0, 0, 0), kind="wind"),
+                dict(magnitude=(1, 0, 0, 0), duration=0)):
+        with pytest.raises(ValueError, match="disturbance"):
+            Disturbance(**bad)
 
 
-@pytest.mark.parametrize("x0", [paper.X_BAR, paper.X_BARBAR], ids=["xbar", "xbarbar"])
-def test_observer_ofmpc_at_35_db_reproduces_figs_6_to_9(x0):
-    tr = pdip_mj.simulate(controllers.make("ofmpc", observer="kalman"), x0, noise_snr_db=35, seed=3)
-    ok, t = _within_from(tr, (0.02, 0.02), 5.0)
-    assert ok, f"settling time {t}"
-    _limits(tr)
-    assert np.abs(tr.measured - tr.y).max() > 0  # it really read noisy measurements
+def test_step_disturbance_acts_on_the_physics_at_its_time():
+    """A step force on cart 1 changes nothing before its start time and pushes cart 1 towards +x after."""
+    x0 = np.zeros(8)
+    free = pdip_mj.simulate(lambda ts: np.zeros(2), x0, 2.0)
+    pushed = pdip_mj.simulate(lambda ts: np.zeros(2), x0, 2.0, disturbance=Disturbance((1, 0, 0, 0), "step", 1.0))
+    before = pushed.t <= 1.0
+    np.testing.assert_array_equal(pushed.x[before], free.x[before])
+    # A 1 N force on the cart alone accelerates it by ~1/(M + m) at first.
+    assert pushed.x[-1, 0] > 0.2 and abs(pushed.x[-1, 2]) < pushed.x[-1, 0]
 
 
-def test_constant_push_ofmpc_is_offset_free_lqr_is_not():
-    mpc, lqr = pdip_mj.simulate(scenarios.get("push")), pdip_mj.simulate(scenarios.get("push-lqr"))
-    assert (mpc.controller, lqr.controller) == ("ofmpc", "lqr")
-    assert np.abs(mpc.y[-20:]).max() <= 1e-3  # all four outputs at steady state
-    assert mpc.summary()["max_abs_steady_state_offset"] <= 1e-3
-    # Side by side: LQR under the same force cannot hold zero; it drifts to the rail end or keeps an offset.
-    assert lqr.summary()["max_abs_steady_state_offset"] > 1e-2
+def test_trajectory_files(tmp_path):
+    tr = pdip_mj.simulate(controllers.make("ofmpc"), paper.X_BAR, 1.0)
+    paths = tr.save(tmp_path)
+    rows = list(csv.DictReader(paths["trajectory"].open()))
+    assert len(rows) == 21 and float(rows[-1]["t"]) == pytest.approx(1.0)
+    assert {"t", "x1", "theta2_dot", "x1_measured", "u1", "u2", "solve_time_s", "status"} <= set(rows[0])
+    assert rows[0]["status"] == "solved"
+    summary = json.loads(paths["summary"].read_text())
+    for key in ("settling_time_s", "max_abs_u_N", "max_abs_x_m", "input_violations", "cart_limit_violations",
+                "iae", "ise", "steady_state_offset", "solve_time_us", "fallback_count", "definitions"):
+        assert key in summary
+    # the files hold the run: the CSV's inputs and states to their 10 printed digits, the summary's maxima
+    np.testing.assert_allclose([[float(r["u1"]), float(r["u2"])] for r in rows[:-1]], tr.u, rtol=1e-9)
+    np.testing.assert_allclose([float(r["theta1"]) for r in rows], tr.x[:, 1], rtol=1e-9, atol=1e-15)
+    assert summary["max_abs_u_N"] == np.abs(tr.u).max() and summary["max_abs_x_m"] == np.abs(tr.x[:, [0, 2]]).max()
+    assert summary["iae"]["x1"] == pytest.approx(np.sum(np.abs(tr.x[:-1, 0])) * 0.05, rel=1e-12)
 
 
-def test_heavier_plant_ofmpc_stays_offset_free():
-    run = scenarios.get("mass+20")
-    assert run.params.M1 == pytest.approx(1.2 * Params().M1) and run.controller == "ofmpc" and not run.options
-    tr = pdip_mj.simulate(run)  # designed on the nominal model
-    assert tr.summary()["max_abs_steady_state_offset"] <= 1e-3
-    _limits(tr)
+def test_cli_simulate_scenario_with_plots(tmp_path, capsys):
+    assert main(["simulate", "--scenario", "fig2-3", "--compare", "lqr", "--plot", "--duration", "2",
+                 "--out", str(tmp_path), "--quiet"]) == 0
+    for name in ("trajectory.csv", "summary.json", "lqr_trajectory.csv", "lqr_summary.json", "outputs.png",
+                 "control.png"):
+        assert (tmp_path / name).stat().st_size > 0, name
+    out = capsys.readouterr().out
+    assert "OfMPC: settling" in out and "LQR: settling" in out
 
 
-def test_gust_and_dry_friction_runs_stay_within_limits():
-    for name in ("gust", "dry-friction"):
-        tr = pdip_mj.simulate(scenarios.get(name))
-        _limits(tr)
-        assert np.abs(tr.x[-1, [1, 3]]).max() < 0.05  # still balancing
+def test_cli_simulate_options(tmp_path):
+    assert main(["simulate", "--controller", "lqr", "--observer", "kalman", "--noise-snr", "35",
+                 "--initial-state", "0.04,-0.1,0.04,-0.15", "--duration", "1", "--out", str(tmp_path),
+                 "--quiet"]) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    run = summary["run"]
+    assert run["controller"] == "lqr" and run["observer"] == "kalman" and run["noise_snr_db"] == 35
+    assert run["initial_state"] == [0.04, -0.1, 0.04, -0.15, 0, 0, 0, 0] and run["duration"] == 1
 
 
-HOPELESS = [
-    [0.0, 1.2, 0.0, -1.2, 0, 0, 0, 0],  # pendulums far beyond recovery
-    [0.95, 0.3, 0.95, 0.3, 3.0, 0, 3.0, 0],  # carts racing into the rail ends
-    [-1.0, 0.5, 1.0, -0.5, -2.0, 4.0, 2.0, -4.0],
-]
-HARD_CASES = [dict(initial_state=x0) for x0 in HOPELESS] + [
-    dict(initial_state=paper.X_BARBAR, disturbance=Disturbance((5.0, 0.5, -5.0, 0.0), "step", 0.5)),
-    dict(initial_state=paper.X_BARBAR, noise_snr_db=5.0),
-    dict(initial_state=paper.X_BAR, params=Params(Fc1=1.0, Tc2=0.05)),
-]
+@pytest.mark.parametrize("argv, message", [
+    (["simulate", "--initial-state", "0.1,0.2"], "4 positions"),
+    (["simulate", "--initial-state", "3,0,0,0"], "outside the rails"),
+    (["simulate", "--scenario", "nope"], "unknown scenario 'nope'; scenarios: fig2-3"),
+    (["simulate", "--controller", "pid"], "unknown controller 'pid'"),
+    (["simulate", "--out", "/proc/forbidden/x"], "cannot write to output folder"),
+])
+def test_cli_bad_input_is_one_clear_line(argv, message, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(argv + ["--quiet"])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
 
 
-def _unsound_steps(controller, duration=3.0, **case) -> list:
-    """Steps where the law itself misbehaved: a non-finite action (caught by the guard as the ``zero``
-    fallback), or a solved MPC step whose own input u(k) = u(k−1) + Δu breaks the QP's limit ±u_max by more
-    than OSQP's primal tolerance eps_abs = 1e-5 (measured: 3e-8 where OSQP's answer is not refined).
-    """
-    env = pdip_mj.closed_loop.environment(pdip_mj.Run(duration=duration, **case))
-    ts, bad = env.reset(), []
-    while not ts.last():
-        u = controller(ts)
-        diag = controller.diagnostics
-        solved_mpc = diag.status == "solved" and diag.fallback is None
-        if diag.fallback == "zero" or (solved_mpc and np.abs(diag.raw_action).max() > 5.0 + 1e-5):
-            bad.append((env.physics.data.time, diag))
-        ts = env.step(u)
-    return bad
+def test_cli_scenarios_lists_paper_and_beyond(capsys):
+    assert main(["scenarios"]) == 0
+    out = capsys.readouterr().out
+    for name in ("fig2-3", "fig4-5-lqr", "fig6-7", "fig8-9-lqr", "push", "gust", "mass+20", "dry-friction-lqr"):
+        assert name in out
 
 
-@pytest.mark.parametrize("name", ["ofmpc", "lqr"])
-@pytest.mark.parametrize("observer", ["full", "kalman"])
-def test_robustness_the_law_stays_sound(name, observer):
-    """No start, disturbance or noise makes a controller raise, produce a non-finite action, or (MPC) solve to
-    an input outside its own limits, even where the pendulums are lost (most of these cases)."""
-    for case in HARD_CASES:
-        assert _unsound_steps(controllers.make(name, observer=observer), **case) == [], case
+@pytest.mark.parametrize("kind", ["constant", "step", "gust", None])
+def test_simulate_equals_stepping_the_dm_control_environment(kind):
+    """Whatever path simulate takes, its trajectory is what env.step gives, bit for bit (noise, observer, and
+    each kind of disturbance, whose force changes inside a control step for 'step' and 'gust')."""
+    dist = None if kind is None else Disturbance((0.7, 0.01, -0.4, 0.0), kind, start=0.33, duration=0.6)
+    kwargs = dict(initial_state=paper.X_BARBAR, duration=1.5, noise_snr_db=35, seed=4, disturbance=dist)
+    tr = pdip_mj.simulate(controllers.make("ofmpc", observer="disturbance"), **kwargs)
+    c = controllers.make("ofmpc", observer="disturbance")
+    inputs, states = step_by_hand(pdip_mj.closed_loop.environment(tr.run), c)
+    np.testing.assert_array_equal(tr.u, inputs)
+    np.testing.assert_array_equal(tr.x, states)
 
 
-def test_robustness_check_catches_a_broken_law(monkeypatch):
-    """The check above fails for a law that returns NaN or breaks its input limit."""
-    from pdip_mj.controllers.velocity_form import OfMPC
-
-    real_control = OfMPC._control
-    monkeypatch.setattr(OfMPC, "_control", lambda self, x, y: (np.full(2, np.nan), real_control(self, x, y)[1]))
-    assert _unsound_steps(controllers.make("ofmpc"), duration=0.5, initial_state=paper.X_BAR)
-    monkeypatch.setattr(OfMPC, "_control", lambda self, x, y: (lambda u, d: (u * 10, d))(*real_control(self, x, y)))
-    assert _unsound_steps(controllers.make("ofmpc"), duration=0.5, initial_state=paper.X_BARBAR)
-
-
-def test_figs_8_9_settle_to_2_cm_but_the_1_cm_band_is_noise_limited():
-    """ERRATA 14: from x̿ at 35 dB the Kalman OfMPC is inside 2 cm / 0.02 rad by 2.1 s on every seed 0-9
-    (measured 1.85-2.10 s), but the 1 cm / 0.01 rad band, held 1 s, late or never (2.15-6.75 s; never on 3)."""
-    run = scenarios.get("fig8-9")
-    at_2cm, at_1cm = [], []
-    for seed in range(10):
-        tr = pdip_mj.simulate(run.replace(seed=seed))
-        at_2cm.append(tr.settling_time(np.full(4, 0.02)))
-        at_1cm.append(tr.settling_time())
-    assert all(t is not None and t <= 2.5 for t in at_2cm), at_2cm
-    assert max(t if t is not None else np.inf for t in at_1cm) > 5.0, at_1cm
+def test_reward_is_dm_controls_tolerance_written_out():
+    env = pdip_mj.load(task_kwargs={"random": 3})
+    env.reset()
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        x = rng.uniform(-1, 1, 8) * [0.9, 1.5, 0.9, 1.5, 3, 5, 3, 5]
+        env.physics.set_state_vector(x)
+        env.physics.set_control(rng.uniform(-5, 5, 2))
+        ph = env.physics
+        expected = (((np.cos(ph.pole_angles()) + 1) / 2).prod()
+                    * (1 + rewards.tolerance(ph.cart_positions(), margin=1.0).prod()) / 2
+                    * (4 + rewards.tolerance(ph.control() / 5, margin=1, value_at_margin=0,
+                                             sigmoid="quadratic").prod()) / 5
+                    * (1 + rewards.tolerance(ph.generalized_velocity(), margin=5).min()) / 2)
+        assert env.task.get_reward(ph) == pytest.approx(expected, rel=1e-12, abs=1e-15)
 
 
-@pytest.mark.parametrize("name, holds_equal, falls_opposite", [("lqr", 0.2, 0.02), ("ofmpc", 0.2, 0.03)])
-def test_opposite_cart_offsets_are_the_weak_direction(name, holds_equal, falls_opposite):
-    """ERRATA 15: both paper starts have x1 ≈ x2.  Equal offsets of 20 cm settle; opposite ones of 2-3 cm fall."""
-    assert abs(paper.X_BAR[0] - paper.X_BAR[2]) <= 0.005 and paper.X_BARBAR[0] == paper.X_BARBAR[2]
-    a = holds_equal
-    equal = pdip_mj.simulate(controllers.make(name), [a, 0, a, 0, 0, 0, 0, 0], duration=10)
-    assert equal.settling_time() is not None and equal.settling_time() < 5
-    a = falls_opposite
-    opposite = pdip_mj.simulate(controllers.make(name), [a, 0, -a, 0, 0, 0, 0, 0], duration=10)
-    assert np.abs(opposite.x[:, [1, 3]]).max() > np.pi / 2  # a pendulum fell
+@pytest.mark.parametrize("name, options", [("ofmpc", {"observer": "disturbance", "N": 12}), ("lqr", {}),
+                                           ("ofmpc", {"solver": "osqp", "Q": np.diag([2.0, 0.1, 2.0, 0.1])})])
+def test_summary_json_says_what_ran_and_reruns_to_the_same_trajectory(name, options, tmp_path):
+    """summary.json records the plant, every controller setting in effect, the seed and the versions; reloaded
+    from disk, `pdip_mj.closed_loop.rerun` repeats the run bit for bit."""
+    tr = pdip_mj.simulate(controllers.make(name, **options), paper.X_BARBAR, 1.5, noise_snr_db=35, seed=3,
+                          params=Params().scaled_masses(1.1), disturbance=Disturbance((0.5, 0, 0, 0), "step", 0.4))
+    path = tr.save(tmp_path)["summary"]
+    summary = json.loads(path.read_text())
+    assert summary["run"]["params"]["M1"] == pytest.approx(1.1 * 1.096) and summary["run"]["seed"] == 3
+    assert summary["controller_settings"]["name"] == name and len(summary["controller_settings"]["Q"]) == 4
+    assert {"pdip-mj", "mujoco", "dm-control"} <= set(summary["versions"])
+    if "observer" in options:
+        assert summary["controller_settings"]["observer_options"]["Qd"] == 3e4
+    again = pdip_mj.closed_loop.rerun(path)
+    np.testing.assert_array_equal(again.u, tr.u)
+    np.testing.assert_array_equal(again.x, tr.x)
+
+
+def test_a_constant_disturbance_records_no_start_or_duration():
+    tr = pdip_mj.simulate(controllers.make("lqr"), paper.X_BAR, 0.5, disturbance=Disturbance((0.2, 0, 0, 0)))
+    assert tr.summary()["run"]["disturbance"] == {"magnitude": [0.2, 0.0, 0.0, 0.0], "kind": "constant"}

@@ -92,7 +92,7 @@ def test_the_ekf_tracks_pendulums_turning_through_full_circles_where_the_kalman_
 
 
 def test_noise_free_the_estimate_is_the_true_state_through_full_circles():
-    """MuJoCo's plant is the analytic model (tests/test_crosscheck.py), so without noise the innovations are RK4's
+    """MuJoCo's plant is the analytic model (tests/test_crosschecks.py), so without noise the innovations are RK4's
     error alone: within 1e-5 and 2e-4 of the true state at every step (measured 2.1e-6 rad, 4.4e-5 rad/s), from
     rest near hanging through ~33 rad."""
     _, x, e_ekf, _, _ = _track(noise_std=0.0, initial_state=[0.0, np.pi - 0.05, 0.0, np.pi + 0.05, 0, 0, 0, 0])
