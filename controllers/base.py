@@ -24,7 +24,7 @@ import numpy as np
 
 from pdip_mj.controllers import design, observers
 from pdip_mj.controllers.blas_threads import one_blas_thread
-from pdip_mj.controllers.design import N_INPUTS
+from pdip_mj.controllers.design import N_INPUTS, N_OUTPUTS, N_STATES
 from pdip_mj.controllers.options import CheckedOptions, ObserverOptions, option
 from pdip_mj.errors import InputError, real
 from pdip_mj.frozen import freeze, plain
@@ -124,7 +124,10 @@ def as_policy(controller: Any) -> Policy:
     if isinstance(controller, Policy):
         return controller
     if not callable(controller):
-        raise TypeError(f"a controller is a callable action = controller(time_step), got {type(controller).__name__}")
+        raise InputError(f"a controller is a callable action = controller(time_step) (a registered controller by name: "
+                         f"simulate(pdip_mj.Run({controller!r})) or make({controller!r})), got "
+                         f"{type(controller).__name__}" if isinstance(controller, str) else
+                         f"a controller is a callable action = controller(time_step), got {type(controller).__name__}")
     name = str(getattr(controller, "name", None) or getattr(controller, "__name__", type(controller).__name__))
     return _Callable(controller, name, str(getattr(controller, "label", name)))
 
@@ -249,10 +252,16 @@ class Controller:
             if time_step.first():
                 self.reset()
             start = time.perf_counter()
-            x_hat = self.observer.make_step(time_step.observation, self.u_prev)
-            y = self.observer.outputs(time_step.observation)
+            try:
+                x_hat = self.observer.make_step(time_step.observation, self.u_prev)
+                y = self.observer.outputs(time_step.observation)
+            except (ArithmeticError, np.linalg.LinAlgError):  # an estimate beyond floats: no estimate
+                x_hat, y = np.full(N_STATES, math.nan), np.full(N_OUTPUTS, math.nan)
             if math.isfinite(sum(x_hat.tolist()) + sum(y.tolist())):  # NaN or ±inf anywhere: a non-finite sum
-                u, diag = self._control(x_hat, y)
+                try:
+                    u, diag = self._control(x_hat, y)
+                except (ArithmeticError, np.linalg.LinAlgError) as error:
+                    u, diag = np.zeros(N_INPUTS), Diagnostics(0.0, 0, f"law failed: {type(error).__name__}", "zero")
             else:
                 u, diag = np.zeros(N_INPUTS), Diagnostics(0.0, 0, "non-finite observation", "zero")
             diag.raw_action, diag.state_estimate = u, x_hat

@@ -56,8 +56,8 @@ from pdip_mj.controllers.qp import INFINITY, ParametricQP
 from pdip_mj.errors import InputError, integer, real
 from pdip_mj.params import CART_OUTPUTS
 
-__all__ = ["COSTS", "FORMS", "MAX_HORIZON", "MAX_PARAMETER", "PAPER_LAW_HORIZON", "REFUSED_HORIZON", "TAILS",
-           "TERMINALS", "MPCOptions", "build_qp", "choose_tail", "input_rows", "output_maps", "soft_qp"]
+__all__ = ["COSTS", "FORMS", "MAX_HORIZON", "MAX_PARAMETER", "MAX_PENALTY", "PAPER_LAW_HORIZON", "REFUSED_HORIZON",
+           "TAILS", "TERMINALS", "MPCOptions", "build_qp", "choose_tail", "input_rows", "output_maps", "soft_qp"]
 
 #: ``tail=None`` uses the paper's law while the prediction horizon N·T_s is at most this long, s.
 PAPER_LAW_HORIZON = 1.0
@@ -76,6 +76,10 @@ TERMINALS = ("riccati", "output")
 FORMS = ("velocity", "disturbance")
 #: The costs: on the outputs and the moves Δu (the velocity form's), or on x − x_s and u − u_s (a target's).
 COSTS = ("moves", "target")
+
+
+#: The largest soft_penalty and slack_weight: the QP's weights stay within 12 orders of magnitude.
+MAX_PENALTY = 1e12
 
 
 @dataclasses.dataclass(frozen=True)
@@ -121,8 +125,8 @@ class MPCOptions(ControllerOptions):
                              f"unstable plant open loop over N·Ts = {horizon:g} s (> {REFUSED_HORIZON:g} s), where its "
                              "QP's Hessian is too ill-conditioned to solve accurately; use tail='lqr' (pre-stabilised "
                              "predictions)")
-        self._put("soft_penalty", real("soft_penalty", self.soft_penalty, low=0.0, strict_low=True))
-        self._put("slack_weight", real("slack_weight", self.slack_weight, low=0.0, strict_low=True))
+        for name in ("soft_penalty", "slack_weight"):  # beyond 1e12 the QP's Hessian is singular in floats
+            self._put(name, real(name, getattr(self, name), low=0.0, strict_low=True, high=MAX_PENALTY))
         if self.Q is not None:
             self._put("Q", matrix("Q", self.Q, N_OUTPUTS, definite=False))
         if self.R is not None:
@@ -223,7 +227,8 @@ def choose_tail(tail: str | None, predict: Callable[[np.ndarray | None], design.
         if tail is None:
             warnings.warn(f"{title} {horizons}: a horizon of N·Ts = {horizon:g} s (> {PAPER_LAW_HORIZON:g} s) uses "
                           "pre-stabilised predictions (tail='lqr'), not the paper's law (Δu = 0 after Nu moves), "
-                          "which is ill-conditioned and slow there. Pass tail='lqr' to choose it, or tail='zero' to "
-                          "insist.", stacklevel=stacklevel)
+                          "which is ill-conditioned and slow there. Pass tail='lqr' to choose it"
+                          + (", or tail='zero' to insist." if horizon <= REFUSED_HORIZON else
+                             f" (tail='zero' is refused beyond {REFUSED_HORIZON:g} s)."), stacklevel=stacklevel)
         return ("lqr", *conditioned(K_tail))
     return ("zero", *conditioned(None))

@@ -24,7 +24,8 @@ from numpy.typing import ArrayLike
 from pdip_mj.errors import InputError, checked_arguments, real
 from pdip_mj.frozen import plain
 
-__all__ = ["CheckedOptions", "ObserverOptions", "OptionSpec", "covariance", "matrix", "option", "option_docs"]
+__all__ = ["STD_RANGE", "VARIANCE_RANGE", "CheckedOptions", "ObserverOptions", "OptionSpec", "bounded", "covariance",
+           "matrix", "option", "option_docs"]
 
 
 def option(default: Any, doc: str) -> Any:
@@ -90,16 +91,39 @@ def matrix(name: str, value: ArrayLike, n: int, definite: bool) -> tuple[tuple[f
     return tuple(tuple(row) for row in W.tolist())
 
 
+#: The range of an observer's covariances' eigenvalues and relative variances: within it every filter's design
+#: (its Riccati equation) is solved; beyond it, on either side, the filter trusts one source absolutely.
+VARIANCE_RANGE = (1e-8, 1e8)
+#: The range of an observer's standard deviations (m, rad, m/s², N: a σ of 1e-6 is a micrometre).
+STD_RANGE = (1e-6, 1e3)
+
+
+def bounded(name: str, value: object, bounds: tuple[float, float], unit: str = "", zero: bool = False) -> float:
+    """``value`` as a number within ``bounds`` (inclusive; or 0 where ``zero``), else an `InputError` naming
+    observer option ``name``."""
+    low, high = bounds
+    number = real(f"observer option {name}", value, low=0.0, strict_low=not zero, unit=unit)
+    if not (low <= number <= high or (zero and number == 0)):
+        raise InputError(f"observer option {name} must be in [{low:g}, {high:g}]{' ' + unit if unit else ''}, "
+                         f"got {value!r}")
+    return number
+
+
 def covariance(name: str, value: ArrayLike, n: int) -> tuple[tuple[float, ...], ...]:
-    """An n×n symmetric positive definite covariance (a number c means c·I) as tuples, else an `InputError`."""
+    """An n×n symmetric positive definite covariance (a number c means c·I) as tuples, its eigenvalues within
+    `VARIANCE_RANGE`, else an `InputError`."""
     if np.ndim(value) == 0:
-        value = real(name, value, low=0.0, strict_low=True) * np.eye(n)
+        value = bounded(name, value, VARIANCE_RANGE) * np.eye(n)
     try:
         M = np.array(value, dtype=float)
     except (TypeError, ValueError):
         raise InputError(f"observer option {name} must be a {n}x{n} matrix or a positive number") from None
     if M.shape != (n, n) or not np.isfinite(M).all() or not np.allclose(M, M.T):
         raise InputError(f"observer option {name} must be a finite symmetric {n}x{n} matrix, got {M.shape}")
-    if np.linalg.eigvalsh(M).min() <= 0:
+    eigenvalues = np.linalg.eigvalsh(M)
+    if eigenvalues.min() <= 0:
         raise InputError(f"observer option {name} must be positive definite")
+    if eigenvalues.min() < VARIANCE_RANGE[0] or eigenvalues.max() > VARIANCE_RANGE[1]:
+        raise InputError(f"observer option {name}'s eigenvalues must be in [{VARIANCE_RANGE[0]:g}, "
+                         f"{VARIANCE_RANGE[1]:g}], got {eigenvalues.min():.3g} to {eigenvalues.max():.3g}")
     return tuple(tuple(row) for row in M.tolist())

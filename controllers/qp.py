@@ -32,7 +32,7 @@ import osqp
 import scipy.sparse as sparse
 from numpy.typing import ArrayLike
 
-from pdip_mj.errors import InputError
+from pdip_mj.errors import InputError, integer, real
 
 __all__ = ["INFINITY", "KKT_TOL", "SOLVERS", "ExactSolver", "OSQPSolver", "ParametricQP", "QPSolver", "Solution"]
 
@@ -150,10 +150,16 @@ class ExactSolver:
     def __init__(self, qp: ParametricQP, settings: Mapping[str, Any] | None = None) -> None:
         self.qp = qp
         self.settings = _settings(settings, "DAQP")
-        known = set(daqp.Model().settings)
-        if set(self.settings) - known:
-            raise InputError(f"bad solver_settings {sorted(set(self.settings) - known)} for DAQP; "
-                             f"its settings: {', '.join(sorted(known))}")
+        defaults = daqp.Model().settings
+        if set(self.settings) - set(defaults):
+            raise InputError(f"bad solver_settings {sorted(set(self.settings) - set(defaults))} for DAQP; "
+                             f"its settings: {', '.join(sorted(defaults))}")
+        for key, value in self.settings.items():  # DAQP's types: whole numbers where its default is one
+            default = defaults[key]
+            if isinstance(default, int):
+                integer(f"DAQP setting {key}", value, low=1 if default >= 1 else 0)
+            else:
+                real(f"DAQP setting {key}", value, low=0.0 if default >= 0 else None)
         self.reset()
 
     def reset(self) -> None:
@@ -169,7 +175,10 @@ class ExactSolver:
         q, l, u = self.qp.data(s)
         if self._model is None:
             self._model = daqp.Model()
-            self._model.setup(self.qp.H, q, self.qp.A, u, l)
+            flag = self._model.setup(self.qp.H, q, self.qp.A, u, l)[0]
+            if flag < 0:  # the QP's Hessian is not positive definite in floats (weights 1e40 apart)
+                self._model = None
+                return Solution(None, f"DAQP setup exit flag {flag}")
             if self.settings:
                 self._model.settings = self.settings
         else:
@@ -200,6 +209,9 @@ class OSQPSolver:
     def __init__(self, qp: ParametricQP, settings: Mapping[str, Any] | None = None) -> None:
         self.qp = qp
         self._given = _settings(settings, "OSQP")
+        for key, value in self._given.items():  # numbers checked here: OSQP's own checks print C errors
+            if not isinstance(value, bool):
+                real(f"OSQP setting {key}", value, low=0.0)
         self.settings = {**self.DEFAULTS, **self._given}
         self.reset()
 
@@ -213,8 +225,8 @@ class OSQPSolver:
         except ValueError as error:  # OSQP names the unrecognised setting
             raise InputError(f"bad solver_settings: {error}") from None
         except (TypeError, osqp.OSQPException) as error:  # a value of the wrong type, or one OSQP's checks refuse
-            raise InputError(f"bad solver_settings {self._given}: OSQP refused them ({type(error).__name__} "
-                             f"{error}; its message above names the setting)") from None
+            why = "a value of the wrong type" if isinstance(error, TypeError) else "its message above names the setting"
+            raise InputError(f"bad solver_settings {self._given}: OSQP refused them ({why})") from None
 
     def solve(self, s: np.ndarray, s_scale: float) -> Solution:
         q, l, u = self.qp.data(s)

@@ -22,7 +22,6 @@ from __future__ import annotations
 import contextlib
 import contextvars
 import dataclasses
-import functools
 import importlib
 import importlib.metadata
 import inspect
@@ -213,13 +212,22 @@ def check(name: str, options: Mapping[str, Any] | None = None, observer: str | N
     controller's own checks, its ``Options`` dataclass made (a plug-in without one, or a backend's
     ``solver_settings``, is built once per distinct set of options).  `pdip_mj.Run` calls this when it is made,
     so a bad option is named there, not when the run is simulated."""
-    _checked(name, freeze("options", dict(options or {})), observer, freeze("observer_options", observer_options),
-             _trusted.get())
+    frozen, frozen_observer = freeze("options", dict(options or {})), freeze("observer_options", observer_options)
+    key = repr((name, frozen, observer, frozen_observer, _trusted.get()))  # 20, 20.0 and True differ here
+    if key in _CHECKED:
+        return
+    _check(name, frozen, observer, frozen_observer)
+    if len(_CHECKED) < _MAX_CHECKED:
+        _CHECKED.add(key)
 
 
-@functools.lru_cache(maxsize=512)
-def _checked(name: str, options: Mapping[str, Any], observer: str | None,
-             observer_options: Mapping[str, Any] | None, trusted: bool) -> None:
+#: The option sets already checked, by their text (each distinct set is checked once per process).
+_CHECKED: set[str] = set()
+_MAX_CHECKED = 4096
+
+
+def _check(name: str, options: Mapping[str, Any], observer: str | None,
+           observer_options: Mapping[str, Any] | None) -> None:
     given: dict[str, Any] = {k: (v if isinstance(v, Params) else plain(v)) for k, v in options.items()}
     if observer is not None:
         given["observer"] = observer
@@ -237,7 +245,14 @@ def _checked(name: str, options: Mapping[str, Any], observer: str | None,
         return
     with warnings.catch_warnings():  # the controller built to run warns, not its check
         warnings.simplefilter("ignore")
-        factory(**resolved)
+        try:  # a plug-in's own refusal, or a solver's refusal of its settings, named as bad input
+            factory(**resolved)
+        except InputError:
+            raise
+        except (ValueError, TypeError, ArithmeticError, np.linalg.LinAlgError) as error:
+            message = " ".join(str(error).split())
+            raise InputError(f"controller {name!r} refused its options {plain(options)}: {type(error).__name__}: "
+                             f"{message}") from None
 
 
 def _jsonable(value: Any) -> Any:

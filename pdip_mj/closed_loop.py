@@ -16,8 +16,8 @@ from __future__ import annotations
 
 import functools
 import importlib.metadata
-import json
 import math
+import os
 import pathlib
 import threading
 from collections.abc import Callable, Mapping
@@ -31,7 +31,7 @@ from numpy.typing import ArrayLike
 from pdip_mj import controllers
 from pdip_mj.controllers.base import Policy, as_policy
 from pdip_mj.disturbance import Disturbance
-from pdip_mj.errors import InputError
+from pdip_mj.errors import InputError, json_data
 from pdip_mj.params import ACTUATORS, CART_OUTPUTS, STATES, Params, control_substeps
 from pdip_mj.progress import progress_bar
 from pdip_mj.run_description import Run, check_duration
@@ -42,7 +42,7 @@ from pdip_mj.version import __version__
 if TYPE_CHECKING:  # for the annotations only
     from dm_control.rl import control
 
-__all__ = ["environment", "rerun", "simulate", "versions"]
+__all__ = ["environment", "read_summary", "rerun", "simulate", "versions"]
 
 #: A fact `simulate`'s short form was not given: the `Run` default holds.
 _UNSET: Any = object()
@@ -166,9 +166,13 @@ def _simulate(run: Run, policy: Policy, progress: bool) -> Trajectory:
         action = policy(ts)
         if k == 0:
             check_period(action, Ts)
-        action = np.asarray(action, dtype=float)
-        if action.shape != (len(ACTUATORS),) or not (math.isfinite(action[0]) and math.isfinite(action[1])):
+        try:
+            forces = np.asarray(action, dtype=float)
+        except (TypeError, ValueError):
+            forces = np.array([math.nan])
+        if forces.shape != (len(ACTUATORS),) or not (math.isfinite(forces[0]) and math.isfinite(forces[1])):
             check_action(action)  # raises, naming the problem
+        action = forces
         data.ctrl[:] = action  # the task's before_step, without re-validating
         physics.advance(substeps)
         if warnings.any():  # what dm_control's check_invalid_state reports; the invalid state is not recorded
@@ -218,17 +222,22 @@ def rerun(summary: Mapping[str, Any] | str | pathlib.Path, trust: bool = False) 
     as a controller class, never called as whatever the file names."""
     if isinstance(summary, (str, pathlib.Path)):
         path = pathlib.Path(summary)
-        try:
-            summary = json.loads(path.read_text())
-        except OSError as error:
-            raise InputError(f"cannot read {str(path)!r}: {error.strerror or error}") from None
-        except ValueError as error:
-            raise InputError(f"{str(path)!r} is not a run's summary: it is not JSON ({error})") from None
+        summary = read_summary(path)
     if not isinstance(summary, Mapping) or "run" not in summary:
         raise InputError("this is not a run's summary: it holds no 'run'")
     run = Run.from_dict(summary["run"], trust)
     with controllers.untrusted(trust):
         return simulate(run)
+
+
+def read_summary(path: str | os.PathLike[str]) -> Any:
+    """The data of the summary.json at ``path``, else an `InputError` (unreadable, or not JSON)."""
+    path = pathlib.Path(path)
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as error:
+        raise InputError(f"cannot read {str(path)!r}: {getattr(error, 'strerror', None) or error}") from None
+    return json_data(text, f"{str(path)!r}, a run's summary,")
 
 
 def _off_the_rails(x: np.ndarray, x_max: float) -> bool:

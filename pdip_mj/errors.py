@@ -9,13 +9,14 @@ its traceback.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import numbers
 from typing import Any
 
 import numpy as np
 
-__all__ = ["InputError", "checked_arguments", "integer", "real", "vector"]
+__all__ = ["InputError", "checked_arguments", "integer", "json_data", "real", "vector"]
 
 
 class InputError(ValueError):
@@ -60,6 +61,17 @@ def vector(name: str, value: object, size: int, what: str) -> np.ndarray:
     if not np.isfinite(array).all():
         raise InputError(f"{name} must be finite, got {array.tolist()}")
     return array
+
+
+def json_data(text: str | bytes, what: str) -> Any:
+    """The JSON ``text`` as data, else an `InputError` saying that ``what`` is not JSON and where it breaks
+    (nested too deep for Python, too)."""
+    try:
+        return json.loads(text)
+    except (TypeError, ValueError) as error:
+        raise InputError(f"{what} is not JSON ({error})") from None
+    except RecursionError:
+        raise InputError(f"{what} is nested too deep to read") from None
 
 
 def _unit(unit: str) -> str:

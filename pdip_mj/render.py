@@ -53,9 +53,9 @@ from pdip_mj.tasks import Physics
 from pdip_mj.trajectory import Trajectory
 
 __all__ = ["DEFAULT_CAMERA", "DEFAULT_FPS", "DEFAULT_QUALITY", "DEFAULT_SIZE", "FOLLOW", "FOLLOW_SWING",
-           "POSTER_KEY", "QUALITY", "VIDEO_CAMERAS", "Follow", "Overlay", "Quality", "SceneRenderer",
-           "check_settings", "check_video_args", "follow_for", "frame_positions", "frame_times", "frames",
-           "poster_metadata", "show", "write_video"]
+           "MAX_POSTER_FRAMES", "POSTER_KEY", "QUALITY", "VIDEO_CAMERAS", "Follow", "Overlay", "Quality",
+           "SceneRenderer", "check_settings", "check_video_args", "follow_for", "frame_positions", "frame_times",
+           "frames", "poster_metadata", "show", "write_video"]
 
 def check_video_args(path: str | os.PathLike[str], fps: float = DEFAULT_FPS, size: Sequence[int] = DEFAULT_SIZE,
                      camera: str = DEFAULT_CAMERA, quality: str = DEFAULT_QUALITY,
@@ -69,7 +69,10 @@ def check_video_args(path: str | os.PathLike[str], fps: float = DEFAULT_FPS, siz
     if path.suffix.lower() != ".mp4":
         raise InputError(f"video path must end in .mp4, got {str(path)!r}")
     check_settings(fps, size, camera, quality)
-    for t in _poster_times(poster):
+    times = _poster_times(poster)
+    if len(times) > MAX_POSTER_FRAMES:
+        raise InputError(f"a poster is at most {MAX_POSTER_FRAMES} frames (a strip), got {len(times)} times")
+    for t in times:
         real("poster", t, low=0.0, high=duration, unit="s (a time within the run)")
     check_writable_dir(path.parent)
     if path.is_dir() or (path.exists() and not os.access(path, os.W_OK)):
@@ -77,6 +80,8 @@ def check_video_args(path: str | os.PathLike[str], fps: float = DEFAULT_FPS, siz
     return path
 
 
+#: The most frames a poster strip holds.
+MAX_POSTER_FRAMES = 20
 #: The PNG text key under which a poster says what it shows (`poster_metadata`).
 POSTER_KEY = "pdip-mj"
 

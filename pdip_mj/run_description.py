@@ -32,7 +32,7 @@ from pdip_mj import controllers
 from pdip_mj.controllers.base import as_policy
 from pdip_mj.controllers.observers import OBSERVERS
 from pdip_mj.disturbance import Disturbance
-from pdip_mj.errors import InputError, checked_arguments, integer, real
+from pdip_mj.errors import InputError, checked_arguments, integer, json_data, real
 from pdip_mj.frozen import freeze, plain
 from pdip_mj.model import check_integrable
 from pdip_mj.params import CONTROL_TIMESTEP, DEFAULT_DURATION, OUTPUTS, Params, as_params, control_substeps
@@ -212,7 +212,10 @@ class Run:
         """The inverse of `to_dict` (``from_dict(r.to_dict()) == r``); unknown keys are refused.  A
         ``"module:Class"`` controller that is not registered is refused unless ``trust`` (module docstring)."""
         with controllers.untrusted(trust):
-            return cls._from_dict(data)
+            try:
+                return cls._from_dict(data)
+            except RecursionError:
+                raise InputError("a run's fields are nested too deep to read") from None
 
     @classmethod
     def _from_dict(cls, data: Mapping) -> Run:
@@ -240,8 +243,4 @@ class Run:
     @classmethod
     def from_json(cls, text: str | bytes, trust: bool = False) -> Run:
         """`from_dict` of the JSON ``text``; text that is not JSON is an `InputError` saying where it breaks."""
-        try:
-            data = json.loads(text)
-        except (TypeError, ValueError) as error:
-            raise InputError(f"a run is a JSON object of its fields; this text is not JSON ({error})") from None
-        return cls.from_dict(data, trust)
+        return cls.from_dict(json_data(text, "a run is a JSON object of its fields; this text"), trust)

@@ -18,7 +18,7 @@ from pdip_mj.run_description import Run
 from pdip_mj.tasks import CATCH_ANGLE, CATCH_HOLD, FALL_ANGLE, task_class
 
 __all__ = ["FALL_ANGLE", "SETTLING_BAND", "SETTLING_HOLD", "STEADY_WINDOW", "SUCCESS_DOC", "SUMMARY_DOC", "Trajectory",
-           "as_band", "band_text", "success_doc"]
+           "as_band", "band_text", "output_settings", "success_doc"]
 
 #: Settling band: every output within 1 cm (carts) and 0.01 rad (pendulums) of zero.
 SETTLING_BAND = np.array([0.01, 0.01, 0.01, 0.01])
@@ -32,9 +32,12 @@ SETTLING_HOLD = STEADY_WINDOW
 
 def as_band(band: ArrayLike) -> np.ndarray:
     """A settling band as the four bounds of [x1, θ1, x2, θ2] (m, rad): one number is all four."""
-    out = np.broadcast_to(np.asarray(band, dtype=float), SETTLING_BAND.shape).copy()
+    try:
+        out = np.broadcast_to(np.asarray(band, dtype=float), SETTLING_BAND.shape).copy()
+    except (TypeError, ValueError):
+        out = np.full(SETTLING_BAND.shape, np.nan)
     if not np.all(np.isfinite(out) & (out > 0)):
-        raise InputError(f"a settling band is 1 or 4 positive numbers (m, rad), got {np.asarray(band).tolist()}")
+        raise InputError(f"a settling band is 1 or 4 positive numbers (m, rad), got {band!r}")
     return out
 
 
@@ -282,20 +285,27 @@ class Trajectory:
 
     def save(self, out_dir: str | os.PathLike[str], stem: str = "", band: ArrayLike = SETTLING_BAND,
              hold: float = SETTLING_HOLD, overwrite: bool = False) -> dict:
-        """Write ``{stem}trajectory.csv`` and ``{stem}summary.json`` (its settling for ``band`` held ``hold`` s)
-        under ``out_dir``; return their paths.
+        """Write ``{stem}trajectory.csv`` and ``{stem}summary.json`` (its settling for ``band`` held ``hold`` s,
+        at most the run's duration or the default hold) under ``out_dir``; return their paths.
 
-        The folder is guarded as the CLI's are (`pdip_mj.output_folders.claim`): it must be new, empty, or hold this
-        run's own outputs (which are replaced whole); a folder holding other runs' outputs is refused unless
-        ``overwrite``, which replaces them whole, so a folder never mixes runs."""
+        The folder is guarded as the CLI's are (`pdip_mj.output_folders.staged`): it must be new, empty, or hold
+        the outputs of this same save (which are replaced whole); a folder holding other outputs is refused
+        unless ``overwrite``, which replaces them whole, so a folder never mixes runs.  The files are written
+        aside and moved in together: an error or Ctrl-C leaves the folder as it was."""
+        if not isinstance(stem, str) or any(bad in stem for bad in ("/", "\\", "..", "\0")):
+            raise InputError(f"stem is a prefix of the file names (no folder, no '..'), got {stem!r}")
+        band, hold = as_band(band), _hold(hold, max(self.run.duration, SETTLING_HOLD))
         names = [f"{stem}trajectory.csv", f"{stem}summary.json"]
-        out = output_folders.claim(out_dir, [self.run.to_dict()], names, overwrite)
-        return self.write_files(out, stem, band, hold)
+        with output_folders.staged(out_dir, [self.run.to_dict()], names, output_settings(band, hold),
+                                   overwrite) as stage:
+            self.write_files(stage.folder, stem, band, hold)
+        out = pathlib.Path(out_dir)
+        return {"trajectory": out / names[0], "summary": out / names[1]}
 
     def write_files(self, out_dir: str | os.PathLike[str], stem: str = "", band: ArrayLike = SETTLING_BAND,
                     hold: float = SETTLING_HOLD) -> dict:
-        """`save` into a folder already claimed for this run's outputs (`pdip_mj.output_folders.claim`: what the CLI
-        does for a comparison's runs together), without the guard."""
+        """`save` without the guard, into a folder the caller made for these outputs (the CLI writes a
+        comparison's runs into one `pdip_mj.output_folders.staged` folder)."""
         out = pathlib.Path(out_dir)
         csv_path = self.to_csv(out / f"{stem}trajectory.csv")
         json_path = out / f"{stem}summary.json"
@@ -303,6 +313,11 @@ class Trajectory:
         return {"trajectory": csv_path, "summary": json_path}
 
 
-def _hold(hold: float) -> float:
-    """A hold (window) in s: a number >= 0."""
-    return real("hold", hold, low=0.0, unit="s")
+def output_settings(band: ArrayLike, hold: float) -> dict:
+    """What an output folder's list records of how its summaries were made: the band (m, rad) and the hold (s)."""
+    return {"settling_band": as_band(band).tolist(), "settling_hold_s": float(hold)}
+
+
+def _hold(hold: float, duration: float | None = None) -> float:
+    """A hold (window) in s: a number >= 0, at most ``duration`` (the run's) when given."""
+    return real("hold", hold, low=0.0, high=duration, unit="s")

@@ -146,11 +146,10 @@ def _start_render(tmp_path, **popen):
     process = subprocess.Popen([sys.executable, "-m", "pdip_mj", "simulate", "--controller", "lqr", "--duration",
                                 "10", "--quiet", "--out", str(tmp_path / "out"), "--video", str(video)],
                                stderr=subprocess.PIPE, text=True, **popen)
-    partial = tmp_path / ".v.partial.mp4"
-    deadline = time.monotonic() + 60
-    while not partial.exists() and process.poll() is None and time.monotonic() < deadline:
+    deadline = time.monotonic() + 60  # the video is encoded into a hidden partial file beside it
+    while not list(tmp_path.glob("*.partial.mp4")) and process.poll() is None and time.monotonic() < deadline:
         time.sleep(0.02)
-    assert partial.exists(), "rendering never started"
+    assert list(tmp_path.glob("*.partial.mp4")), "rendering never started"
     time.sleep(0.3)  # some frames in
     return process, video
 
@@ -168,4 +167,4 @@ def test_stopping_a_render_leaves_no_partial_file_and_keeps_the_old_video(tmp_pa
     _, err = process.communicate(timeout=60)
     assert (process.returncode, err.strip()) == (expected[0], f"pdip-mj: {expected[1]}; no partial output was kept")
     assert video.read_bytes() == b"an earlier video"
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["out", "v.mp4"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["v.mp4"]  # the run's files wait for the video: none

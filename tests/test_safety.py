@@ -270,7 +270,7 @@ def test_save_guards_its_folder_as_the_cli_does(tmp_path, capsys):
     other.save(out, overwrite=True)
     assert sorted(p.name for p in out.iterdir()) == ["outputs.json", "summary.json", "trajectory.csv"]
     other.save(out)  # its own outputs: replaced
-    with pytest.raises(InputError, match="files pdip-mj did not list"):
+    with pytest.raises(InputError, match="files pdip-mj did not write"):
         (tmp_path / "mine").mkdir()
         (tmp_path / "mine" / "notes.txt").write_text("mine")
         other.save(tmp_path / "mine", overwrite=True)

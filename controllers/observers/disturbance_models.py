@@ -16,8 +16,8 @@ import scipy.linalg
 from pdip_mj.controllers import design
 from pdip_mj.controllers.design import N_INPUTS, N_OUTPUTS, N_STATES
 from pdip_mj.controllers.observers.registry import ObserverRegistry
-from pdip_mj.controllers.options import ObserverOptions, covariance, option
-from pdip_mj.errors import InputError, real
+from pdip_mj.controllers.options import VARIANCE_RANGE, ObserverOptions, bounded, covariance, option
+from pdip_mj.errors import InputError
 from pdip_mj.params import CART_OUTPUTS
 
 __all__ = ["DISTURBANCE_MODEL_OBSERVERS", "AugmentedKalman", "AugmentedKalmanOptions", "DeadbeatDisturbance",
@@ -67,7 +67,7 @@ class AugmentedKalmanOptions(ObserverOptions):
         self._put("Rn", covariance("Rn", defaults["Rn"] if self.Rn is None else self.Rn, N_OUTPUTS))
         for name in ("Qd", "Qb"):
             value = getattr(self, name)
-            self._put(name, real(name, defaults[name] if value is None else value, low=0.0, strict_low=True))
+            self._put(name, bounded(name, defaults[name] if value is None else value, VARIANCE_RANGE))
 
 
 class DeadbeatDisturbance:

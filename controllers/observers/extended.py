@@ -16,10 +16,14 @@ from pdip_mj import lagrangian
 from pdip_mj.controllers import design
 from pdip_mj.controllers.design import N_OUTPUTS, N_STATES
 from pdip_mj.controllers.observers.linear import Observation
-from pdip_mj.controllers.options import ObserverOptions, option
-from pdip_mj.errors import integer, real
+from pdip_mj.controllers.options import STD_RANGE, ObserverOptions, bounded, option
+from pdip_mj.errors import InputError, integer
 
 __all__ = ["DisturbanceEKF", "DisturbanceEKFOptions", "EKFOptions", "ExtendedKalman"]
+
+
+#: The most RK4 steps of the EKF's prediction per control period.
+MAX_SUBSTEPS = 100
 
 
 @dataclasses.dataclass(frozen=True)
@@ -36,18 +40,19 @@ class EKFOptions(ObserverOptions):
     def __post_init__(self) -> None:
         defaults: dict[str, Any] = {f.name: f.default for f in dataclasses.fields(self)}
 
-        def check(name: str, strict: bool = True, unit: str = "") -> None:
+        def check(name: str, unit: str = "", zero: bool = False) -> None:
             value = getattr(self, name)
-            self._put(name, real(name, defaults[name] if value is None else value, low=0.0, strict_low=strict,
-                                 unit=unit))
+            self._put(name, bounded(name, defaults[name] if value is None else value, STD_RANGE, unit, zero))
 
-        check("noise_std")
-        check("cart_accel_std", unit="m/s²")
-        check("pole_accel_std", unit="rad/s²")
-        check("position_std", strict=False)
-        check("initial_velocity_std")
-        self._put("substeps", integer("substeps", defaults["substeps"] if self.substeps is None else self.substeps,
-                                      low=1))
+        check("noise_std", "m and rad")
+        check("cart_accel_std", "m/s²")
+        check("pole_accel_std", "rad/s²")
+        check("position_std", "m and rad", zero=True)
+        check("initial_velocity_std", "m/s and rad/s")
+        substeps = integer("substeps", defaults["substeps"] if self.substeps is None else self.substeps, low=1)
+        if substeps > MAX_SUBSTEPS:
+            raise InputError(f"observer option substeps must be at most {MAX_SUBSTEPS}, got {substeps}")
+        self._put("substeps", substeps)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -62,7 +67,7 @@ class DisturbanceEKFOptions(EKFOptions):
         defaults: dict[str, Any] = {f.name: f.default for f in dataclasses.fields(self)}
         for name in ("disturbance_std", "initial_disturbance_std"):
             value, default = getattr(self, name), defaults[name]
-            self._put(name, real(name, default if value is None else value, low=0.0, strict_low=True, unit="N"))
+            self._put(name, bounded(name, default if value is None else value, STD_RANGE, "N"))
 
 
 def _expm(M: np.ndarray, work: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
@@ -186,13 +191,19 @@ class ExtendedKalman:
         P, work = self._P, self._work
         if self._x is None:
             prior = np.concatenate([y, np.zeros(N_STATES - N_OUTPUTS + self.n_d)])
+        elif not math.isfinite(sum(self._x.tolist())):  # diverged (noise far beyond its model): no estimate
+            return self._x[:N_STATES].copy()
         else:
             x = self._x.tolist()
             u1, u2 = self._forces(x, u_prev)
-            rows = self.model.jacobian_rows(x[:N_STATES], u1, u2, self.Ts)  # [A B] T_s's rows of q̈, 4×10
+            try:
+                rows = self.model.jacobian_rows(x[:N_STATES], u1, u2, self.Ts)  # [A B] T_s's rows of q̈, 4×10
+                prior = np.array(self.model.step(x[:N_STATES], u1, u2, self.Ts, self.substeps) + x[N_STATES:])
+            except (ValueError, OverflowError):  # the prediction overflowed (math.sin(inf)): diverged
+                self._x = np.full_like(self._x, math.nan)
+                return self._x[:N_STATES].copy()
             self._A[N_OUTPUTS:N_STATES] = np.reshape(rows, (N_OUTPUTS, N_STATES + 2))[:, :N_STATES + self.n_d]
             Phi = _expm(self._A, self._expm_work)
-            prior = np.array(self.model.step(x[:N_STATES], u1, u2, self.Ts, self.substeps) + x[N_STATES:])
             np.matmul(Phi, P, out=work)
             np.matmul(work, Phi.T, out=P)
             P += self.Q  # P(k|k−1)

@@ -13,8 +13,7 @@ import scipy.linalg
 
 from pdip_mj.controllers import design
 from pdip_mj.controllers.design import N_OUTPUTS, N_STATES
-from pdip_mj.controllers.options import ObserverOptions, covariance, option
-from pdip_mj.errors import real
+from pdip_mj.controllers.options import VARIANCE_RANGE, ObserverOptions, bounded, covariance, option
 
 __all__ = ["DisturbanceKalman", "DisturbanceKalmanOptions", "FullState", "Kalman", "KalmanOptions", "Observation"]
 
@@ -112,7 +111,7 @@ class DisturbanceKalmanOptions(KalmanOptions):
     def __post_init__(self) -> None:
         super().__post_init__()
         default = next(f.default for f in dataclasses.fields(self) if f.name == "Qd")
-        self._put("Qd", real("Qd", default if self.Qd is None else self.Qd, low=0.0, strict_low=True))
+        self._put("Qd", bounded("Qd", default if self.Qd is None else self.Qd, VARIANCE_RANGE))
 
 
 class DisturbanceKalman(Kalman):

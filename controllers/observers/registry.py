@@ -7,6 +7,8 @@ import dataclasses
 from collections.abc import Mapping
 from typing import Any
 
+import numpy as np
+
 from pdip_mj.controllers.options import ObserverOptions
 from pdip_mj.errors import InputError
 
@@ -59,8 +61,14 @@ class ObserverRegistry:
         return self.options_class(key)(**given)
 
     def make(self, name: str | None, plant: Any, given: Mapping[str, Any] | None = None) -> Any:
-        """Observer ``name`` on ``plant`` with the options ``given`` (checked)."""
+        """Observer ``name`` on ``plant`` with the options ``given`` (checked); a design that fails numerically
+        (no stabilising Riccati solution for these covariances) is an `InputError` naming the options."""
         key = self.key(name)
         options = self.options(key, given)
         fields = {f.name: getattr(options, f.name) for f in dataclasses.fields(options) if f.init}
-        return self.classes[key](plant, **fields) if fields else self.classes[key](plant)
+        try:
+            return self.classes[key](plant, **fields) if fields else self.classes[key](plant)
+        except (ArithmeticError, np.linalg.LinAlgError) as error:
+            raise InputError(f"{self._what.format(name=key)}: no filter could be designed with its options "
+                             f"{dict(given or {})} ({' '.join(str(error).split())}); choose values nearer the "
+                             f"defaults") from None

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import ast
+import re
 from collections.abc import Callable, Iterable
 from typing import Any
 
@@ -19,8 +20,9 @@ from pdip_mj.run_description import Run
 from pdip_mj.tasks import SUITE
 from pdip_mj.trajectory import SETTLING_BAND, SETTLING_HOLD, as_band
 
-__all__ = ["add_estimate_options", "add_run_options", "band_of_flag", "band_of_summary", "controller_options",
-           "floats", "hold_of_flag", "initial_state", "options_of", "size", "summary_line"]
+__all__ = ["add_estimate_options", "add_run_options", "band_of_flag", "band_of_summary", "check_preset_given_once",
+           "controller_options", "floats", "folder_name", "hold_of_flag", "hold_of_summary", "initial_state",
+           "options_of", "size", "summary_line"]
 
 
 def floats(text: str) -> list[float]:
@@ -99,6 +101,12 @@ def controller_options(pairs: Iterable[str] | None, flag: str, names: list[str],
     return shared, own
 
 
+def check_preset_given_once(preset: str | None, shared: dict, own: dict[str, dict]) -> None:
+    """``--preset`` and an ``--option preset=`` (or ``CONTROLLER.preset=``) together are refused: one names it."""
+    if preset is not None and ("preset" in shared or any("preset" in mine for mine in own.values())):
+        raise InputError("the preset is given by --preset and by --option ...preset=...; give it once")
+
+
 def band_of_flag(text: str | None) -> np.ndarray:
     """``--band``: one number for all four outputs (m and rad), or four comma-separated; default the paper's."""
     if text is None:
@@ -128,6 +136,21 @@ def hold_of_flag(value: float | None, duration: float, default: float) -> float:
     if not (np.isfinite(value) and 0 <= value <= duration):
         raise InputError(f"--hold takes seconds in [0, {duration:g}] (the runs' duration), got {value:g}")
     return float(value)
+
+
+def hold_of_summary(summary: dict, longest: float) -> float:
+    """A summary's settling hold (s), checked: a number in [0, ``longest``]."""
+    hold = summary.get("settling_hold_s", SETTLING_HOLD)
+    if isinstance(hold, bool) or not isinstance(hold, (int, float)) or not 0 <= hold <= longest:
+        raise InputError(f"the summary's settling_hold_s is not seconds in [0, {longest:g}]: {hold!r}")
+    return float(hold)
+
+
+def folder_name(text: str) -> str:
+    """``text`` as one folder name: every character but letters, digits and ``. _ = , + -`` as ``-``, no leading
+    dot (a summary's run name never picks another folder: ``../../x`` is ``-..-x``)."""
+    name = re.sub(r"[^A-Za-z0-9._=,+-]", "-", text).lstrip(".")
+    return name or "run"
 
 
 def summary_line(s: dict) -> str:
@@ -184,7 +207,8 @@ def add_run_options(sim: argparse.ArgumentParser) -> None:
     sim.add_argument("--overwrite", action="store_true",
                      help="replace the outputs of other runs in --out whole (default: refuse)")
     sim.add_argument("--out", help="output folder, holding one run's or one comparison's outputs (default "
-                                   "out/<command>/<scenario or start>_<controllers>)")
+                                   "out/<command>/<controllers>_<start>-<hash> or <scenario>_<controllers>-<hash>, "
+                                   "the hash of every fact of the runs)")
     sim.add_argument("--quiet", action="store_true", help="no progress bars")
     video = sim.add_argument_group("video (off-screen EGL, else OSMesa)")
     video.add_argument("--video", metavar="PATH.mp4", help="render the run(s) to this MP4, side by side")

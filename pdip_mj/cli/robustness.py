@@ -9,8 +9,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from pdip_mj import robustness
+from pdip_mj import interrupts, robustness
 from pdip_mj.errors import InputError
+from pdip_mj.sweep import MAX_JOBS
 
 __all__ = ["add_parser", "report_of"]
 
@@ -52,13 +53,14 @@ def add_parser(sub: Any) -> None:
     low, high = defaults["mass_range"]
     rob.add_argument("--mass-range", default=f"{low:g}:{high:g}", metavar="LOW:HIGH",
                      help="the mass-scale search stays within (default %(default)s)")
-    rob.add_argument("--jobs", type=int, default=1, help="local worker processes (default 1)")
+    rob.add_argument("--jobs", type=int, default=1, help=f"local worker processes, at most {MAX_JOBS} (default 1)")
     rob.add_argument("--quiet", action="store_true", help="no progress bar")
     rob.set_defaults(run=_robustness)
 
 
 def _robustness(args: argparse.Namespace) -> int:
     report = report_of(args)
+    interrupts.keep(f"the runs finished are kept in {args.out}: the same command resumes")
     result = report.run(args.out, jobs=args.jobs, progress=not args.quiet)
     print(robustness.summary_table(result), end="")
     print(f"  wrote {args.out}/report.md and report.json")

@@ -19,19 +19,22 @@ from pdip_mj.cli.common import (
     add_run_options,
     band_of_flag,
     band_of_summary,
+    check_preset_given_once,
     controller_options,
+    folder_name,
     hold_of_flag,
+    hold_of_summary,
     initial_state,
     options_of,
     summary_line,
 )
-from pdip_mj.closed_loop import rerun, simulate
+from pdip_mj.closed_loop import read_summary, rerun, simulate
 from pdip_mj.errors import InputError
 from pdip_mj.params import OUTPUTS
 from pdip_mj.run_description import Run
 from pdip_mj.sweep import check_preset
 from pdip_mj.tasks import task_class
-from pdip_mj.trajectory import SETTLING_HOLD, Trajectory
+from pdip_mj.trajectory import SETTLING_HOLD, output_settings
 from pdip_mj.version import __version__
 
 __all__ = ["add_parsers", "runs_of"]
@@ -102,6 +105,7 @@ def runs_of(args: argparse.Namespace) -> tuple[list[Run], str]:
     if twice:
         raise InputError(f"controller(s) {', '.join(twice)} named twice: each controller of a comparison runs once")
     options, own = controller_options(args.option, "--option", names, lambda n: controllers.describe(n)[1])
+    check_preset_given_once(args.preset, options, own)
     if args.preset is not None:
         check_preset(names, {"preset": args.preset})
         options["preset"] = args.preset
@@ -116,42 +120,83 @@ def runs_of(args: argparse.Namespace) -> tuple[list[Run], str]:
 
 
 def _simulate(args: argparse.Namespace) -> int:
+    if args.poster is not None and not args.video:
+        raise InputError("--poster saves frames of the video: give --video PATH.mp4 too")
     runs, title = runs_of(args)
     policies = [_make(run) for run in runs]  # every option checked before any output exists
     band = band_of_flag(args.band)
     hold = hold_of_flag(args.hold, min(run.duration for run in runs), SETTLING_HOLD)
     out = pathlib.Path(args.out or _default_folder(args, runs))
-    records = [run.to_dict() for run in runs]
-    output_folders.check_claim(out, records, args.overwrite)
-    render.check_settings(args.fps, args.size, args.camera, args.quality)
-    if args.video:  # the path too, before anything runs
-        render.check_video_args(args.video, args.fps, args.size, args.camera, args.quality, args.poster,
-                                runs[0].duration)
+    records, settings = [run.to_dict() for run in runs], output_settings(band, hold)
+    stems = ["" if k == 0 else f"{run.controller}_" for k, run in enumerate(runs)]
+    figures = {}
+    if args.plot:
+        figures = {"outputs.png": plots.plot_outputs, "control.png": plots.plot_controls}
+        if any(run.observer not in (None, "full") for run in runs):
+            figures["estimation.png"] = plots.plot_estimation_error
+    names = [f"{stem}{kind}" for stem in stems for kind in ("trajectory.csv", "summary.json")] + list(figures)
+    video = _video_files(args, out, runs[0].duration)
+    inside = [path.name for path in video if path.parent.resolve() == out.resolve()]
+    names += inside
+    output_folders.check_claim(out, records, names, settings, args.overwrite)
     if args.seed is not None and all(r.initial_state is not None and not (r.noise_snr_db or r.noise_std)
                                      for r in runs):
         print("pdip-mj: note: --seed seeds the random start and the measurement noise; with a given start and "
               "no noise it changes nothing", file=sys.stderr)
     trajectories = [simulate(run, progress=not args.quiet, policy=policy) for run, policy in zip(runs, policies)]
-    stems = ["" if k == 0 else f"{tr.controller}_" for k, tr in enumerate(trajectories)]
-    figures = {}
-    if args.plot:
-        figures = {"outputs.png": plots.plot_outputs, "control.png": plots.plot_controls}
-        if any(np.isfinite(tr.x_hat).all() and tr.run.observer not in (None, "full") for tr in trajectories):
-            figures["estimation.png"] = plots.plot_estimation_error
-    names = [f"{stem}{kind}" for stem in stems for kind in ("trajectory.csv", "summary.json")] + list(figures)
-    output_folders.claim(out, records, names, args.overwrite)  # the folder now holds these runs' outputs only
-    for tr, stem in zip(trajectories, stems):
-        paths = tr.write_files(out, stem, band, hold)
-        print(f"{tr.label}: {summary_line(tr.summary(band, hold))}")
-        print(f"  wrote {paths['trajectory']} and {paths['summary']}")
     if len(trajectories) > 1:  # every run compared, not only the scenario's own controller
         title = f"{title}: {' vs '.join(tr.label for tr in trajectories)}"
-    for name, plot in figures.items():
-        plot(trajectories, out / name, title)
+    unavailable = None
+    with output_folders.staged(out, records, names, settings, args.overwrite) as stage:
+        for tr, stem in zip(trajectories, stems):
+            tr.write_files(stage.folder, stem, band, hold)
+        for name, plot in figures.items():
+            plot(trajectories, stage.folder / name, title)
+        if args.video:
+            where = stage.folder / video[0].name if inside else stage.beside(video[0])
+            if not inside and args.poster is not None:
+                stage.beside(video[1])
+            try:
+                render.write_video(trajectories, where, args.fps, args.size, args.camera, args.quality,
+                                   poster=args.poster, progress=not args.quiet)
+            except headless_gl.RenderingUnavailable as error:
+                unavailable = error
+                for name in inside:
+                    stage.drop(name)
+    for tr, stem in zip(trajectories, stems):
+        print(f"{tr.label}: {summary_line(tr.summary(band, hold))}")
+        print(f"  wrote {out / f'{stem}trajectory.csv'} and {out / f'{stem}summary.json'}")
+    for name in figures:
         print(f"  wrote {out / name}")
+    if unavailable is not None:
+        print(f"pdip-mj: error: no video written: {unavailable}\n"
+              "  (the trajectories and summaries above were written)", file=sys.stderr)
+        return 3
     if args.video:
-        return _video(trajectories, args)
+        print(f"  wrote {video[0]} ({len(trajectories)} panel{'s' if len(trajectories) > 1 else ''}, "
+              f"{args.size[0]}x{args.size[1]} each, {args.fps:g} fps, camera {args.camera}, "
+              f"MUJOCO_GL={os.environ['MUJOCO_GL']})")
+        if args.poster is not None:
+            print(f"  wrote {video[1]} (frame{'s' if len(args.poster) > 1 else ''} at t = "
+                  f"{', '.join(f'{t:g}' for t in args.poster)} s)")
     return 0
+
+
+def _video_files(args: argparse.Namespace, out: pathlib.Path, duration: float) -> list[pathlib.Path]:
+    """The video and its poster that the command writes (none without --video), checked: a video goes into
+    the run's own folder or into a folder that holds no other pdip-mj outputs."""
+    render.check_settings(args.fps, args.size, args.camera, args.quality)
+    if not args.video:
+        return []
+    path = render.check_video_args(args.video, args.fps, args.size, args.camera, args.quality, args.poster,
+                                   duration)
+    files = [path] + ([path.with_suffix(".png")] if args.poster is not None else [])
+    if path.parent.resolve() != out.resolve():
+        held = [what for marker, what in output_folders.KINDS.items() if (path.parent / marker).exists()]
+        if held:
+            raise InputError(f"--video {str(path)!r}: its folder holds {held[0]}; write the video into the run's "
+                             f"own --out folder or elsewhere")
+    return files
 
 
 def _make(run: Run) -> Any:
@@ -179,24 +224,7 @@ def _default_folder(args: argparse.Namespace, runs: list[Run]) -> str:
             start = "x0=" + ",".join(f"{v:g}" for v in shown)
         what = f"{names}_{start}" if first.task == Run().task else f"{first.task}_{names}_{start}"
     facts = hashlib.sha256(json.dumps([run.to_dict() for run in runs], sort_keys=True).encode()).hexdigest()
-    return f"out/{args.command}/{what}-{facts[:8]}"
-
-
-def _video(trajectories: list[Trajectory], args: argparse.Namespace) -> int:
-    try:
-        path = render.write_video(trajectories, args.video, args.fps, args.size, args.camera, args.quality,
-                                  poster=args.poster, progress=not args.quiet)
-    except headless_gl.RenderingUnavailable as error:
-        print(f"pdip-mj: error: no video written: {error}\n"
-              "  (the trajectories and summaries above were written)", file=sys.stderr)
-        return 3
-    print(f"  wrote {path} ({len(trajectories)} panel{'s' if len(trajectories) > 1 else ''}, "
-          f"{args.size[0]}x{args.size[1]} each, {args.fps:g} fps, camera {args.camera}, "
-          f"MUJOCO_GL={os.environ['MUJOCO_GL']})")
-    if args.poster is not None:
-        print(f"  wrote {path.with_suffix('.png')} (frame{'s' if len(args.poster) > 1 else ''} at t = "
-              f"{', '.join(f'{t:g}' for t in args.poster)} s)")
-    return 0
+    return f"out/{args.command}/{folder_name(what)}-{facts[:8]}"
 
 
 def _compare(args: argparse.Namespace) -> int:
@@ -210,27 +238,23 @@ _VARYING = ("solve_time_us", "versions")
 def _rerun(args: argparse.Namespace) -> int:
     """Simulate the run a summary.json holds again; write its outputs; say whether they agree with the file's."""
     path = pathlib.Path(args.summary)
-    try:
-        old = json.loads(path.read_text())
-    except OSError as error:
-        raise InputError(f"cannot read {str(path)!r}: {error.strerror or error}") from None
-    except ValueError as error:
-        raise InputError(f"{str(path)!r} is not a run's summary: it is not JSON ({error})") from None
+    old = read_summary(path)
     if not isinstance(old, dict) or "run" not in old:
         raise InputError(f"{str(path)!r} is not a run's summary: it holds no 'run'")
     run = Run.from_dict(old["run"], trust=args.trust)
-    band, hold = band_of_summary(old), float(old.get("settling_hold_s", SETTLING_HOLD))
-    record = [run.to_dict()]
-    name = run.name or run.controller.replace(":", "-")
+    band, hold = band_of_summary(old), hold_of_summary(old, max(run.duration, SETTLING_HOLD))
+    record, settings = [run.to_dict()], output_settings(band, hold)
+    name = folder_name(run.name or run.controller)
     out = pathlib.Path(args.out or f"out/rerun/{name}-{hashlib.sha256(json.dumps(record).encode()).hexdigest()[:8]}")
-    output_folders.check_claim(out, record, args.overwrite)
+    files = ["trajectory.csv", "summary.json"]
+    output_folders.check_claim(out, record, files, settings, args.overwrite)
     tr = rerun(old, trust=args.trust)
     new = tr.summary(band, hold)
     differ = [k for k in new if k not in _VARYING and k in old and json.loads(json.dumps(new[k])) != old[k]]
-    output_folders.claim(out, record, ["trajectory.csv", "summary.json"], args.overwrite)
-    paths = tr.write_files(out, "", band, hold)
+    with output_folders.staged(out, record, files, settings, args.overwrite) as stage:
+        tr.write_files(stage.folder, "", band, hold)
     print(f"{tr.label}: {summary_line(new)}")
-    print(f"  wrote {paths['trajectory']} and {paths['summary']}")
+    print(f"  wrote {out / files[0]} and {out / files[1]}")
     if differ:
         made = (old.get("versions") or {}).get("pdip-mj", "unknown")
         print(f"pdip-mj: warning: the rerun differs from {str(path)!r} in {', '.join(differ)} (that file was made by "

@@ -8,17 +8,19 @@ from typing import Any
 
 import numpy as np
 
-from pdip_mj import controllers
+from pdip_mj import controllers, interrupts
 from pdip_mj.cli.common import (
     add_estimate_options,
     band_of_flag,
+    check_preset_given_once,
     controller_options,
     floats,
     hold_of_flag,
     initial_state,
     options_of,
 )
-from pdip_mj.sweep import BASE_RUN, Sweep
+from pdip_mj.errors import InputError
+from pdip_mj.sweep import BASE_RUN, MAX_JOBS, Sweep
 from pdip_mj.tasks import SUITE
 from pdip_mj.trajectory import SETTLING_BAND, STEADY_WINDOW, band_text
 
@@ -39,10 +41,10 @@ def add_parser(sub: Any) -> None:
     defaults: dict[str, Any] = {f.name: f.default for f in dataclasses.fields(Sweep)}
     sw.add_argument("--samples", type=int, default=defaults["samples"],
                     help="Monte-Carlo draws per grid point (default %(default)s: none)")
-    sw.add_argument("--vary", default=",".join(defaults["vary"]),
-                    help="parameters each sample scales by 1 + U(-spread, spread) (default %(default)s)")
-    sw.add_argument("--spread", type=float, default=defaults["spread"],
-                    help="relative spread of the draws (default %(default)s)")
+    sw.add_argument("--vary", help=f"with --samples: the parameters each sample scales by 1 + U(-spread, spread) "
+                                   f"(default {','.join(defaults['vary'])})")
+    sw.add_argument("--spread", type=float,
+                    help=f"with --samples: relative spread of the draws (default {defaults['spread']:g})")
     sw.add_argument("--task", choices=list(SUITE), help=f"the task (default {BASE_RUN.task})")
     sw.add_argument("--initial-state", type=floats,
                     help="the states no axis sets (default: the task's nominal start, upright or hanging)")
@@ -55,7 +57,7 @@ def add_parser(sub: Any) -> None:
                                                 "(default 0.01; results.csv also gives the 1 cm / 1 s verdict)")
     sw.add_argument("--hold", type=float, metavar="S",
                     help=f"success: the band holds over the last S seconds (default {STEADY_WINDOW:g})")
-    sw.add_argument("--jobs", type=int, default=1, help="local worker processes (default 1)")
+    sw.add_argument("--jobs", type=int, help=f"local worker processes, at most {MAX_JOBS} (default 1)")
     sw.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler, e.g. tcp://host:8786, instead of --jobs")
     sw.add_argument("--out", required=True, help="results folder (reused: only missing runs are computed)")
     sw.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -65,21 +67,29 @@ def add_parser(sub: Any) -> None:
 def sweep_of(args: argparse.Namespace) -> Sweep:
     """The `Sweep` a ``sweep`` command describes, every input checked."""
     names = [n.strip() for n in args.controllers.split(",") if n.strip()]
+    if not args.samples and (args.vary is not None or args.spread is not None):
+        raise InputError("--vary and --spread shape the Monte-Carlo draws: give --samples N too")
+    if args.scheduler and args.jobs is not None:
+        raise InputError("--scheduler runs the sweep on a Dask cluster's workers, --jobs on local ones: give one")
     shared, own = controller_options(args.option, "--option", names, lambda n: controllers.describe(n)[1])
     facts = {"task": args.task, "duration": args.duration, "initial_state": initial_state(args.initial_state),
              "observer": args.observer, "noise_snr_db": args.noise_snr_db, "noise_std": args.noise_std,
              "seed": args.seed, "options": {**shared, **({"preset": args.preset} if args.preset else {})} or None,
              "observer_options": options_of(args.observer_option, "--observer-option") or None}
     duration = args.duration if args.duration is not None else BASE_RUN.duration
-    return Sweep.build(names, args.axis or (), args.param or (), samples=args.samples, vary=args.vary,
-                       spread=args.spread, band=tuple(band_of_flag(args.band).tolist()),
+    check_preset_given_once(args.preset, shared, own)
+    drawn = {k: v for k, v in (("vary", args.vary), ("spread", args.spread)) if v is not None}
+    return Sweep.build(names, args.axis or (), args.param or (), samples=args.samples, **drawn,
+                       band=tuple(band_of_flag(args.band).tolist()),
                        hold=None if args.hold is None else hold_of_flag(args.hold, duration, STEADY_WINDOW),
                        controller_options=own, **facts)
 
 
 def _sweep(args: argparse.Namespace) -> int:
     sweep = sweep_of(args)
-    summary = sweep.run(args.out, jobs=args.jobs, scheduler=args.scheduler, progress=not args.quiet)
+    interrupts.keep(f"the runs finished are kept in {args.out}/runs.jsonl: the same command resumes")
+    summary = sweep.run(args.out, jobs=1 if args.jobs is None else args.jobs, scheduler=args.scheduler,
+                        progress=not args.quiet)
     default = np.allclose(sweep.band, SETTLING_BAND) and sweep.window == STEADY_WINDOW
     within = "" if default else f" within {band_text(sweep.band)} over the last {sweep.window:g} s"
     for name, entry in summary["controllers"].items():

@@ -14,9 +14,9 @@ from typing import Any
 
 import numpy as np
 
-from pdip_mj import paper
+from pdip_mj import paper, version
 from pdip_mj.errors import InputError, integer, real
-from pdip_mj.output_folders import check_writable_dir, writable_dir
+from pdip_mj.output_folders import REPORT, check_kind, writable_dir
 from pdip_mj.params import Params
 from pdip_mj.progress import progress_bar
 from pdip_mj.robustness.configs import (
@@ -33,6 +33,7 @@ from pdip_mj.robustness.configs import (
 from pdip_mj.robustness.tables import markdown
 from pdip_mj.run_description import Run
 from pdip_mj.sweep import BASE_RUN, MAX_RUNS, Axis, Sweep, run_sweeps
+from pdip_mj.sweep.executors import jobs_of
 from pdip_mj.trajectory import SUCCESS_DOC, as_band, success_doc
 
 __all__ = ["FORMAT_VERSION", "MASS_LOOKAHEAD", "Report"]
@@ -184,8 +185,10 @@ class Report:
 
     def run(self, out_dir: str | os.PathLike[str], jobs: int = 1, progress: bool = True) -> dict:
         """Compute what is missing in ``out_dir``; write report.md and report.json; return the report."""
-        jobs = integer("jobs", jobs, low=1)  # every argument checked before the folder is made
-        out = writable_dir(check_writable_dir(out_dir))
+        jobs = jobs_of(jobs)  # every argument checked before the folder is made
+        out = writable_dir(check_kind(out_dir, REPORT))
+        (out / REPORT).write_text(json.dumps({"format": FORMAT_VERSION, "pdip_mj": version.__version__,
+                                              "command": self.command()}, indent=2) + "\n")
         bar = progress_bar(0, progress, "robustness", "run")
         try:
             fixed = [(s, out / c.folder / "oat" / name) for c in self.configs for name in self.params

@@ -43,7 +43,7 @@ contents of a preset is not silently resumed.
 
 **Size.** A sweep is at most `MAX_RUNS` runs (controllers × the axes' counts × samples), refused at once above
 that, naming its size; its rows are made one at a time as they are run (`Sweep.rows`), never the whole grid at
-once, and at most a few runs per worker are queued ahead.
+once, and at most a few runs per worker are queued ahead.  Local workers are at most `MAX_JOBS` processes.
 
 **Parallel.** ``jobs=N`` runs N local worker processes (spawned, each dying with the sweep's process);
 ``scheduler="tcp://…"`` sends the runs to a Dask cluster instead (``pip install pdip-mj[cluster]``).  Each
@@ -57,7 +57,7 @@ from __future__ import annotations
 import os
 
 from pdip_mj.sweep import storage
-from pdip_mj.sweep.executors import DaskCluster, Executor, InProcess, LocalProcesses, run_one
+from pdip_mj.sweep.executors import MAX_JOBS, DaskCluster, Executor, InProcess, LocalProcesses, run_one
 from pdip_mj.sweep.grid import (
     BASE_RUN,
     DEFAULT_VARY,
@@ -72,9 +72,9 @@ from pdip_mj.sweep.outcomes import OUTCOMES
 from pdip_mj.sweep.running import run_sweeps
 from pdip_mj.trajectory import SUCCESS_DOC
 
-__all__ = ["BASE_RUN", "DEFAULT_VARY", "MAX_RUNS", "OUTCOMES", "PARAMETERS", "SUCCESS_DOC", "Axis", "DaskCluster",
-           "Executor", "InProcess", "LocalProcesses", "Point", "Sweep", "SweepGrid", "check_preset", "run_one",
-           "run_sweeps"]
+__all__ = ["BASE_RUN", "DEFAULT_VARY", "MAX_JOBS", "MAX_RUNS", "OUTCOMES", "PARAMETERS", "SUCCESS_DOC", "Axis",
+           "DaskCluster", "Executor", "InProcess", "LocalProcesses", "Point", "Sweep", "SweepGrid", "check_preset",
+           "run_one", "run_sweeps"]
 
 
 class Sweep(SweepGrid):

@@ -12,6 +12,7 @@ die with the sweep's process, even one killed outright."""
 from __future__ import annotations
 
 import concurrent.futures
+import contextlib
 import ctypes
 import ctypes.util
 import json
@@ -37,11 +38,13 @@ if TYPE_CHECKING:  # for the annotations only: dask is optional (pdip-mj[cluster
 
     from pdip_mj.controllers.base import Policy
 
-__all__ = ["QUEUED_PER_WORKER", "DaskCluster", "Executor", "InProcess", "LocalProcesses", "controller_of",
-           "executor", "run_one"]
+__all__ = ["MAX_JOBS", "QUEUED_PER_WORKER", "DaskCluster", "Executor", "InProcess", "LocalProcesses", "controller_of",
+           "executor", "jobs_of", "run_one"]
 
 #: Runs queued ahead per worker: enough to keep each busy, never the whole sweep.
 QUEUED_PER_WORKER = 4
+#: The most local worker processes (each holds MuJoCo and the controllers, about 150 MB).
+MAX_JOBS = 64
 #: A tagged row of a sweep: (tag, row), the row as `pdip_mj.sweep.SweepGrid.rows` makes it.
 Tagged = tuple[Any, dict]
 
@@ -73,7 +76,7 @@ class LocalProcesses:
     """``jobs`` spawned worker processes on this machine, each dying with the sweep's process."""
 
     def __init__(self, jobs: int) -> None:
-        self.jobs = integer("jobs", jobs, low=1)
+        self.jobs = jobs_of(jobs)
         context = multiprocessing.get_context("spawn")  # a fresh interpreter: no state forked from the caller's
         self._pool = concurrent.futures.ProcessPoolExecutor(self.jobs, mp_context=context, initializer=_start_worker,
                                                             initargs=(os.getpid(),))
@@ -86,7 +89,8 @@ class LocalProcesses:
                 item = next(todo, None)
                 if item is None:
                     return
-                pending[self._pool.submit(run_one, item[1])] = item[0]
+                with _sigint_blocked():  # a worker started here inherits it: Ctrl-C is the sweep's to handle
+                    pending[self._pool.submit(run_one, item[1])] = item[0]
 
         fill()
         while pending:
@@ -137,9 +141,17 @@ class DaskCluster:
         self.client.close()
 
 
+def jobs_of(jobs: object) -> int:
+    """``jobs`` as a number of local worker processes, 1 to `MAX_JOBS`, else an `InputError`."""
+    jobs = integer("jobs", jobs, low=1)
+    if jobs > MAX_JOBS:
+        raise InputError(f"jobs must be at most {MAX_JOBS} local worker processes, got {jobs}")
+    return jobs
+
+
 def executor(jobs: int = 1, scheduler: str | None = None) -> Executor:
     """The executor of ``jobs`` local workers (1: this process), or of the Dask ``scheduler`` at that address."""
-    jobs = integer("jobs", jobs, low=1)
+    jobs = jobs_of(jobs)
     if scheduler:
         return DaskCluster(scheduler)
     return InProcess() if jobs == 1 else LocalProcesses(jobs)
@@ -156,9 +168,26 @@ def _dask_client(address: str) -> Client:
         raise InputError(f"cannot reach the Dask scheduler {address!r}: {error}") from None
 
 
+@contextlib.contextmanager
+def _sigint_blocked() -> Iterator[None]:
+    """SIGINT blocked in this thread within (a process started within starts with it blocked, so a terminal's
+    Ctrl-C, sent to the whole process group, never interrupts a worker still importing); held signals act at
+    the end."""
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
 def _start_worker(parent: int) -> None:
-    """In each local worker process: die with the sweep's process, even one killed outright (SIGKILL), as
-    Linux's parent-death signal does; elsewhere, when the sweep ends normally."""
+    """In each local worker process: leave Ctrl-C to the sweep's process (a terminal sends it to the whole
+    process group; the sweep stops its workers), and die with the sweep's process, even one killed outright
+    (SIGKILL), as Linux's parent-death signal does; elsewhere, when the sweep ends normally."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     if sys.platform.startswith("linux"):
         libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
         libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)

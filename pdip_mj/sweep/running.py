@@ -12,12 +12,12 @@ from collections.abc import Iterator, Sequence
 from typing import TYPE_CHECKING
 
 from pdip_mj import version
-from pdip_mj.errors import InputError, integer
-from pdip_mj.output_folders import writable_dir
+from pdip_mj.errors import InputError
+from pdip_mj.output_folders import SWEEP, writable_dir
 from pdip_mj.progress import progress_bar
-from pdip_mj.sweep.executors import Executor, executor
+from pdip_mj.sweep.executors import Executor, executor, jobs_of
 from pdip_mj.sweep.grid import MAX_RUNS, SweepGrid
-from pdip_mj.sweep.storage import RunLog, check_folder, read_log, write_results
+from pdip_mj.sweep.storage import LOG, RunLog, check_folder, read_log, write_results
 
 if TYPE_CHECKING:  # for the annotations only: tqdm is loaded with a bar
     from tqdm import tqdm
@@ -36,7 +36,7 @@ def run_sweeps(studies: Sequence[tuple[SweepGrid, str | os.PathLike[str]]], jobs
     workers: an `Executor` to compute the runs on instead of the one ``jobs`` and ``scheduler`` name (it is
     closed at the end).
     """
-    jobs = integer("jobs", jobs, low=1)
+    jobs = jobs_of(jobs)
     outs = [pathlib.Path(out) for _, out in studies]
     if len({o.resolve() for o in outs}) != len(outs):
         raise InputError("two sweeps given the same folder")
@@ -51,8 +51,8 @@ def run_sweeps(studies: Sequence[tuple[SweepGrid, str | os.PathLike[str]]], jobs
     stale_in: dict[str, set[str]] = {}  # folder → the other versions whose runs it holds
     for out, spec in zip(outs, specs):
         out = writable_dir(out)
-        (out / "sweep.json").write_text(json.dumps(spec, indent=2) + "\n")
-        log_path = out / "runs.jsonl"
+        (out / SWEEP).write_text(json.dumps(spec, indent=2) + "\n")
+        log_path = out / LOG
         logs.append(log_path)
         done, stale = read_log(log_path)
         finished.append(set(done))

@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Any
 
 from pdip_mj import version
 from pdip_mj.errors import InputError
+from pdip_mj.output_folders import SWEEP, check_kind
 from pdip_mj.sweep.outcomes import OUTCOME_NAMES, OUTCOMES, outcome, text
 from pdip_mj.sweep.roa_map import plot_roa
 from pdip_mj.trajectory import SUCCESS_DOC, success_doc
@@ -18,11 +19,19 @@ from pdip_mj.trajectory import SUCCESS_DOC, success_doc
 if TYPE_CHECKING:  # for the annotations only
     from pdip_mj.sweep.grid import SweepGrid
 
-__all__ = ["RunLog", "check_folder", "read_log", "results", "summarise", "write_results"]
+#: The file of a sweep's finished runs, one line each.
+LOG = "runs.jsonl"
+
+__all__ = ["LOG", "RunLog", "check_folder", "read_log", "results", "summarise", "write_results"]
 
 
 def check_folder(out: pathlib.Path, spec: dict) -> None:
-    saved = out / "sweep.json"
+    """An `InputError` unless ``out`` can hold the sweep ``spec``: new, empty, or holding the same sweep (to
+    resume it, or its runs.jsonl); never a folder of another kind or of files pdip-mj did not write
+    (`pdip_mj.output_folders.check_kind`)."""
+    if not (out / LOG).is_file():  # a sweep's own (before 0.3, a sweep wrote no sweep.json)
+        check_kind(out, SWEEP)
+    saved = out / SWEEP
     if saved.exists():
         try:
             old = json.loads(saved.read_text())
@@ -45,12 +54,29 @@ def read_log(path: pathlib.Path) -> tuple[dict, set[str]]:
                 row = json.loads(line)
             except ValueError:
                 continue
+            if not _well_formed(row):
+                continue
             made_by = row.get("pdip_mj") or "< 0.3"
             if made_by == version.__version__:
                 rows[row["key"]] = row
             else:
                 others.add(made_by)
     return rows, others
+
+
+#: The fields of a runs.jsonl row and the JSON types each takes (None: null).
+_ROW_TYPES: dict[str, tuple[type, ...]] = {
+    "key": (str,), "inputs": (list,), "controller": (str,), "success": (bool,), "success_1cm_1s": (bool,),
+    "fell": (bool,), "settling_time_s": (int, float, type(None)), "fell_at_s": (int, float, type(None)),
+    "off_rails_at_s": (int, float, type(None)), "fallbacks": (int,), "max_abs_u_N": (int, float),
+    "max_abs_x_m": (int, float), "wall_s": (int, float), "solve_median_us": (int, float)}
+
+
+def _well_formed(row: Any) -> bool:
+    """``row`` is a runs.jsonl row: every field of `_ROW_TYPES`, of its type (a bool is not a number)."""
+    return isinstance(row, dict) and all(
+        name in row and isinstance(row[name], types) and not (isinstance(row[name], bool) and bool not in types)
+        for name, types in _ROW_TYPES.items())
 
 
 class RunLog:
@@ -80,7 +106,7 @@ def results(sweep: SweepGrid, out_dir: str | os.PathLike[str]) -> list[dict]:
     order of the sweep's points; an `InputError` if the folder holds another sweep or misses some."""
     out = pathlib.Path(out_dir)
     check_folder(out, sweep.spec())
-    done, _ = read_log(out / "runs.jsonl")
+    done, _ = read_log(out / LOG)
     missing = sum(p.key not in done for p in sweep.points())
     if missing:
         raise InputError(f"{str(out)!r} misses {missing} of the sweep's runs; run it to complete them")

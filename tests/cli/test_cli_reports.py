@@ -95,8 +95,19 @@ def test_a_folder_holding_other_runs_is_refused_or_replaced_whole(tmp_path, caps
         main(["simulate", "--controller", "nmpc", "--duration", "0.5", "--quiet", "--out", out])
     assert exit_info.value.code == 2 and "holds the outputs of other runs" in capsys.readouterr().err
     assert (tmp_path / "run/lqr_summary.json").exists()  # refused: nothing touched
-    assert main(["compare", "--controllers", "ofmpc,lqr", "--duration", "0.5", "--quiet", "--out", out]) == 0
-    assert not (tmp_path / "run/outputs.png").exists()  # the same runs again: their old plots do not stay
+    assert main(["compare", "--controllers", "ofmpc,lqr", "--duration", "0.5", "--plot", "--quiet",
+                 "--out", out]) == 0  # the same command again: its outputs replaced
+    with pytest.raises(SystemExit) as exit_info:  # the same runs without the plots would lose them
+        main(["compare", "--controllers", "ofmpc,lqr", "--duration", "0.5", "--quiet", "--out", out])
+    assert exit_info.value.code == 2 and "control.png, outputs.png, which this command would not write again" in \
+        capsys.readouterr().err and (tmp_path / "run/outputs.png").exists()
+    with pytest.raises(SystemExit) as exit_info:  # nor another band
+        main(["compare", "--controllers", "ofmpc,lqr", "--duration", "0.5", "--plot", "--band", "0.02", "--quiet",
+              "--out", out])
+    assert exit_info.value.code == 2 and "with other settings" in capsys.readouterr().err
+    assert main(["compare", "--controllers", "ofmpc,lqr", "--duration", "0.5", "--quiet", "--out", out,
+                 "--overwrite"]) == 0
+    assert not (tmp_path / "run/outputs.png").exists()  # replaced whole: the old plots do not stay
     assert main(["simulate", "--controller", "nmpc", "--duration", "0.5", "--quiet", "--out", out,
                  "--overwrite"]) == 0
     assert sorted(p.name for p in (tmp_path / "run").iterdir()) == ["outputs.json", "summary.json",
@@ -106,7 +117,7 @@ def test_a_folder_holding_other_runs_is_refused_or_replaced_whole(tmp_path, caps
     (tmp_path / "mine/notes.txt").write_text("a user's own file")
     with pytest.raises(SystemExit):
         main(["simulate", "--duration", "0.5", "--quiet", "--out", str(tmp_path / "mine"), "--overwrite"])
-    assert "did not list" in capsys.readouterr().err and (tmp_path / "mine/notes.txt").exists()
+    assert "did not write" in capsys.readouterr().err and (tmp_path / "mine/notes.txt").exists()
 
 
 def test_ctrl_c_while_simulating_leaves_no_folder(tmp_path):

@@ -350,7 +350,7 @@ def test_a_policy_without_diagnostics_runs():
 
 @pytest.mark.parametrize("settings, match", [("abc", "solver_settings must be a dict of OSQP settings"),
                                              ({"max_iter": 0}, r"bad solver_settings \{'max_iter': 0\}: OSQP refused"),
-                                             ({"eps_abs": "x"}, r"bad solver_settings \{'eps_abs': 'x'\}")])
+                                             ({"eps_abs": "x"}, "OSQP setting eps_abs must be a number, got 'x'")])
 def test_bad_osqp_settings_are_one_clear_error(settings, match):
     with pytest.raises(pdip_mj.InputError, match=match):
         controllers.make("ofmpc", solver="osqp", solver_settings=settings)
