@@ -50,6 +50,7 @@ bench: $(STAMP)
 	$(PY) bench/bench_observer.py
 	$(PY) bench/bench_render.py
 	$(PY) bench/bench_robust.py
+	$(PY) bench/bench_rig.py
 	$(PY) -m pip install --quiet -e ".[bench]"
 	$(PY) bench/bench_reference.py
 

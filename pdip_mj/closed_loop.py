@@ -82,7 +82,9 @@ def _environment(run: Run, Ts: float | None) -> control.Environment:
 def simulate(controller: Run | Policy | Callable, initial_state: ArrayLike | None = _UNSET,
              duration: float = _UNSET, params: Params = _UNSET, noise_snr_db: float | None = _UNSET,
              noise_std: float | None = _UNSET, disturbance: Disturbance | None = _UNSET, seed: int = _UNSET,
-             task: str = _UNSET, stop_on_fall: bool = _UNSET, progress: bool = False,
+             task: str = _UNSET, stop_on_fall: bool = _UNSET, input_delay: float = _UNSET,
+             actuator_tau: float = _UNSET, force_noise_std: float = _UNSET,
+             encoder_resolution: tuple[float, float] | None = _UNSET, progress: bool = False,
              policy: Policy | None = None) -> Trajectory:
     """Simulate a `Run` on the MuJoCo plant and return its `Trajectory`.
 
@@ -90,7 +92,10 @@ def simulate(controller: Run | Policy | Callable, initial_state: ArrayLike | Non
     object ``c`` instead (a sweep builds each once and reuses it; its ``Ts`` must be the run's).  The short
     form ``simulate(controller, x0, duration, params=..., ...)`` takes a `pdip_mj.controllers.Policy` (or any
     callable ``u = f(time_step)``) and the run's facts under the names of `Run` (the defaults of `Run` for
-    those not given: 10 s, Table I, no noise, seed 0, the balance task), and runs that `Run`.
+    those not given: 10 s, Table I, no noise, seed 0, the balance task, the ideal plant), and runs that `Run`.
+    The rig's effects (``input_delay``, ``actuator_tau``, ``force_noise_std``, ``encoder_resolution``;
+    `pdip_mj.rig`) act inside the plant; the trajectory records the force applied (``u_applied``) beside the
+    command.
 
     If MuJoCo finds the physics diverged (e.g. a velocity of 1e6), the run ends there: the trajectory holds
     every step computed, and ``diverged_at_s`` says when.  With ``stop_on_fall``, the run also ends at the first
@@ -100,7 +105,8 @@ def simulate(controller: Run | Policy | Callable, initial_state: ArrayLike | Non
     """
     facts = {"initial_state": initial_state, "duration": duration, "params": params,
              "noise_snr_db": noise_snr_db, "noise_std": noise_std, "disturbance": disturbance, "seed": seed,
-             "task": task, "stop_on_fall": stop_on_fall}
+             "task": task, "stop_on_fall": stop_on_fall, "input_delay": input_delay, "actuator_tau": actuator_tau,
+             "force_noise_std": force_noise_std, "encoder_resolution": encoder_resolution}
     given = {k: v for k, v in facts.items() if v is not _UNSET}
     if isinstance(controller, Run):
         if given:
@@ -147,7 +153,7 @@ def _simulate(run: Run, policy: Policy, progress: bool) -> Trajectory:
     substeps = control_substeps(Ts)
     physics, task = env.physics, env.task
     data = physics.data.ptr
-    t, x, measured, u, diags = [], [], [], [], []
+    t, x, measured, u, diags, applied = [], [], [], [], [], []
     diverged = stopped = None
     x_max, fall = run.params.x_max, task.fall_rule()
     bar = progress_bar(steps, progress, f"simulating {policy.name}", "step") if progress else None
@@ -173,7 +179,11 @@ def _simulate(run: Run, policy: Policy, progress: bool) -> Trajectory:
         if forces.shape != (len(ACTUATORS),) or not (math.isfinite(forces[0]) and math.isfinite(forces[1])):
             check_action(action)  # raises, naming the problem
         action = forces
-        data.ctrl[:] = action  # the task's before_step, without re-validating
+        actuator = physics.actuator  # the task's before_step, without re-validating
+        if actuator is None:
+            data.ctrl[:] = action
+        else:
+            actuator.command(action)
         physics.advance(substeps)
         if warnings.any():  # what dm_control's check_invalid_state reports; the invalid state is not recorded
             names = np.compress(warnings > 0, list(mujoco.mjtWarning.__members__))
@@ -183,6 +193,8 @@ def _simulate(run: Run, policy: Policy, progress: bool) -> Trajectory:
         ts = dm_env.TimeStep(dm_env.StepType.LAST if k + 1 == steps else dm_env.StepType.MID, None, 1.0,
                              task.get_observation(physics))
         u.append(action)
+        if actuator is not None:
+            applied.append(actuator.applied_mean())
         diags.append(getattr(policy, "diagnostics", None))  # optional in the Policy protocol
         if bar is not None:
             bar.update(1)
@@ -193,7 +205,8 @@ def _simulate(run: Run, policy: Policy, progress: bool) -> Trajectory:
                       diverged_at_s=None if diverged is None else round(float(diverged[0]), 9),
                       divergence=None if diverged is None else diverged[1],
                       stopped_at_s=None if stopped is None else round(float(stopped), 9), versions=versions(),
-                      controller_settings=getattr(policy, "settings", None))
+                      controller_settings=getattr(policy, "settings", None),
+                      u_applied=np.array(applied).reshape(-1, len(ACTUATORS)) if applied else None)
 
 
 @functools.lru_cache(maxsize=1)

@@ -123,7 +123,7 @@ class PdipEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         reseeds the task's random start and noise.  ``options`` are accepted and unused."""
         super().reset(seed=seed)
         if seed is not None:
-            self.dm_env.task.random.seed(seed if seed < _SEED_LIMIT else np.random.SeedSequence(seed).generate_state(8))
+            self.dm_env.task.reseed(seed if seed < _SEED_LIMIT else np.random.SeedSequence(seed).generate_state(8))
         time_step = self.dm_env.reset()
         self._ended = False
         self._fall = task_class(self.task_name).fall_rule()

@@ -17,7 +17,8 @@ __all__ = ["Overlay"]
 
 class Overlay:
     """Controller name and time (top left), a red "FALLEN" mark (top right) from the moment a pendulum passes
-    horizontal; u1, u2 against ±u_max and x1, x2 against ±x_max (bottom).
+    horizontal; the applied forces u1, u2 against ±u_max (on a rig, `pdip_mj.rig`, the command as a black
+    tick beside the applied force's bar) and x1, x2 against ±x_max (bottom).
 
     Gauge row 0 is u1, row 1 u2, row 2 the carts; `gauge` gives each one's box, `strip_top` the strip's top.
     """
@@ -32,6 +33,8 @@ class Overlay:
         self.big, self.small = (ImageFont.load_default(size=max(9, round(n * s))) for n in (20, 14))
         self.colours = {j: tuple(round(255 * c) for c in COLOURS[f"cart{j}"][:3]) for j in (1, 2)}
         self.k_max = len(trajectory.u) - 1
+        self.applied = trajectory.applied
+        self.rig = trajectory.u_applied is not None
         self.fell_at = trajectory.fell_at
 
     @property
@@ -48,7 +51,8 @@ class Overlay:
         """``frame`` with the overlay for time ``t`` and positions ``q`` drawn on it."""
         tr, s, w, h = self.trajectory, self.s, self.width, self.height
         p = tr.params
-        u = tr.u[min(int(t / tr.Ts + 1e-9), self.k_max)]
+        k = min(int(t / tr.Ts + 1e-9), self.k_max)
+        u, commanded = self.applied[k], tr.u[k]
         image = Image.fromarray(frame)
         d = ImageDraw.Draw(image, "RGBA")
         d.rounded_rectangle([8 * s, 8 * s, 8 * s + max(d.textlength(tr.label, self.big), 120 * s) + 16 * s, 62 * s],
@@ -75,6 +79,9 @@ class Overlay:
                 end = mid + np.clip(value[0] / scale, -1, 1) * half
                 d.rectangle([min(mid, end), y + 4 * s, max(mid, end), y + 14 * s], fill=self.colours[row + 1])
                 text = f"{value[0]:+6.2f} N"
+                if self.rig:  # the command, where the delay and lag have not yet brought the force
+                    c = mid + np.clip(commanded[row] / scale, -1, 1) * half
+                    d.rectangle([c - 1.5 * s, y + 1 * s, c + 1.5 * s, y + 17 * s], fill=(20, 20, 20))
             else:
                 for j, v in zip((1, 2), value):  # cart 1 in the upper half, cart 2 in the lower
                     c = mid + np.clip(v / scale, -1, 1) * half

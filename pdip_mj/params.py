@@ -119,14 +119,15 @@ class Params:
         return self.replace(M1=self.M1 * factor, M2=self.M2 * factor, m1=self.m1 * factor, m2=self.m2 * factor)
 
 
-#: The unit of every state (`STATES`) and every `Params` field, as figures label their axes: the one table of
-#: them (the comments on the fields above say the same).
+#: The unit of every state (`STATES`), every `Params` field, the rig's effects (`pdip_mj.rig`) and the controllers'
+#: ``delay``, as figures label their axes: the one table of them (the comments on the fields above say the same).
 UNITS: Mapping[str, str] = types.MappingProxyType({
     "x1": "m", "theta1": "rad", "x2": "m", "theta2": "rad",
     "x1_dot": "m/s", "theta1_dot": "rad/s", "x2_dot": "m/s", "theta2_dot": "rad/s",
     "M1": "kg", "M2": "kg", "m1": "kg", "m2": "kg", "l1": "m", "l2": "m", "h": "m", "d": "m",
     "ks": "N/m", "lo": "m", "g": "m/s²", "mu1": "N·s/m", "mu2": "N·s/m", "v1": "N·m·s/rad", "v2": "N·m·s/rad",
     "J1": "kg·m²", "J2": "kg·m²", "Fc1": "N", "Fc2": "N", "Tc1": "N·m", "Tc2": "N·m", "u_max": "N", "x_max": "m",
+    "input_delay": "s", "actuator_tau": "s", "force_noise_std": "N", "delay": "s",
 })
 
 

@@ -73,13 +73,17 @@ def plot_outputs(trajectories: Runs, path: _Path = None, title: str = "") -> Fig
 
 
 def plot_controls(trajectories: Runs, path: _Path = None, title: str = "") -> Figure:
-    """Two panels u1, u2 (N) as held over each control step; dashed ±u_max."""
+    """Two panels u1, u2 (N) as held over each control step; dashed ±u_max.  On a rig (`pdip_mj.rig`), the
+    force applied (each step's mean) too, thin, beside the command."""
     trajectories = _runs(trajectories)
     fig = Figure(figsize=(7, 5), layout="constrained")
     axes = fig.subplots(2, 1, sharex=True)
     for k, tr in enumerate(trajectories):
         for j, ax in enumerate(axes):
-            ax.step(tr.t[:-1], tr.u[:, j], _STYLES[k % 4], where="post", label=tr.label)
+            line = ax.step(tr.t[:-1], tr.u[:, j], _STYLES[k % 4], where="post", label=tr.label)[0]
+            if tr.u_applied is not None:
+                ax.step(tr.t[:-1], tr.u_applied[:, j], where="post", color=line.get_color(), lw=0.7, alpha=0.6,
+                        label=f"{tr.label}, applied")
     u_max = trajectories[0].params.u_max
     for j, ax in enumerate(axes):
         for sign in (-1, 1):

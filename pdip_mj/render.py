@@ -35,6 +35,7 @@ from pdip_mj.output_folders import check_writable_dir, writable_dir
 from pdip_mj.overlay import Overlay
 from pdip_mj.params import OUTPUTS, control_substeps
 from pdip_mj.progress import progress_bar
+from pdip_mj.rig import Actuator, force_noise_rng
 from pdip_mj.scene import (
     DEFAULT_CAMERA,
     DEFAULT_FPS,
@@ -253,23 +254,31 @@ class _Panel:
 
 
 def _replay(tr: Trajectory) -> tuple[np.ndarray, np.ndarray]:
-    """Times and positions q at every physics step of the run, re-simulated from x(0) with the recorded u and
-    the run's disturbance, stretch by stretch as `pdip_mj.tasks.Physics.advance` steps it."""
+    """Times and positions q at every physics step of the run, re-simulated from x(0) with the recorded u, the
+    run's disturbance and its rig's actuator (its force noise from the run's seed, as the task draws it),
+    stretch by stretch as `pdip_mj.tasks.Physics.advance` steps it."""
     physics = Physics.from_params(tr.params)
     physics.set_state_vector(tr.x[0])
     model, data = physics.model.ptr, physics.data.ptr
     qpos, dofs = physics.indices()
-    substeps, profile = control_substeps(tr.Ts), tr.run.disturbance
+    substeps, profile, effects = control_substeps(tr.Ts), tr.run.disturbance, tr.run.effects
+    actuator = (Actuator(effects, tr.params.u_max, force_noise_rng(tr.run.seed)) if effects.actuated else None)
     q = [data.qpos[qpos].copy()]
     for k, u in enumerate(tr.u):
-        data.ctrl[:] = u
+        if actuator is None:
+            data.ctrl[:] = u
+        else:
+            actuator.command(u)
         stretches = [(substeps, None)] if profile is None else profile.stretches(data.time, model.opt.timestep,
                                                                                  substeps)
         for count, force in stretches:
             if force is not None:
                 data.qfrc_applied[dofs] = force
             for _ in range(count):
-                mujoco.mj_step(model, data)
+                if actuator is None:
+                    mujoco.mj_step(model, data)
+                else:
+                    actuator.run(model, data, 1)
                 q.append(data.qpos[qpos].copy())
         if not np.allclose(physics.state(), tr.x[k + 1], rtol=0, atol=1e-9):
             raise InputError(f"the trajectory does not replay at t = {tr.t[k + 1]:.2f} s: it must come from "

@@ -11,8 +11,9 @@ arguments, and what ``summary.json`` holds whole (``pdip_mj.closed_loop.rerun(su
 Names, one per fact, the same in the API, the CLI (``--initial-state``, ``--duration``, ...) and the files:
 ``task``, ``controller``, ``options``, ``observer``, ``observer_options``, ``params`` (the plant),
 ``initial_state``, ``duration`` (s), ``noise_snr_db``, ``noise_std``, ``seed``, ``disturbance``,
-``stop_on_fall``.  dm_control's task factories take two of them under dm_control's names: ``time_limit``
-(the duration) and ``random`` (the seed).
+``stop_on_fall``, and the rig's effects on the plant (`pdip_mj.rig`): ``input_delay`` (s), ``actuator_tau``
+(s), ``force_noise_std`` (N), ``encoder_resolution`` ((m, rad)).  dm_control's task factories take two of them
+under dm_control's names: ``time_limit`` (the duration) and ``random`` (the seed).
 
 A run read from a file (`Run.from_dict`, `Run.from_json`, ``rerun``) is data: it may name a registered
 controller, or a ``"module:Class"`` one only with ``trust=True`` (importing a module runs its code), and its
@@ -36,15 +37,19 @@ from pdip_mj.errors import InputError, checked_arguments, integer, json_data, re
 from pdip_mj.frozen import freeze, plain
 from pdip_mj.model import check_integrable
 from pdip_mj.params import CONTROL_TIMESTEP, DEFAULT_DURATION, OUTPUTS, Params, as_params, control_substeps
+from pdip_mj.rig import RigEffects
 from pdip_mj.tasks import NOISE_SNR_RANGE_DB, SUITE, check_state
 
 if TYPE_CHECKING:  # for the annotations only
     from pdip_mj.controllers.base import Policy
 
-__all__ = ["MAX_SEED", "MAX_STEPS", "Run", "check_duration"]
+__all__ = ["EFFECTS", "MAX_SEED", "MAX_STEPS", "Run", "check_duration"]
 
 #: Keys of a controller's settings that are facts of their own in a `Run`.
 _OWN_FIELDS = ("observer", "observer_options")
+#: The rig's effects (`pdip_mj.rig`): fields of a `Run`, left out of `Run.to_dict` when all are zero (an ideal
+#: plant's run reads, and hashes, as before they existed).
+EFFECTS = tuple(f.name for f in dataclasses.fields(RigEffects))
 
 
 #: The most control steps a run may have: a trajectory keeps every one in memory (~0.3 kB a step).
@@ -81,7 +86,9 @@ class Run:
     (m, rad, m/s, rad/s), or None for the task's random start.  duration: s, a whole number of control
     periods.  noise_snr_db or noise_std: the sensors' white Gaussian noise (`pdip_mj.tasks`).  seed: of the
     random start and the noise.  disturbance: a `Disturbance`, or None.  stop_on_fall: end the run at the
-    first control step where a pendulum has fallen or a cart is past the rail end.
+    first control step where a pendulum has fallen or a cart is past the rail end.  input_delay (s, a whole
+    number of 2.5 ms physics steps), actuator_tau (s), force_noise_std (N), encoder_resolution ((m, rad) or
+    None): the rig's effects on the plant (`pdip_mj.rig`; all zero: the ideal plant), `effects` together.
     """
 
     controller: str = "ofmpc"
@@ -98,6 +105,10 @@ class Run:
     seed: int = 0
     disturbance: Disturbance | None = None
     stop_on_fall: bool = False
+    input_delay: float = 0.0
+    actuator_tau: float = 0.0
+    force_noise_std: float = 0.0
+    encoder_resolution: tuple[float, float] | None = None
 
     def __new__(cls, *args: Any, **kwargs: Any) -> Run:
         """Unknown or repeated field names are an `InputError` (`pdip_mj.errors.checked_arguments`)."""
@@ -150,6 +161,8 @@ class Run:
             raise InputError(f"disturbance must be a pdip_mj.Disturbance, got {type(self.disturbance).__name__}")
         if not isinstance(self.stop_on_fall, bool):
             raise InputError(f"stop_on_fall must be True or False, got {self.stop_on_fall!r}")
+        for name, value in dataclasses.asdict(self.effects).items():  # checked, the delay as whole steps
+            put(name, value)
         Ts = self.Ts
         put("duration", check_duration(self.duration, CONTROL_TIMESTEP if Ts is None else Ts))
         if self.options is not None:  # the controller's own checks of its options, once per set of them
@@ -193,12 +206,21 @@ class Run:
         return {"time_limit": self.duration, "params": self.params,
                 "initial_state": None if self.initial_state is None else np.array(self.initial_state),
                 "random": self.seed, "noise_snr_db": self.noise_snr_db, "noise_std": self.noise_std,
-                "disturbance": self.disturbance}
+                "disturbance": self.disturbance, **{name: getattr(self, name) for name in EFFECTS}}
+
+    @property
+    def effects(self) -> RigEffects:
+        """The rig's effects on the plant (`pdip_mj.rig.RigEffects`)."""
+        return RigEffects(*(getattr(self, name) for name in EFFECTS))
 
     def to_dict(self) -> dict:
-        """Plain JSON types: `Params` as their fields, a `Disturbance` as `Disturbance.as_dict`."""
+        """Plain JSON types: `Params` as their fields, a `Disturbance` as `Disturbance.as_dict`; the rig's
+        effects only when one is not zero."""
         out = {}
+        ideal = not self.effects.any
         for field in dataclasses.fields(self):
+            if ideal and field.name in EFFECTS:
+                continue
             value = getattr(self, field.name)
             if isinstance(value, Params):
                 value = dataclasses.asdict(value)

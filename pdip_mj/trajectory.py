@@ -85,6 +85,10 @@ SUMMARY_DOC = {
                  "or the end if they never were); null: never",
     "stabilised": SUCCESS_DOC,
     "switches": "where a switching controller (the swing-up) changed law: {t (s), to (mode)}, its first included",
+    "rig": "the rig's effects on the plant: input_delay (s), actuator_tau (s), force_noise_std (N), "
+           "encoder_resolution ([m, rad], null: exact); all zero: the ideal plant",
+    "max_abs_u_applied_N": "max |force the actuator applied|, N, each control step's mean over its physics steps "
+                           "(after the delay, lag, noise and the ±u_max clip); the ideal actuator applies u clipped",
 }
 
 
@@ -95,7 +99,10 @@ class Trajectory:
     run: the `Run` that was simulated (its controller options as they were in effect).  label: how plots,
     videos and the CLI name it (``OfMPC + Kalman``).  Ts: the control period used, s.
     t: (K+1,) s.  x: (K+1, 8) true states [q, q̇].  measured: (K+1, 4) what the sensors read.
-    u: (K, 2) N, applied on [t_k, t_{k+1}).  solve_time (s), iterations, status, fallback: (K,) per step.
+    u: (K, 2) N, commanded at t_k and held until t_{k+1}.  u_applied: (K, 2) N, the force the rig's actuator
+    applied over [t_k, t_{k+1}), its mean over the physics steps (after the delay, lag, noise and clip;
+    `pdip_mj.rig`), or None for the ideal actuator, which applies u (`applied`).
+    solve_time (s), iterations, status, fallback: (K,) per step.
     x_hat: (K, 8) the state estimate x̂(k) the controller used at each step (NaN if it reports none);
     d_hat: (K, 2) its estimate of constant cart forces, N (NaN without a disturbance observer).
     diverged_at_s, divergence: when and why MuJoCo found the physics diverged (the arrays end there), or None.
@@ -124,6 +131,14 @@ class Trajectory:
     versions: dict = dataclasses.field(default_factory=dict)
     controller_settings: dict | None = None
     mode: list = dataclasses.field(default_factory=list)
+    u_applied: np.ndarray | None = None
+
+    @property
+    def applied(self) -> np.ndarray:
+        """(K, 2) the force applied, N: `u_applied`, or for the ideal actuator u within ±u_max."""
+        if self.u_applied is not None:
+            return self.u_applied
+        return np.clip(self.u, -self.params.u_max, self.params.u_max)
 
     @property
     def controller(self) -> str:
@@ -231,6 +246,9 @@ class Trajectory:
             "settling_band": band.tolist(),
             "settling_hold_s": hold,
             "max_abs_u_N": float(np.abs(self.u).max(initial=0.0)),
+            "rig": {**dataclasses.asdict(self.run.effects), "encoder_resolution": None
+                    if self.run.encoder_resolution is None else list(self.run.encoder_resolution)},
+            "max_abs_u_applied_N": float(np.abs(self.applied).max(initial=0.0)),
             "max_abs_x_m": float(carts.max()),
             "max_abs_theta_rad": float(np.abs(self.x[:, list(POLE_OUTPUTS)]).max()),
             "fell": fell_at is not None,
@@ -255,22 +273,26 @@ class Trajectory:
 
     #: The columns of trajectory.csv.
     COLUMNS = ("t", *STATES, *(f"{o}_measured" for o in OUTPUTS), "u1", "u2", "solve_time_s", "iterations",
-               "status", "fallback", "mode", *(f"{s}_hat" for s in STATES), "d1_hat", "d2_hat")
+               "status", "fallback", "mode", *(f"{s}_hat" for s in STATES), "d1_hat", "d2_hat", "u1_applied",
+               "u2_applied")
 
     def to_csv(self, path: str | os.PathLike[str]) -> pathlib.Path:
         """One row per control step (`COLUMNS`): t, the 8 states, the 4 measured outputs, u1, u2, solve time,
         status, fallback, the law that acted (``mode``: ``pump``/``balance`` for the swing-up, else empty), and the
-        controller's estimates x̂ (``x1_hat`` …) and d̂ (``d1_hat``, ``d2_hat``; ``nan`` where there are none)."""
+        controller's estimates x̂ (``x1_hat`` …) and d̂ (``d1_hat``, ``d2_hat``; ``nan`` where there are none),
+        and the force applied (``u1_applied``, ``u2_applied``: `applied`)."""
         path = pathlib.Path(path)
         with path.open("w", newline="") as f:
             writer = csv.writer(f)
             writer.writerow(self.COLUMNS)
             per_step = len(self.COLUMNS) - 1 - len(STATES) - len(OUTPUTS)  # empty on the last sample
+            applied = self.applied
             for k, t in enumerate(self.t):
                 mode = self.mode[k] if k < len(self.mode) else None
                 step = ([*self.u[k], self.solve_time[k], self.iterations[k], self.status[k], self.fallback[k] or "",
                          mode or "",
-                         *(f"{v:.10g}" for v in self.x_hat[k]), *(f"{v:.10g}" for v in self.d_hat[k])]
+                         *(f"{v:.10g}" for v in self.x_hat[k]), *(f"{v:.10g}" for v in self.d_hat[k]),
+                         *(f"{v:.10g}" for v in applied[k])]
                         if k < len(self.u) else [""] * per_step)
                 writer.writerow([f"{t:.4f}", *(f"{v:.10g}" for v in self.x[k]),
                                  *(f"{v:.10g}" for v in self.measured[k]), *step])

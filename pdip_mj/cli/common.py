@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import ast
+import dataclasses
 import re
 from collections.abc import Callable, Iterable
 from typing import Any
@@ -15,14 +16,15 @@ import numpy as np
 from pdip_mj import render
 from pdip_mj.controllers.observers import OBSERVERS
 from pdip_mj.errors import InputError
-from pdip_mj.params import OUTPUTS
-from pdip_mj.run_description import Run
+from pdip_mj.params import OUTPUTS, PHYSICS_TIMESTEP
+from pdip_mj.rig import RIGS
+from pdip_mj.run_description import EFFECTS, Run
 from pdip_mj.tasks import SUITE
 from pdip_mj.trajectory import SETTLING_BAND, SETTLING_HOLD, as_band
 
-__all__ = ["add_estimate_options", "add_run_options", "band_of_flag", "band_of_summary", "check_preset_given_once",
-           "controller_options", "floats", "folder_name", "hold_of_flag", "hold_of_summary", "initial_state",
-           "options_of", "size", "summary_line"]
+__all__ = ["add_estimate_options", "add_rig_options", "add_run_options", "band_of_flag", "band_of_summary",
+           "check_preset_given_once", "controller_options", "floats", "folder_name", "hold_of_flag", "hold_of_summary",
+           "initial_state", "options_of", "rig_of", "size", "summary_line"]
 
 
 def floats(text: str) -> list[float]:
@@ -189,10 +191,55 @@ def add_estimate_options(parser: argparse.ArgumentParser) -> None:
                         help="an observer option, e.g. Qd=1e5 (repeatable)")
 
 
+def add_rig_options(parser: argparse.ArgumentParser) -> None:
+    """The flags of the rig's effects on the plant (`pdip_mj.rig`), shared by `simulate`, `compare`, `sweep` and
+    `robustness`; `rig_of` reads them."""
+    rig = parser.add_argument_group("the rig's effects on the plant (default: none, the ideal plant)")
+    bundles = "; ".join(f"{name}: " + ", ".join(f"{k} {_text(v)}" for k, v in dataclasses.asdict(effects).items())
+                        for name, effects in RIGS.items())
+    rig.add_argument("--rig", choices=sorted(RIGS), help=f"a named bundle of the effects below ({bundles}); a flag "
+                                                         "below replaces its value")
+    rig.add_argument("--input-delay", type=float, metavar="S",
+                     help=f"the force commanded at t acts from t + S, s (a whole number of {PHYSICS_TIMESTEP:g} s "
+                          "physics steps, at most 1 s); 0 N before the first command arrives")
+    rig.add_argument("--actuator-tau", type=float, metavar="S",
+                     help="the applied force follows the delayed command through a first-order lag of this time "
+                          "constant, s")
+    rig.add_argument("--force-noise-std", type=float, metavar="N",
+                     help="white noise on each cart's applied force, N, drawn once per control step (a stream of "
+                          "its own: the sensor noise of a seed is unchanged)")
+    rig.add_argument("--encoder-resolution", type=floats, metavar="M,RAD",
+                     help="the measured cart positions and angles rounded to these steps, after the sensor noise, "
+                          "e.g. 1e-4,0.0015")
+
+
+def _text(value: Any) -> str:
+    """A number, or several comma-separated, to 3 significant digits."""
+    return ",".join(f"{v:.3g}" for v in value) if isinstance(value, tuple) else f"{value:.3g}"
+
+
+def rig_of(args: argparse.Namespace) -> dict:
+    """The `pdip_mj.Run` fields of the rig flags: the ``--rig`` bundle's, each replaced by its own flag if
+    given; checked when the run is made."""
+    effects: dict[str, Any] = dataclasses.asdict(RIGS[args.rig]) if getattr(args, "rig", None) else {}
+    for name in EFFECTS:
+        value = getattr(args, name, None)
+        if value is not None:
+            effects[name] = value
+    resolution = effects.get("encoder_resolution")
+    if resolution is not None:
+        if len(resolution) != 2:
+            raise InputError(f"--encoder-resolution takes 2 steps M,RAD (the carts' in m, the angles' in rad), got "
+                             f"{len(resolution)} values")
+        effects["encoder_resolution"] = tuple(resolution)
+    return effects
+
+
 def add_run_options(sim: argparse.ArgumentParser) -> None:
     """Options shared by `simulate` and `compare`."""
     sim.add_argument("--task", choices=list(SUITE), help=f"the task (default {Run().task}, or the scenario's)")
     add_estimate_options(sim)
+    add_rig_options(sim)
     sim.add_argument("--initial-state", type=floats, help="x1,θ1,x2,θ2 (m, rad) or all 8 states (default x̿)")
     sim.add_argument("--scenario", help="a named scenario (see `pdip-mj scenarios`)")
     sim.add_argument("--duration", type=float,

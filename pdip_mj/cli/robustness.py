@@ -10,6 +10,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from pdip_mj import interrupts, robustness
+from pdip_mj.cli.common import add_rig_options, rig_of
 from pdip_mj.errors import InputError
 from pdip_mj.sweep import MAX_JOBS
 
@@ -53,6 +54,10 @@ def add_parser(sub: Any) -> None:
     low, high = defaults["mass_range"]
     rob.add_argument("--mass-range", default=f"{low:g}:{high:g}", metavar="LOW:HIGH",
                      help="the mass-scale search stays within (default %(default)s)")
+    add_rig_options(rob)
+    rob.add_argument("--delay", type=float, default=0.0, metavar="S",
+                     help="the input delay every configuration is told of, s (the controllers' delay option; "
+                          "default 0: unaware)")
     rob.add_argument("--jobs", type=int, default=1, help=f"local worker processes, at most {MAX_JOBS} (default 1)")
     rob.add_argument("--quiet", action="store_true", help="no progress bar")
     rob.set_defaults(run=_robustness)
@@ -77,7 +82,8 @@ def report_of(args: argparse.Namespace) -> robustness.Report:
     return robustness.Report(configs=args.configs, seeds=args.seeds, samples=args.samples, params=args.params,
                              steps=args.steps, spread=args.spread, duration=args.duration,
                              noise_snr_db=args.noise_snr_db, seed=args.seed, band=tuple(np.atleast_1d(band).tolist()),
-                             hold=args.hold, mass_step=args.mass_step, mass_range=(low, high))
+                             hold=args.hold, mass_step=args.mass_step, mass_range=(low, high), rig=rig_of(args),
+                             delay=args.delay)
 
 
 def _numbers(text: str, flag: str) -> list[float]:

@@ -26,6 +26,7 @@ from pdip_mj.cli.common import (
     hold_of_summary,
     initial_state,
     options_of,
+    rig_of,
     summary_line,
 )
 from pdip_mj.closed_loop import read_summary, rerun, simulate
@@ -97,6 +98,7 @@ def runs_of(args: argparse.Namespace) -> tuple[list[Run], str]:
         changes.update(noise_std=args.noise_std, noise_snr_db=None)
     if args.initial_state is not None:
         changes["initial_state"] = initial_state(args.initial_state)
+    changes.update(rig_of(args))
     if args.duration is not None:
         changes["duration"] = args.duration
     name = args.controller or base.controller

@@ -11,6 +11,7 @@ import numpy as np
 from pdip_mj import controllers, interrupts
 from pdip_mj.cli.common import (
     add_estimate_options,
+    add_rig_options,
     band_of_flag,
     check_preset_given_once,
     controller_options,
@@ -18,6 +19,7 @@ from pdip_mj.cli.common import (
     hold_of_flag,
     initial_state,
     options_of,
+    rig_of,
 )
 from pdip_mj.errors import InputError
 from pdip_mj.sweep import BASE_RUN, MAX_JOBS, Sweep
@@ -37,7 +39,9 @@ def add_parser(sub: Any) -> None:
     sw.add_argument("--axis", action="append", metavar="NAME=START:STOP:COUNT",
                     help="a state axis, e.g. theta1=-0.3:0.3:13, or linked: x1,-x2=-0.1:0.1:21 (repeatable)")
     sw.add_argument("--param", action="append", metavar="NAME=START:STOP:COUNT",
-                    help="a Params axis, e.g. M1=0.8:1.6:9 (repeatable)")
+                    help="a plant axis: a Params field (M1=0.8:1.6:9), a rig effect (input_delay, actuator_tau, "
+                         "force_noise_std) or the controllers' delay option, linked ones by commas "
+                         "(input_delay,delay=0:0.15:7: each controller told the plant's delay) (repeatable)")
     defaults: dict[str, Any] = {f.name: f.default for f in dataclasses.fields(Sweep)}
     sw.add_argument("--samples", type=int, default=defaults["samples"],
                     help="Monte-Carlo draws per grid point (default %(default)s: none)")
@@ -50,6 +54,7 @@ def add_parser(sub: Any) -> None:
                     help="the states no axis sets (default: the task's nominal start, upright or hanging)")
     sw.add_argument("--duration", type=float, help=f"seconds per run (default {BASE_RUN.duration:g})")
     add_estimate_options(sw)
+    add_rig_options(sw)
     sw.add_argument("--seed", type=int, default=BASE_RUN.seed,
                     help="noise seed (and Monte-Carlo seed) (default %(default)s)")
     sw.add_argument("--band", metavar="B", help="success: every output within this band over the last --hold s: one "
@@ -75,7 +80,7 @@ def sweep_of(args: argparse.Namespace) -> Sweep:
     facts = {"task": args.task, "duration": args.duration, "initial_state": initial_state(args.initial_state),
              "observer": args.observer, "noise_snr_db": args.noise_snr_db, "noise_std": args.noise_std,
              "seed": args.seed, "options": {**shared, **({"preset": args.preset} if args.preset else {})} or None,
-             "observer_options": options_of(args.observer_option, "--observer-option") or None}
+             "observer_options": options_of(args.observer_option, "--observer-option") or None, **rig_of(args)}
     duration = args.duration if args.duration is not None else BASE_RUN.duration
     check_preset_given_once(args.preset, shared, own)
     drawn = {k: v for k, v in (("vary", args.vary), ("spread", args.spread)) if v is not None}

@@ -21,8 +21,9 @@ __all__ = ["ABSOLUTE", "DEFAULT_CONFIGS", "DEFAULT_PARAMS", "FIVE", "INNER", "SC
 DEFAULT_CONFIGS = ("ofmpc:paper", "ofmpc:robust", "nmpc:robust", "lqr:robust", "ofmpc+disturbance")
 #: Parameters a one-at-a-time study scales by linspace(0.5, 1.5, steps) (d and lo are allowed, not default).
 SCALED = ("M1", "M2", "m1", "m2", "l1", "l2", "h", "ks", "mu1", "mu2", "v1", "v2", "d", "lo")
-#: Dry friction, nominal 0: its absolute range (first, last value), N or N·m.
-ABSOLUTE = {"Fc1": (0.0, 0.5), "Fc2": (0.0, 0.5), "Tc1": (0.0, 0.005), "Tc2": (0.0, 0.005)}
+#: Dry friction, nominal 0: its absolute range (first, last value), N or N·m; and the plant's input delay
+#: (`pdip_mj.rig`, s), whose values must be whole 2.5 ms physics steps (11 steps: 15 ms apart).
+ABSOLUTE = {"Fc1": (0.0, 0.5), "Fc2": (0.0, 0.5), "Tc1": (0.0, 0.005), "Tc2": (0.0, 0.005), "input_delay": (0.0, 0.15)}
 #: What a one-at-a-time study varies by default: what a real rig gets wrong.
 DEFAULT_PARAMS = ("M1", "M2", "m1", "m2", "l1", "l2", "h", "ks", "mu1", "mu2", "v1", "v2", "Fc1", "Fc2", "Tc1", "Tc2")
 #: The five parameters of the robust presets' floors, which the joint Monte-Carlo draws.
@@ -73,10 +74,11 @@ class Config:
         """Its folder's name: the text with ':' and other awkward characters as '-'."""
         return re.sub(r"[^A-Za-z0-9_.+-]", "-", self.text)
 
-    def run(self, base: Run) -> Run:
-        """``base`` with this controller, preset and observer."""
-        return base.replace(controller=self.controller, options={"preset": self.preset} if self.preset else {},
-                            observer=self.observer, observer_options=None)
+    def run(self, base: Run, delay: float = 0.0) -> Run:
+        """``base`` with this controller, preset and observer, told of an input ``delay`` (s) if not 0."""
+        options = {**({"preset": self.preset} if self.preset else {}), **({"delay": delay} if delay else {})}
+        return base.replace(controller=self.controller, options=options, observer=self.observer,
+                            observer_options=None)
 
     def label(self) -> str:
         """How plots name it (``OfMPC + Kalman``): the built controller's label."""

@@ -9,13 +9,14 @@ import json
 import math
 import os
 import pathlib
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
 from pdip_mj import paper, version
 from pdip_mj.errors import InputError, integer, real
+from pdip_mj.frozen import freeze, plain
 from pdip_mj.output_folders import REPORT, check_kind, writable_dir
 from pdip_mj.params import Params
 from pdip_mj.progress import progress_bar
@@ -31,7 +32,7 @@ from pdip_mj.robustness.configs import (
     parse_configs,
 )
 from pdip_mj.robustness.tables import markdown
-from pdip_mj.run_description import Run
+from pdip_mj.run_description import EFFECTS, Run
 from pdip_mj.sweep import BASE_RUN, MAX_RUNS, Axis, Sweep, run_sweeps
 from pdip_mj.sweep.executors import jobs_of
 from pdip_mj.trajectory import SUCCESS_DOC, as_band, success_doc
@@ -52,6 +53,8 @@ class Report:
     Monte-Carlo plants.  params: the one-at-a-time parameters.  steps: values per parameter.  spread: the joint
     draws' relative half-width.  duration (s), noise_snr_db, seed: of every run.  band (m, rad; one number or
     4), hold (s): the report's verdict.  mass_step, mass_range (low, high): the mass-scale search's grid.
+    rig: the rig's effects on every run's plant, as `pdip_mj.Run` fields (``{"input_delay": 0.01, ...}``; none:
+    the ideal plant).  delay: the input delay every configuration is told of, s (the controllers' option).
     """
 
     configs: tuple[Config, ...] = dataclasses.field(default_factory=lambda: parse_configs(DEFAULT_CONFIGS))
@@ -67,11 +70,17 @@ class Report:
     hold: float = 2.0
     mass_step: float = 0.05
     mass_range: tuple[float, float] = (0.1, 3.0)
+    rig: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    delay: float = 0.0
 
     def __post_init__(self) -> None:
         def put(name: str, value: Any) -> None:
             object.__setattr__(self, name, value)
 
+        if not isinstance(self.rig, Mapping) or set(self.rig) - set(EFFECTS):
+            raise InputError(f"rig is a dict of the rig's effects ({', '.join(EFFECTS)}), got {self.rig!r}")
+        put("rig", freeze("rig", self.rig))
+        put("delay", real("delay", self.delay, low=0.0, unit="s"))
         put("configs", parse_configs(self.configs))
         put("params", parameter_names(self.params))
         put("seeds", integer("seeds", self.seeds, low=1))
@@ -114,11 +123,11 @@ class Report:
     def base(self) -> Run:
         """What every run shares: from x̿, ``duration``, ``noise_snr_db``, stopped once lost."""
         return BASE_RUN.replace(initial_state=tuple(paper.X_BARBAR), duration=self.duration,
-                                noise_snr_db=self.noise_snr_db, seed=self.seed)
+                                noise_snr_db=self.noise_snr_db, seed=self.seed, **plain(self.rig))
 
     def _sweep(self, config: Config, params: tuple[Axis, ...] = (), samples: int | None = None,
                vary: tuple[str, ...] = (), plant: Params | None = None) -> Sweep:
-        base = config.run(self.base)
+        base = config.run(self.base, self.delay)
         if plant is not None:
             base = base.replace(params=plant)
         return Sweep((config.controller,), params=params, samples=self.seeds if samples is None else samples,
@@ -166,7 +175,9 @@ class Report:
                 "duration_s": self.duration, "noise_snr_db": self.noise_snr_db, "seed": self.seed,
                 "initial_state": list(paper.X_BARBAR), "band": list(self.bounds), "hold_s": self.hold,
                 "success": success_doc(self.band, self.hold), "success_1cm_1s": SUCCESS_DOC,
-                "mass_step": self.mass_step, "mass_range": list(self.mass_range)}
+                "mass_step": self.mass_step, "mass_range": list(self.mass_range),
+                **({"rig": dataclasses.asdict(self.base.effects)} if self.rig else {}),
+                **({"delay_told_s": self.delay} if self.delay else {})}
 
     def command(self) -> str:
         """The ``pdip-mj robustness`` command line of these settings (less --out, --jobs), numbers exact."""
@@ -181,7 +192,10 @@ class Report:
                 f"--noise-snr-db {num(self.noise_snr_db)} --seed {self.seed} "
                 f"--band {','.join(num(b) for b in (band if len(band) == 1 else self.bounds))} "
                 f"--hold {num(self.hold)} --mass-step {num(self.mass_step)} "
-                f"--mass-range {num(self.mass_range[0])}:{num(self.mass_range[1])}")
+                f"--mass-range {num(self.mass_range[0])}:{num(self.mass_range[1])}"
+                + "".join(f" --{name.replace('_', '-')} {','.join(map(num, np.atleast_1d(value)))}"
+                          for name in EFFECTS if (value := getattr(self.base, name)))
+                + (f" --delay {num(self.delay)}" if self.delay else ""))
 
     def run(self, out_dir: str | os.PathLike[str], jobs: int = 1, progress: bool = True) -> dict:
         """Compute what is missing in ``out_dir``; write report.md and report.json; return the report."""

@@ -60,9 +60,11 @@ from pdip_mj.sweep import storage
 from pdip_mj.sweep.executors import MAX_JOBS, DaskCluster, Executor, InProcess, LocalProcesses, run_one
 from pdip_mj.sweep.grid import (
     BASE_RUN,
+    CONTROLLER_AXES,
     DEFAULT_VARY,
     MAX_RUNS,
     PARAMETERS,
+    RIG_AXES,
     Axis,
     Point,
     SweepGrid,
@@ -72,9 +74,9 @@ from pdip_mj.sweep.outcomes import OUTCOMES
 from pdip_mj.sweep.running import run_sweeps
 from pdip_mj.trajectory import SUCCESS_DOC
 
-__all__ = ["BASE_RUN", "DEFAULT_VARY", "MAX_JOBS", "MAX_RUNS", "OUTCOMES", "PARAMETERS", "SUCCESS_DOC", "Axis",
-           "DaskCluster", "Executor", "InProcess", "LocalProcesses", "Point", "Sweep", "SweepGrid", "check_preset",
-           "run_one", "run_sweeps"]
+__all__ = ["BASE_RUN", "CONTROLLER_AXES", "DEFAULT_VARY", "MAX_JOBS", "MAX_RUNS", "OUTCOMES", "PARAMETERS", "RIG_AXES",
+           "SUCCESS_DOC", "Axis", "DaskCluster", "Executor", "InProcess", "LocalProcesses", "Point", "Sweep",
+           "SweepGrid", "check_preset", "run_one", "run_sweeps"]
 
 
 class Sweep(SweepGrid):

@@ -24,11 +24,15 @@ from pdip_mj.sweep.executors import controller_of
 from pdip_mj.tasks import task_class
 from pdip_mj.trajectory import SETTLING_BAND, STEADY_WINDOW, SUCCESS_DOC, as_band, success_doc
 
-__all__ = ["BASE_RUN", "DEFAULT_VARY", "FORMAT_VERSION", "MAX_RUNS", "PARAMETERS", "Axis", "Point", "SweepGrid",
-           "check_preset"]
+__all__ = ["BASE_RUN", "CONTROLLER_AXES", "DEFAULT_VARY", "FORMAT_VERSION", "MAX_RUNS", "PARAMETERS", "RIG_AXES",
+           "Axis", "Point", "SweepGrid", "check_preset"]
 
 #: Fields of `Params` a parameter axis or a Monte-Carlo draw may set (J1, J2 follow m and l).
 PARAMETERS = tuple(f.name for f in dataclasses.fields(Params) if f.name not in ("J1", "J2"))
+#: The rig's effects a parameter axis may set (`pdip_mj.rig`; the encoder's two steps are set with
+#: ``--encoder-resolution``), and the controller's option a parameter axis may set: ``delay``, what the
+#: controller is told (linked to the plant's: ``--param input_delay,delay=0:0.15:7``).
+RIG_AXES, CONTROLLER_AXES = ("input_delay", "actuator_tau", "force_noise_std"), ("delay",)
 #: What a Monte-Carlo study varies unless told otherwise.
 DEFAULT_VARY = ("M1", "M2", "m1", "m2", "ks")
 #: The version of sweep.json's format: a folder of another is refused.
@@ -95,7 +99,8 @@ class Axis:
 
 class Point(NamedTuple):
     """What one row of a sweep sets: its controller, start x0 (8 states), the plant fields its axes and draws
-    set, its seed, its ``inputs`` (the values of `Sweep.columns`) and ``key`` (them as JSON text)."""
+    set (`Params` fields, the rig's effects, the controller's ``delay``), its seed, its ``inputs`` (the values
+    of `Sweep.columns`) and ``key`` (them as JSON text)."""
 
     controller: str
     state: tuple[float, ...]
@@ -233,7 +238,8 @@ class SweepGrid:
         names = tuple(controllers.split(",")) if isinstance(controllers, str) else tuple(controllers)
         names = tuple(n.strip() for n in names if n.strip())
         axes = tuple(a if isinstance(a, Axis) else Axis.parse(a, STATES, "state") for a in axes)
-        params = tuple(a if isinstance(a, Axis) else Axis.parse(a, PARAMETERS, "parameter") for a in params)
+        params = tuple(a if isinstance(a, Axis) else Axis.parse(a, PARAMETERS + RIG_AXES + CONTROLLER_AXES,
+                                                                "parameter") for a in params)
         own = {f.name for f in dataclasses.fields(cls)} - {"controllers", "axes", "params", "base"}
         kwargs = {k: v for k, v in fields.items() if k in own and v is not None}
         if isinstance(kwargs.get("vary"), str):
@@ -325,10 +331,13 @@ class SweepGrid:
     def _row(self, point: Point) -> dict:
         """The row of ``point``: its `Run`, made (and so checked) here."""
         base = self.base
-        own = self.controller_options.get(point.controller)
+        own = {**self.controller_options.get(point.controller, {}),
+               **{k: v for k, v in point.plant.items() if k in CONTROLLER_AXES}}
         options = base.options if not own else {**(base.options or {}), **own}
+        plant = {k: v for k, v in point.plant.items() if k in PARAMETERS}
+        effects = {k: v for k, v in point.plant.items() if k in RIG_AXES}
         run = base.replace(controller=point.controller, options=options, initial_state=point.state,
-                           params=base.params.replace(**point.plant), seed=point.seed)
+                           params=base.params.replace(**plant), seed=point.seed, **effects)
         return {"run": run, "inputs": point.inputs, "key": point.key, "band": list(self.bounds), "hold": self.window}
 
 

@@ -15,11 +15,12 @@ from pdip_mj.disturbance import Disturbance
 from pdip_mj.errors import InputError, integer, real
 from pdip_mj.model import check_integrable
 from pdip_mj.params import CART_OUTPUTS, DEFAULT_DURATION, OUTPUTS, POLE_OUTPUTS, STATES, Params, as_params
+from pdip_mj.rig import NO_EFFECTS, Actuator, RigEffects, force_noise_rng
 from pdip_mj.tasks.inputs import NOISE_SNR_RANGE_DB, check_action, check_period, check_state
 from pdip_mj.tasks.physics import JOINTS, Physics
 from pdip_mj.tasks.registry import environment, registered
 
-__all__ = ["FALL_ANGLE", "Balance", "FallRule", "balance"]
+__all__ = ["FALL_ANGLE", "Balance", "FallRule", "balance", "rig_effects"]
 
 #: dm_control's ``rewards.tolerance`` default: a Gaussian worth 0.1 at the margin.
 _GAUSSIAN_AT_MARGIN = 0.1
@@ -53,13 +54,19 @@ class Balance(base.Task):
       noise_snr_db: SNR of the white Gaussian noise on ``measured`` (module docstring), dB; or
       noise_std: its standard deviation directly (m and rad).  Default: no noise.
       disturbance: a `Disturbance` on the plant, or None.
+      effects: the rig's effects on the plant (`pdip_mj.rig.RigEffects`: input delay, actuator lag, force
+        noise, encoder steps), or None: the ideal plant.  The force noise has a stream of its own, seeded
+        from ``random``, so the sensor noise of a seed is the same with it or without.
     """
 
     def __init__(self, params: Params | None = None, initial_state: ArrayLike | None = None,
                  random: int | np.random.RandomState | None = None,
                  noise_snr_db: float | None = None, noise_std: float | None = None,
-                 disturbance: Disturbance | None = None) -> None:
+                 disturbance: Disturbance | None = None, effects: RigEffects | None = None) -> None:
         self._params = check_integrable(as_params(params))
+        if effects is not None and not isinstance(effects, RigEffects):
+            raise InputError(f"effects must be a pdip_mj.rig.RigEffects, got {type(effects).__name__}")
+        self.effects = NO_EFFECTS if effects is None else effects
         self._initial_state = None if initial_state is None else check_state(initial_state, self._params)
         if noise_snr_db is not None and noise_std is not None:
             raise InputError("give noise_snr_db or noise_std, not both")
@@ -72,6 +79,7 @@ class Balance(base.Task):
             raise InputError(f"disturbance must be a pdip_mj.Disturbance, got {type(disturbance).__name__}")
         if random is not None and not isinstance(random, np.random.RandomState):
             random = integer("random (the seed)", random, low=0)
+        self._force_rng = force_noise_rng(random)  # drawn from only with force noise
         self._noise_snr_db, self.disturbance = noise_snr_db, disturbance
         self.noise_std = 0.0 if noise_std is None else noise_std
         self._noise = np.zeros(len(OUTPUTS))
@@ -80,6 +88,12 @@ class Balance(base.Task):
         super().__init__(random=random)
 
     default_controller = "ofmpc"
+
+    def reseed(self, seed: int | np.ndarray) -> None:
+        """Seed the random start and the sensor noise with ``seed`` (an int, or the words of a longer seed), and
+        the force noise's stream with it (`pdip_mj.rig.force_noise_rng`), as a task made with ``random=seed``."""
+        self.random.seed(seed)
+        self._force_rng = force_noise_rng(self.random if isinstance(seed, np.ndarray) else seed)
 
     @property
     def params(self) -> Params:
@@ -121,6 +135,8 @@ class Balance(base.Task):
         physics.set_state_vector(x0)
         physics.data.qfrc_applied[:] = 0.0
         physics.disturbance = self.disturbance
+        physics.actuator = (Actuator(self.effects, self._params.u_max, self._force_rng)
+                            if self.effects.actuated else None)
         if self._noise_snr_db is not None:
             rms = float(np.sqrt(np.mean(x0[:len(OUTPUTS)] ** 2)))
             if rms == 0.0:
@@ -142,7 +158,7 @@ class Balance(base.Task):
 
     def before_step(self, action: ArrayLike, physics: Physics) -> None:
         check_period(action, self.control_timestep)
-        physics.set_control(check_action(action))
+        physics.command(check_action(action))
 
     def after_step(self, physics: Physics) -> None:
         self._draw_noise()
@@ -152,7 +168,7 @@ class Balance(base.Task):
         obs = collections.OrderedDict()
         obs["position"] = physics.generalized_position()
         obs["velocity"] = physics.generalized_velocity()
-        obs["measured"] = obs["position"] + self._noise
+        obs["measured"] = self.effects.quantise(obs["position"] + self._noise)
         return obs
 
     def get_reward(self, physics: Physics) -> float:
@@ -180,8 +196,19 @@ class Balance(base.Task):
 def balance(time_limit: float = DEFAULT_DURATION, params: Params | None = None,
             initial_state: ArrayLike | None = None, random: int | np.random.RandomState | None = None,
             noise_snr_db: float | None = None, noise_std: float | None = None,
-            disturbance: Disturbance | None = None, environment_kwargs: dict | None = None) -> control.Environment:
-    """Balance both pendulums from ``initial_state`` (default: small random near-upright start)."""
+            disturbance: Disturbance | None = None, input_delay: float = 0.0, actuator_tau: float = 0.0,
+            force_noise_std: float = 0.0, encoder_resolution: tuple[float, float] | None = None,
+            environment_kwargs: dict | None = None) -> control.Environment:
+    """Balance both pendulums from ``initial_state`` (default: small random near-upright start); the rig's
+    effects as `pdip_mj.Run` names them (`pdip_mj.rig`)."""
     task = Balance(params=params, initial_state=initial_state, random=random, noise_snr_db=noise_snr_db,
-                   noise_std=noise_std, disturbance=disturbance)
+                   noise_std=noise_std, disturbance=disturbance,
+                   effects=rig_effects(input_delay, actuator_tau, force_noise_std, encoder_resolution))
     return environment(task, time_limit, environment_kwargs)
+
+
+def rig_effects(input_delay: float = 0.0, actuator_tau: float = 0.0, force_noise_std: float = 0.0,
+                encoder_resolution: tuple[float, float] | None = None) -> RigEffects | None:
+    """A factory's effect keywords as a checked `pdip_mj.rig.RigEffects`, or None when every one is zero."""
+    effects = RigEffects(input_delay, actuator_tau, force_noise_std, encoder_resolution)
+    return effects if effects.any else None

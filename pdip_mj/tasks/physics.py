@@ -1,5 +1,6 @@
-"""The `Physics` of the double pendulum: dm_control's physics with the paper's quantities read by name, and
-the disturbance applied at every physics step.  Conventions: `pdip_mj.params`."""
+"""The `Physics` of the double pendulum: dm_control's physics with the paper's quantities read by name, the
+disturbance applied at every physics step, and the rig's actuator (`pdip_mj.rig`) between the commands and
+MuJoCo's ``ctrl``.  Conventions: `pdip_mj.params`."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ from dm_control.mujoco import wrapper
 from pdip_mj.disturbance import Disturbance
 from pdip_mj.model import build_model
 from pdip_mj.params import CART_OUTPUTS, OUTPUTS, POLE_OUTPUTS, Params, as_params
+from pdip_mj.rig import Actuator
 
 __all__ = ["JOINTS", "Physics"]
 
@@ -23,10 +25,13 @@ class Physics(dm_mujoco.Physics):
 
     The joints' ``qpos``/``qvel``/dof indices are looked up by name once (dm_control's named indexing costs
     ~3 µs a read, which the closed loop would pay several times a step).  ``disturbance`` (a `Disturbance`
-    or None) is applied through ``qfrc_applied`` at every physics step (`advance`).
+    or None) is applied through ``qfrc_applied`` at every physics step (`advance`).  ``actuator`` (a
+    `pdip_mj.rig.Actuator`: delay, lag, force noise) takes the commands (`command`) and writes ``ctrl`` at each
+    physics step; None (the ideal actuator): a command is ``ctrl`` as given.
     """
 
     disturbance: Disturbance | None = None
+    actuator: Actuator | None = None
 
     def step(self, nstep: int = 1) -> None:
         """dm_control's step (state checked, derived quantities up to date), with the disturbance applied."""
@@ -37,15 +42,24 @@ class Physics(dm_mujoco.Physics):
 
     def advance(self, nstep: int) -> None:
         """``nstep`` physics steps with the disturbance applied (no checks, derived fields stale): one MuJoCo
-        call per stretch of constant force of `Disturbance.stretches`."""
-        model, data, profile = self.model.ptr, self.data.ptr, self.disturbance
+        call per stretch of constant force of `Disturbance.stretches`, each stepped by the actuator if there
+        is one (`pdip_mj.rig.Actuator.run`)."""
+        model, data, profile, actuator = self.model.ptr, self.data.ptr, self.disturbance, self.actuator
+        step = mujoco.mj_step if actuator is None else actuator.run
         if profile is None:
-            return mujoco.mj_step(model, data, nstep)
+            step(model, data, nstep)
+            return
         forces, dofs = self.data.qfrc_applied, self.indices()[1]
         for count, force in profile.stretches(data.time, model.opt.timestep, nstep):
             forces[dofs] = force
-            mujoco.mj_step(model, data, count)
-        return None
+            step(model, data, count)
+
+    def command(self, action: np.ndarray) -> None:
+        """The controller's command u(k), N: to the rig's actuator if there is one, else straight to ``ctrl``."""
+        if self.actuator is not None:
+            self.actuator.command(action)
+        else:
+            self.set_control(action)
 
     @classmethod
     def from_params(cls, params: Params | None = None) -> Physics:

@@ -93,7 +93,8 @@ def load(task_name: str = "balance", task_kwargs: dict | None = None,
 
     ``task_kwargs`` go straight to the task's factory: ``time_limit`` (s, default 10; where
     ``dm_control.suite.load`` takes it), ``params``, ``initial_state``, ``random``, ``noise_snr_db``,
-    ``noise_std``, ``disturbance``.  ``environment_kwargs`` go to `control.Environment` (``control_timestep``,
+    ``noise_std``, ``disturbance``, and the rig's effects ``input_delay``, ``actuator_tau``, ``force_noise_std``,
+    ``encoder_resolution`` (`pdip_mj.rig`).  ``environment_kwargs`` go to `control.Environment` (``control_timestep``,
     ``flat_observation``, ...; ``time_limit`` is accepted there too, but not in both).
     """
     if task_name not in SUITE:

@@ -13,7 +13,7 @@ from numpy.typing import ArrayLike
 from pdip_mj.disturbance import Disturbance
 from pdip_mj.errors import InputError
 from pdip_mj.params import DEFAULT_DURATION, POLE_OUTPUTS, STATES, Params
-from pdip_mj.tasks.balance import FALL_ANGLE, Balance, FallRule
+from pdip_mj.tasks.balance import FALL_ANGLE, Balance, FallRule, rig_effects
 from pdip_mj.tasks.physics import Physics
 from pdip_mj.tasks.registry import environment, registered
 
@@ -106,10 +106,13 @@ class SwingUp(Balance):
 def swingup(time_limit: float = DEFAULT_DURATION, params: Params | None = None,
             initial_state: ArrayLike | None = None, random: int | np.random.RandomState | None = None,
             noise_snr_db: float | None = None, noise_std: float | None = None,
-            disturbance: Disturbance | None = None, environment_kwargs: dict | None = None) -> control.Environment:
+            disturbance: Disturbance | None = None, input_delay: float = 0.0, actuator_tau: float = 0.0,
+            force_noise_std: float = 0.0, encoder_resolution: tuple[float, float] | None = None,
+            environment_kwargs: dict | None = None) -> control.Environment:
     """Swing both pendulums up from hanging and balance them (`SwingUp`, smooth reward)."""
     task = SwingUp(params=params, initial_state=initial_state, random=random, noise_snr_db=noise_snr_db,
-                   noise_std=noise_std, disturbance=disturbance)
+                   noise_std=noise_std, disturbance=disturbance,
+                   effects=rig_effects(input_delay, actuator_tau, force_noise_std, encoder_resolution))
     return environment(task, time_limit, environment_kwargs)
 
 
@@ -117,9 +120,11 @@ def swingup(time_limit: float = DEFAULT_DURATION, params: Params | None = None,
 def swingup_sparse(time_limit: float = DEFAULT_DURATION, params: Params | None = None,
                    initial_state: ArrayLike | None = None, random: int | np.random.RandomState | None = None,
                    noise_snr_db: float | None = None, noise_std: float | None = None,
-                   disturbance: Disturbance | None = None,
+                   disturbance: Disturbance | None = None, input_delay: float = 0.0, actuator_tau: float = 0.0,
+                   force_noise_std: float = 0.0, encoder_resolution: tuple[float, float] | None = None,
                    environment_kwargs: dict | None = None) -> control.Environment:
     """`swingup` with the sparse reward (1 inside cartpole's box, else 0)."""
     task = SwingUp(sparse=True, params=params, initial_state=initial_state, random=random,
-                   noise_snr_db=noise_snr_db, noise_std=noise_std, disturbance=disturbance)
+                   noise_snr_db=noise_snr_db, noise_std=noise_std, disturbance=disturbance,
+                   effects=rig_effects(input_delay, actuator_tau, force_noise_std, encoder_resolution))
     return environment(task, time_limit, environment_kwargs)

@@ -201,8 +201,11 @@ def test_every_axis_label_carries_its_unit(drawn, name):
 
 
 def test_units_cover_every_state_and_parameter():
+    """Every name an axis can set has its unit: the states, the Params fields, the rig's effects and the
+    controllers' delay."""
     fields = {f.name for f in dataclasses.fields(Params)}
-    assert set(UNITS) == set(STATES) | fields
+    assert set(UNITS) == set(STATES) | fields | set(sweep.RIG_AXES) | set(sweep.CONTROLLER_AXES)
+    assert UNITS["input_delay"] == UNITS["delay"] == "s" and UNITS["force_noise_std"] == "N"
     assert UNITS["theta1_dot"] == "rad/s" and UNITS["ks"] == "N/m" and UNITS["v1"] == "N·m·s/rad"
 
 
