@@ -83,7 +83,7 @@ def velocity_form(plant: Plant) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def riccati_terminal_weight(A: np.ndarray, B: np.ndarray, Qx: np.ndarray, R: np.ndarray, tol: float = 1e-10,
-                            max_doublings: int = 40) -> tuple[np.ndarray, np.ndarray]:
+                            max_doublings: int = 40, min_steps: int = 0) -> tuple[np.ndarray, np.ndarray]:
     r"""Terminal weight P and gain K of the Riccati recursion, run until the gain converges.
 
     .. math::  P_{i+1} = Q_x + A^\top P_i A - A^\top P_i B (R + B^\top P_i B)^{-1} B^\top P_i A, \quad P_0 = Q_x,
@@ -99,18 +99,22 @@ def riccati_terminal_weight(A: np.ndarray, B: np.ndarray, Qx: np.ndarray, R: np.
                \quad H_{j+1} = H_j + A_j^\top H_j (I + G_j H_j)^{-1} A_j
 
     H_j is P after 2^j − 1 steps, so ~8 doublings replace the ~175 steps that T_s = 0.05 s needs (and
-    ~11 the ~1500 of T_s = 0.005 s).  Stops when K changes by less than ``tol`` (relative).  Returns (P, K).
+    ~11 the ~1500 of T_s = 0.005 s).  Stops when K changes by less than ``tol`` (relative), once the recursion
+    has run at least ``min_steps`` steps (2^{j+1} − 1 ≥ min_steps).  On a model with an input delay of n_q periods
+    the first n_q steps' gains are exactly 0 (no input reaches a weighted output sooner), which the test would
+    take for convergence: the delayed designs pass min_steps = 2 (n_q + 1)
+    (`pdip_mj.controllers.delay.DelayModel.riccati_steps`).  Returns (P, K).
     """
     n = A.shape[0]
     A_j, G_j, H_j = A, B @ np.linalg.solve(R, B.T), Qx
     K = np.zeros((B.shape[1], n))
-    for _ in range(max_doublings):
+    for j in range(max_doublings):
         W = np.eye(n) + G_j @ H_j
         WA, WG = np.linalg.solve(W, A_j), np.linalg.solve(W, G_j)
         A_j, G_j, H_j = A_j @ WA, G_j + A_j @ WG @ A_j.T, H_j + A_j.T @ H_j @ WA
         H_j = 0.5 * (H_j + H_j.T)
         K_next = np.linalg.solve(R + B.T @ H_j @ B, B.T @ H_j @ A)
-        if np.abs(K_next - K).max() <= tol * max(1.0, np.abs(K_next).max()):
+        if np.abs(K_next - K).max() <= tol * max(1.0, np.abs(K_next).max()) and 2**(j + 1) - 1 >= min_steps:
             return H_j, K_next
         K = K_next
     raise RuntimeError(f"Riccati recursion gain did not converge in 2^{max_doublings} steps")
