@@ -10,6 +10,11 @@ the optional ``diagnostics`` holds the step's `Diagnostics`.  `as_policy` makes 
 (``_design``) with one BLAS thread, and runs each step with one BLAS thread too (`controllers.blas_threads`: on
 matrices this small the threads OpenBLAS starts only slow a step down, several-fold on a busy machine).  Its
 ``settings`` are its options with the values the design resolved (what summary.json records).
+
+A controller whose options are `DelayOptions` (the LQR, the OfMPC of both forms, the NMPCs, the swing-up) takes
+``delay``, the plant's input delay, which its design and predictions then carry as the inputs in flight
+(`pdip_mj.controllers.delay`); the base class keeps their model (``delay_model``, ``design_plant``), the inputs
+issued (``history``) and hands the delay to the observer.  ``delay=0`` is the undelayed controller, bit for bit.
 """
 
 from __future__ import annotations
@@ -24,13 +29,15 @@ import numpy as np
 
 from pdip_mj.controllers import design, observers
 from pdip_mj.controllers.blas_threads import one_blas_thread
+from pdip_mj.controllers.delay import DelayModel, InputHistory, check_delay
 from pdip_mj.controllers.design import N_INPUTS, N_OUTPUTS, N_STATES
 from pdip_mj.controllers.options import CheckedOptions, ObserverOptions, option
 from pdip_mj.errors import InputError, real
 from pdip_mj.frozen import freeze, plain
 from pdip_mj.params import CONTROL_TIMESTEP, Params, as_params, control_substeps
 
-__all__ = ["CLOSED_FORM", "Action", "Controller", "ControllerOptions", "Diagnostics", "Policy", "as_policy"]
+__all__ = ["CLOSED_FORM", "Action", "Controller", "ControllerOptions", "DelayOptions", "Diagnostics", "Policy",
+           "as_policy"]
 
 #: Solver statuses a controller may report besides the solver's own.
 CLOSED_FORM = "closed-form"
@@ -178,6 +185,18 @@ class ControllerOptions(CheckedOptions):
         return observers.observer_options(self.observer, self.observer_options, self.OBSERVER_REGISTRY)
 
 
+@dataclasses.dataclass(frozen=True)
+class DelayOptions(ControllerOptions):
+    """`ControllerOptions` and the input delay the controller knows of (`pdip_mj.controllers.delay`)."""
+
+    delay: float = option(0.0, "the plant's input delay the design and predictions know of, s (0 to 1, a "
+                               "fraction of a period included; 0: none); tell it input_delay + actuator_tau")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self._put("delay", check_delay(self.delay))
+
+
 class Controller:
     """Base class: options, estimator handling, input bookkeeping and the output guard (module docstring).
 
@@ -193,7 +212,7 @@ class Controller:
     #: Its options: checked once, documented field by field.
     Options: type[ControllerOptions] = ControllerOptions
     #: The options whose value in effect the design resolves (a None default), as ``settings`` records them.
-    RESOLVED = ("Q", "R", "tail")
+    RESOLVED: tuple[str, ...] = ("Q", "R", "tail")
 
     def __init__(self, **options: Any) -> None:
         self.options = self.Options(**options)
@@ -208,13 +227,41 @@ class Controller:
         self.params = options.design_model
         self.Ts = options.period
         self.plant = design.Plant.from_params(self.params, self.Ts)
+        #: The input delay the controller knows of (`DelayOptions`; 0 for other options): its model, and the design
+        #: plant on ξ = [x; u(k−1); …; u(k−n_q)] (the plant itself without delay).
+        self.delay_model = DelayModel.of(self.params, self.Ts, options.delay if isinstance(options, DelayOptions)
+                                         else 0.0, self.plant.A, self.plant.B)
+        self.delay = self.delay_model.delay
+        self._delayed = self.delay_model.active
+        self.design_plant = (design.Plant(*self.delay_model.augmented(self.plant.C), self.Ts, self.params)
+                             if self._delayed else self.plant)
+        #: The inputs issued, newest first (with a delay: the n_q in flight and one more; else none).
+        self.history = self.delay_model.history()
         self.observer = self._make_observer()
         self.u_max = self.params.u_max
         Controller.reset(self)
 
+    @property
+    def observer_delay(self) -> DelayModel | None:
+        """The delay the observer predicts through: the controller's model, or None without delay."""
+        return self.delay_model if self._delayed else None
+
     def _make_observer(self) -> Any:
-        """The state estimate of ``observer`` and ``observer_options`` on the design plant."""
-        return observers.make_observer(self.options.observer, self.plant, self.options.observer_options)
+        """The state estimate of ``observer`` and ``observer_options`` on the design plant (and the delay)."""
+        return observers.make_observer(self.options.observer, self.plant, self.options.observer_options,
+                                       delay=self.observer_delay)
+
+    def augmented_state(self, x_hat: np.ndarray) -> np.ndarray:
+        """ξ̂(k) = [x̂(k); u(k−1); …; u(k−n_q)], the design model's state (x̂ itself without delay)."""
+        if not self._delayed:
+            return x_hat
+        return np.concatenate([x_hat, self.delay_model.known(self.history)])
+
+    def prime_inputs(self, history: InputHistory) -> None:
+        """Take over another controller's inputs (its ``history``, newest first): u(k−1) and the inputs in flight
+        (a swing-up handing over to its balancer)."""
+        self.u_prev = np.array(history.past[0], dtype=float)
+        self.history.set(history)
 
     @property
     def settings(self) -> dict[str, Any]:
@@ -245,6 +292,7 @@ class Controller:
         """Forget the past: u(k−1) = 0, no previous state or plan."""
         self.observer.reset()
         self.u_prev = np.zeros(N_INPUTS)
+        self.history.reset()
         self.diagnostics: Diagnostics | None = None
 
     def __call__(self, time_step: Any) -> Action:
@@ -273,6 +321,8 @@ class Controller:
             u = np.array([min(max(value, -u_max), u_max) for value in values], dtype=float)  # np.clip, in floats
             diag.feedback_time = time.perf_counter() - start
             self.u_prev = u
+            if self._delayed:
+                self.history.push(u)
             self._prepare(x_hat, u)
             diag.solve_time = time.perf_counter() - start
         self.diagnostics = diag
@@ -283,4 +333,5 @@ class Controller:
 
     def _prepare(self, x_hat: np.ndarray, u: np.ndarray) -> None:
         """After u(k) is known (and applied): prepare what the next step can compute before its measurement
-        arrives.  x̂(k) as the law used it; u(k) as applied, within ±u_max.  Nothing by default."""
+        arrives.  x̂(k) as the law used it; u(k) as applied, within ±u_max (and pushed onto ``history``).  Nothing
+        by default."""

@@ -21,6 +21,16 @@ r"""State estimators, one verb for all: ``x_hat = estimator.make_step(observatio
 
 The first estimate is x̂(0|−1) = [y(0); 0] (measured positions, zero velocities, no disturbance), so
 x̂(0|0) = [y(0); 0] too (its innovation is zero).
+
+**With an input delay** (``delay``, a `pdip_mj.controllers.delay.DelayModel` the controller passes): the inputs
+in flight are known exactly (the controller issued them), so on the augmented state [x; u(k−1); …] their process
+noise is 0, and the steady-state Kalman filter of the augmented model has the undelayed filter's gain on x and
+none on the queue (the DARE's solution is blkdiag(P_x, 0): the shift maps the queue's covariance to 0 in n_q
+steps, and with it the cross terms).  So each filter keeps its gain and only its prediction changes: it carries
+the inputs that acted over the period, x̂(k|k−1) = Φ x̂(k−1|k−1) + Γ_0 u(k−1−d) + Γ_1 u(k−2−d)
+(`DelayModel.prediction_input`); the EKFs integrate the nonlinear model through the same pieces (u(k−2−d) for
+f T_s, then u(k−1−d)) and take Φ as the product of the pieces' exponentials.  A push d is not delayed: it enters
+over the whole period through B_d.  Each keeps its own history of the inputs, fed by the u(k−1) it receives.
 Each observer's ``outputs(observation)`` is the y(k) that enters the OfMPC's velocity state x̃.
 `Observer` is the interface; `OBSERVERS` the observers by name (`pdip_mj.controllers.observers.registry`);
 `describe_observer` their options, `make_observer` one of them.  The filters live in `linear` (the full state,
@@ -36,6 +46,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from pdip_mj.controllers import design
+from pdip_mj.controllers.delay import DelayModel
 from pdip_mj.controllers.observers.extended import DisturbanceEKF, ExtendedKalman
 from pdip_mj.controllers.observers.linear import DisturbanceKalman, FullState, Kalman, Observation
 from pdip_mj.controllers.observers.registry import ObserverRegistry
@@ -86,9 +97,11 @@ def describe_observer(name: str | None) -> dict[str, Any]:
     return OBSERVERS.describe(name)
 
 
-def make_observer(observer: str | None, plant: design.Plant, options: Mapping[str, Any] | None = None) -> Observer:
-    """The observer named ``observer`` (None: `FullState`) on ``plant``, with ``options`` (its covariances)."""
-    made: Observer = OBSERVERS.make(observer, plant, options)
+def make_observer(observer: str | None, plant: design.Plant, options: Mapping[str, Any] | None = None,
+                  delay: DelayModel | None = None) -> Observer:
+    """The observer named ``observer`` (None: `FullState`) on ``plant``, with ``options`` (its covariances), and the
+    controller's input ``delay`` (None: none; the package docstring)."""
+    made: Observer = OBSERVERS.make(observer, plant, options, delay)
     return made
 
 

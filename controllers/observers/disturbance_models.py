@@ -2,7 +2,11 @@ r"""The disturbance-model offset-free MPC's observers (`pdip_mj.controllers.dist
 (``"full"``: the state, and the disturbance deadbeat from the model's residual) and `AugmentedKalman`
 (``"disturbance"``: a Kalman filter of cart forces and angle-sensor offsets), with their options, and the rank
 condition an offset-free disturbance model must meet (`rank_condition`).  `DISTURBANCE_MODEL_OBSERVERS` is their
-registry, which the disturbance form's options read."""
+registry, which the disturbance form's options read.
+
+With the controller's input ``delay`` (`pdip_mj.controllers.delay`) both predict through the inputs in flight, their
+gains unchanged (`pdip_mj.controllers.observers`): r(k) = x(k) − A x(k−1) − Γ_0 u(k−1−d) − Γ_1 u(k−2−d), and the
+Kalman filter's prior likewise; the disturbances enter undelayed."""
 
 from __future__ import annotations
 
@@ -14,6 +18,7 @@ import numpy as np
 import scipy.linalg
 
 from pdip_mj.controllers import design
+from pdip_mj.controllers.delay import DelayModel, InputHistory
 from pdip_mj.controllers.design import N_INPUTS, N_OUTPUTS, N_STATES
 from pdip_mj.controllers.observers.registry import ObserverRegistry
 from pdip_mj.controllers.options import VARIANCE_RANGE, ObserverOptions, bounded, covariance, option
@@ -86,7 +91,7 @@ class DeadbeatDisturbance:
     #: The disturbance models by ``model`` name.
     MODELS = DeadbeatOptions.MODELS
 
-    def __init__(self, plant: design.Plant, *model: str, **options: Any) -> None:
+    def __init__(self, plant: design.Plant, *model: str, delay: DelayModel | None = None, **options: Any) -> None:
         chosen = DeadbeatOptions(*model, **options)
         model_name = chosen.model
         self.options: dict[str, Any] | None = chosen.settings()
@@ -95,11 +100,18 @@ class DeadbeatDisturbance:
         self.Bd = plant.B if model_name == "input" else np.eye(N_STATES)
         self._estimate = self._forces if model_name == "input" else np.eye(N_STATES)  # d̂ = this @ r
         self.Cd = np.zeros((N_OUTPUTS, self.Bd.shape[1]))
+        self.delay = delay
+        self._past = InputHistory(0) if delay is None else delay.history()
         self.reset()
 
     def reset(self) -> None:
         self._x: np.ndarray | None = None
         self._r = np.zeros(N_STATES)
+        self._past.reset()
+
+    def _input_term(self, u_prev: np.ndarray) -> np.ndarray:
+        """B u(k−1), or with a delay Γ_0 u(k−1−d) + Γ_1 u(k−2−d): what the inputs added to x over the period."""
+        return self.B @ u_prev if self.delay is None else self.delay.prediction_input(self._past)
 
     @property
     def d_hat(self) -> np.ndarray:
@@ -111,11 +123,13 @@ class DeadbeatDisturbance:
 
     def make_step(self, observation: Observation, u_prev: np.ndarray) -> np.ndarray:
         x = np.concatenate([observation["position"], observation["velocity"]])
+        if self.delay is not None:
+            self._past.push(u_prev)
         if self._x is not None:
-            self._r = x - self.A @ self._x - self.B @ u_prev
+            self._r = x - self.A @ self._x - self._input_term(u_prev)
         elif self.options is not None and self.options["model"] == "state":
             # the velocity form's first step: the plant taken at rest, x(−1) = x(0) (its equivalence needs it)
-            self._r = x - self.A @ x - self.B @ u_prev
+            self._r = x - self.A @ x - self._input_term(u_prev)
         else:  # no residual before a second state: no push is invented from the start's own motion
             self._r = np.zeros(N_STATES)
         self._x = x
@@ -156,7 +170,7 @@ class AugmentedKalman:
     #: Default variance of an angle offset's random-walk step, rad² relative to Q_n.
     DEFAULT_QB = AugmentedKalmanOptions.Qb
 
-    def __init__(self, plant: design.Plant, **options: Any) -> None:
+    def __init__(self, plant: design.Plant, *, delay: DelayModel | None = None, **options: Any) -> None:
         chosen = AugmentedKalmanOptions(**options)
         n, m = plant.B.shape
         Qn, Rn, qd, qb = np.array(chosen.Qn), np.array(chosen.Rn), chosen.Qd, chosen.Qb
@@ -173,10 +187,13 @@ class AugmentedKalman:
         covariance = scipy.linalg.block_diag(Qn, qd * np.eye(m), qb * np.eye(len(angles)))
         self.L, _, _ = design.kalman_gains(design.Plant(self.A, self.B, self.C, plant.Ts, plant.params),
                                            covariance, Rn)
+        self.delay = delay
+        self._past = InputHistory(0) if delay is None else delay.history()
         self.reset()
 
     def reset(self) -> None:
         self._z: np.ndarray | None = None
+        self._past.reset()
 
     @property
     def d_hat(self) -> np.ndarray:
@@ -189,10 +206,16 @@ class AugmentedKalman:
 
     def make_step(self, observation: Observation, u_prev: np.ndarray) -> np.ndarray:
         y = np.asarray(observation["measured"], dtype=float)
+        delay = self.delay
+        if delay is not None:
+            self._past.push(u_prev)
         if self._z is None:
             prior = np.concatenate([y, np.zeros(len(self.A) - N_OUTPUTS)])
-        else:
+        elif delay is None:
             prior = self.A @ self._z + self.B @ u_prev
+        else:  # the inputs in flight drive x; the disturbances enter through A, undelayed
+            prior = self.A @ self._z
+            prior[:N_STATES] += delay.prediction_input(self._past)
         self._z = prior + self.L @ (y - self.C @ prior)
         return self._z[:N_STATES].copy()
 

@@ -1,6 +1,7 @@
 r"""The extended Kalman filters, on the nonlinear model of `pdip_mj.lagrangian`: `ExtendedKalman` (``"ekf"``) and
 `DisturbanceEKF` (``"disturbance-ekf"``, with a constant force on each cart), each with its options
-(`EKFOptions`, `DisturbanceEKFOptions`).  See `pdip_mj.controllers.observers`."""
+(`EKFOptions`, `DisturbanceEKFOptions`).  See `pdip_mj.controllers.observers` (also for the ``delay`` each takes
+from its controller)."""
 
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ from numpy.typing import ArrayLike
 
 from pdip_mj import lagrangian
 from pdip_mj.controllers import design
+from pdip_mj.controllers.delay import DelayModel, InputHistory
 from pdip_mj.controllers.design import N_OUTPUTS, N_STATES
 from pdip_mj.controllers.observers.linear import Observation
 from pdip_mj.controllers.options import STD_RANGE, ObserverOptions, bounded, option
@@ -138,7 +140,7 @@ class ExtendedKalman:
     #: Disturbance states appended to x (0 here; `DisturbanceEKF` has the two cart forces).
     n_d = 0
 
-    def __init__(self, plant: design.Plant, **options: Any) -> None:
+    def __init__(self, plant: design.Plant, *, delay: DelayModel | None = None, **options: Any) -> None:
         chosen = self.Options(**options)
         sigma, cart, pole = chosen.noise_std, chosen.cart_accel_std, chosen.pole_accel_std
         walk, velocity = chosen.position_std, chosen.initial_velocity_std
@@ -156,6 +158,8 @@ class ExtendedKalman:
         self._A[:N_OUTPUTS, N_OUTPUTS:N_STATES] = Ts * np.eye(N_OUTPUTS)
         self._expm_work = (np.empty_like(self._A), np.empty_like(self._A), np.empty_like(self._A))
         self._work = np.empty_like(self._A)  # for the products of P
+        self.delay = delay
+        self._past = InputHistory(0) if delay is None else delay.history()
         self.reset()
 
     @property
@@ -171,6 +175,7 @@ class ExtendedKalman:
     def reset(self) -> None:
         self._x: np.ndarray | None = None
         self._P = self.P0.copy()
+        self._past.reset()
 
     def outputs(self, observation: Observation) -> np.ndarray:
         assert self._x is not None, "outputs() follows make_step()"
@@ -186,13 +191,41 @@ class ExtendedKalman:
         u1, u2 = np.asarray(u, dtype=float).tolist()
         return np.array(self.model.step(np.asarray(x, dtype=float).tolist(), u1, u2, self.Ts, self.substeps))
 
+    def _predict_delayed(self, delay: DelayModel, x: list[float]) -> tuple[np.ndarray, np.ndarray]:
+        """(x̂(k|k−1), Φ) with the input delay: the model through the pieces of the period just ended, Φ the
+        product of the pieces' exponentials, each at its start point and force (+ d̂ for the disturbance EKF)."""
+        n = N_STATES + self.n_d
+        Phi = np.eye(n)
+        state = x[:N_STATES]
+        push = x[N_STATES:N_STATES + 2] if self.n_d else (0.0, 0.0)
+        for duration, u in delay.segments_last_period(self._past.past):
+            u1, u2 = u.tolist()
+            rows = self.model.jacobian_rows(state, u1 + push[0], u2 + push[1], duration)
+            self._A[N_OUTPUTS:N_STATES] = np.reshape(rows, (N_OUTPUTS, N_STATES + 2))[:, :n]
+            self._A[:N_OUTPUTS, N_OUTPUTS:N_STATES] = duration * np.eye(N_OUTPUTS)
+            Phi = _expm(self._A, self._expm_work) @ Phi
+            state = delay.flow(self.model, state, [(duration, u)], self.substeps, push)
+        return np.array(state + x[N_STATES:]), Phi
+
     def make_step(self, observation: Observation, u_prev: np.ndarray) -> np.ndarray:
         y = np.asarray(observation["measured"], dtype=float)
         P, work = self._P, self._work
+        delay = self.delay
+        if delay is not None:
+            self._past.push(u_prev)
         if self._x is None:
             prior = np.concatenate([y, np.zeros(N_STATES - N_OUTPUTS + self.n_d)])
         elif not math.isfinite(sum(self._x.tolist())):  # diverged (noise far beyond its model): no estimate
             return self._x[:N_STATES].copy()
+        elif delay is not None:
+            try:
+                prior, Phi = self._predict_delayed(delay, self._x.tolist())
+            except (ValueError, OverflowError):  # the prediction overflowed (math.sin(inf)): diverged
+                self._x = np.full_like(self._x, math.nan)
+                return self._x[:N_STATES].copy()
+            np.matmul(Phi, P, out=work)
+            np.matmul(work, Phi.T, out=P)
+            P += self.Q  # P(k|k−1)
         else:
             x = self._x.tolist()
             u1, u2 = self._forces(x, u_prev)
@@ -239,8 +272,8 @@ class DisturbanceEKF(ExtendedKalman):
     #: Default σ of the initial force estimate (zero), N.
     DEFAULT_INITIAL_DISTURBANCE_STD = DisturbanceEKFOptions.initial_disturbance_std
 
-    def __init__(self, plant: design.Plant, **options: Any) -> None:
-        super().__init__(plant, **options)
+    def __init__(self, plant: design.Plant, *, delay: DelayModel | None = None, **options: Any) -> None:
+        super().__init__(plant, delay=delay, **options)
         chosen = self.Options(**options)
         assert isinstance(chosen, DisturbanceEKFOptions)
         walk, start = chosen.disturbance_std, chosen.initial_disturbance_std

@@ -1,6 +1,7 @@
 r"""The linear estimators: the true state (`FullState`), the paper's steady-state Kalman filter (`Kalman`) and the
 same filter with a constant force on each cart (`DisturbanceKalman`), each with its options (`KalmanOptions`,
-`DisturbanceKalmanOptions`).  See `pdip_mj.controllers.observers`."""
+`DisturbanceKalmanOptions`).  See `pdip_mj.controllers.observers` (also for the ``delay`` each takes from its
+controller)."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ import numpy as np
 import scipy.linalg
 
 from pdip_mj.controllers import design
+from pdip_mj.controllers.delay import DelayModel, InputHistory
 from pdip_mj.controllers.design import N_OUTPUTS, N_STATES
 from pdip_mj.controllers.options import VARIANCE_RANGE, ObserverOptions, bounded, covariance, option
 
@@ -30,7 +32,7 @@ class FullState:
     options: dict[str, Any] | None = None
     disturbance: np.ndarray | None = None
 
-    def __init__(self, plant: design.Plant | None = None) -> None:
+    def __init__(self, plant: design.Plant | None = None, *, delay: DelayModel | None = None) -> None:
         pass
 
     def reset(self) -> None:
@@ -71,13 +73,20 @@ class Kalman:
     #: Default measurement covariance, × I₄ (the paper's).
     DEFAULT_RN = KalmanOptions.Rn
 
-    def __init__(self, plant: design.Plant, **options: Any) -> None:
+    def __init__(self, plant: design.Plant, *, delay: DelayModel | None = None, **options: Any) -> None:
         chosen = self.Options(**options)
         self.A, self.B, self.C = plant.A, plant.B, plant.C
         Qn, Rn = np.array(chosen.Qn), np.array(chosen.Rn)
         self.options: dict[str, Any] | None = chosen.settings()  # the covariances in effect
         self.L, _, _ = design.kalman_gains(plant, Qn, Rn)
         self._x: np.ndarray | None = None
+        self._use_delay(delay)
+
+    def _use_delay(self, delay: DelayModel | None) -> None:
+        """The controller's input delay (None: none) and, with one, the history of the inputs the prediction
+        carries (`pdip_mj.controllers.observers`)."""
+        self.delay = delay
+        self._past = InputHistory(0) if delay is None else delay.history()
 
     @property
     def disturbance(self) -> np.ndarray | None:
@@ -86,16 +95,23 @@ class Kalman:
 
     def reset(self) -> None:
         self._x = None
+        self._past.reset()
 
     def outputs(self, observation: Observation) -> np.ndarray:
         return np.asarray(observation["measured"], dtype=float)
 
     def make_step(self, observation: Observation, u_prev: np.ndarray) -> np.ndarray:
         y = np.asarray(observation["measured"], dtype=float)
+        delay = self.delay
+        if delay is not None:
+            self._past.push(u_prev)
         if self._x is None:
             prior = np.concatenate([y, np.zeros(self.A.shape[0] - N_OUTPUTS)])
-        else:
+        elif delay is None:
             prior = self.A @ self._x + self.B @ u_prev
+        else:  # the inputs in flight drive x; a push enters through A's B_d block, undelayed
+            prior = self.A @ self._x
+            prior[:N_STATES] += delay.prediction_input(self._past)
         self._x = prior + self.L @ (y - self.C @ prior)
         return self._x[:N_STATES].copy()
 
@@ -132,7 +148,7 @@ class DisturbanceKalman(Kalman):
     #: Default measurement covariance, × I₄: a filter that trusts the sensors.
     DEFAULT_RN = DisturbanceKalmanOptions.Rn
 
-    def __init__(self, plant: design.Plant, **options: Any) -> None:
+    def __init__(self, plant: design.Plant, *, delay: DelayModel | None = None, **options: Any) -> None:
         chosen = self.Options(**options)
         assert isinstance(chosen, DisturbanceKalmanOptions)
         n, m = plant.B.shape
@@ -146,6 +162,7 @@ class DisturbanceKalman(Kalman):
         self.options = chosen.settings()  # the covariances in effect
         self.L, _, _ = design.kalman_gains(augmented, Qa, np.array(chosen.Rn))
         self._x = None
+        self._use_delay(delay)
 
     @property
     def disturbance(self) -> np.ndarray | None:

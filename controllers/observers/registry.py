@@ -60,12 +60,16 @@ class ObserverRegistry:
                              f"{', '.join(listed) or 'none'}")
         return self.options_class(key)(**given)
 
-    def make(self, name: str | None, plant: Any, given: Mapping[str, Any] | None = None) -> Any:
-        """Observer ``name`` on ``plant`` with the options ``given`` (checked); a design that fails numerically
-        (no stabilising Riccati solution for these covariances) is an `InputError` naming the options."""
+    def make(self, name: str | None, plant: Any, given: Mapping[str, Any] | None = None, delay: Any = None) -> Any:
+        """Observer ``name`` on ``plant`` with the options ``given`` (checked), predicting through the controller's
+        input ``delay`` (a `pdip_mj.controllers.delay.DelayModel`, or None: none; not an option of the observer's);
+        a design that fails numerically (no stabilising Riccati solution for these covariances) is an `InputError`
+        naming the options."""
         key = self.key(name)
         options = self.options(key, given)
         fields = {f.name: getattr(options, f.name) for f in dataclasses.fields(options) if f.init}
+        if delay is not None:
+            fields["delay"] = delay
         try:
             return self.classes[key](plant, **fields) if fields else self.classes[key](plant)
         except (ArithmeticError, np.linalg.LinAlgError) as error:
