@@ -10,6 +10,13 @@ with the OfMPC's output weight Q = diag(1.5, 0.1, 1.5, 0.1) moved onto the state
 d̂ enters like the input, x(k+1) = A x + B (u + d), so x = 0 is a steady state only with u = −d; the law
 u = −K x̂ − d̂ makes the LQR offset-free under constant pushes and model errors that d̂ absorbs.  Without it
 (the default, the paper's law) d̂ is estimated and never used, and a push leaves an offset.
+
+**With an input delay** (``delay`` = (d + f) T_s, `pdip_mj.controllers.delay`): K is the DARE's gain on the
+augmented model (A_ξ, B_ξ), ξ = [x; u(k−1); …; u(k−n_q)], with the weight on x alone (blkdiag(CᵀQC, 0)), and
+u = −K ξ̂, the queue part of ξ̂ the inputs the controller issued.  This is the LQR of the delayed plant: its
+unconstrained closed loop has the undelayed poles and the queue's at 0 (it acts on the state predicted to when
+u(k) arrives).  Cancelling d̂ then holds ξ at its steady state ξ_s = [0; u_s; …; u_s], u_s = −d̂:
+u = u_s − K (ξ̂ − ξ_s).
 """
 
 from __future__ import annotations
@@ -20,7 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from pdip_mj.controllers import design
-from pdip_mj.controllers.base import CLOSED_FORM, Controller, ControllerOptions, Diagnostics
+from pdip_mj.controllers.base import CLOSED_FORM, Controller, ControllerOptions, DelayOptions, Diagnostics
 from pdip_mj.controllers.design import N_INPUTS, N_OUTPUTS
 from pdip_mj.controllers.observers import DisturbanceEKF, DisturbanceKalman
 from pdip_mj.controllers.options import matrix, option
@@ -33,7 +40,7 @@ _ESTIMATING = (DisturbanceKalman.name, DisturbanceEKF.name)
 
 
 @dataclasses.dataclass(frozen=True)
-class LQROptions(ControllerOptions):
+class LQROptions(DelayOptions):
     """The saturated LQR's options."""
 
     IN_EFFECT = {**ControllerOptions.IN_EFFECT, "Q": design.Q_PAPER, "R": design.R_PAPER}
@@ -72,9 +79,16 @@ class LQR(Controller):
         super()._design()
         self.cancel_disturbance = self.options.cancel_disturbance
         self.Q, self.R = design.weights(self.options.Q, self.options.R)
-        self.K, self.P = design.output_lqr(self.plant, self.Q, self.R)
+        self.K, self.P = design.output_lqr(self.design_plant, self.Q, self.R)
 
     def _control(self, x_hat: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, Diagnostics]:
+        if self._delayed:
+            xi = self.augmented_state(x_hat)
+            if self.cancel_disturbance:  # about ξ_s = [0; u_s; …; u_s], u_s = −d̂
+                u_s = -self.observer.disturbance
+                xi[len(x_hat):] -= np.tile(u_s, self.delay_model.n_q)
+                return u_s - self.K @ xi, Diagnostics(0.0, 0, CLOSED_FORM)
+            return -self.K @ xi, Diagnostics(0.0, 0, CLOSED_FORM)
         u = -self.K @ x_hat
         if self.cancel_disturbance:
             u -= self.observer.disturbance
