@@ -14,6 +14,12 @@ a reset drops it.
 **An infeasible QP** (`CondensedQP.solve`): with the LQR tail the input limits hold over all N moves, and far from
 upright no N_u free moves keep the tail's inputs within ±u_max; such a QP is solved again without the input rows
 of the tail's moves (``relaxed``).
+
+**With an input delay** (``delay``, `pdip_mj.controllers.delay`): the model linearised is discretised by the split
+ZOH (two exponentials of the same 10×10 matrix, one for a whole number of periods) and put into the augmented
+velocity form on ξ = [x; u(k−1); …; u(k−n_q)].  Only the 8 rows of x of [Ā | B̃] change per step ([Φ E B_x]
+times the constant [[I, 0, 0], [−K, I]]); those of the queue ([0 S B_q], the same product) and of y(k−1) are
+constant and written once.
 """
 
 from __future__ import annotations
@@ -26,7 +32,8 @@ import numpy as np
 import scipy.linalg
 
 from pdip_mj import lagrangian
-from pdip_mj.controllers.design import N_INPUTS, N_OUTPUTS, N_S, N_STATES, N_VELOCITY_STATE
+from pdip_mj.controllers.delay import DelayModel
+from pdip_mj.controllers.design import N_INPUTS, N_OUTPUTS, N_S, N_STATES
 from pdip_mj.controllers.qp import INFINITY
 from pdip_mj.params import CART_OUTPUTS
 
@@ -58,17 +65,22 @@ class CondensedQP:
 
     Args: the ScalarModel linearised; T_s; the output map C (4×8, the velocity form's C̃ = [C I]); the weights
     Q, R, P_N; the tail gain K (2×12, zero for the paper's law); the horizons N, N_u; ``input_rows``: J, the
-    moves the input limits hold over; u_max, x_max, the soft penalty ρ and the slack weight w.
+    moves the input limits hold over; u_max, x_max, the soft penalty ρ and the slack weight w; ``delay``: the
+    input delay's model (None: none), with which x̃ and s carry the inputs in flight (module docstring).
     """
 
     def __init__(self, model: lagrangian.ScalarModel, Ts: float, C: np.ndarray, Q: np.ndarray, R: np.ndarray,
                  P_N: np.ndarray, K: np.ndarray, N: int, Nu: int, input_rows: int, *, u_max: float, x_max: float,
-                 soft_penalty: float, slack_weight: float) -> None:
-        n, m, p, nx = N_STATES, N_INPUTS, N_OUTPUTS, N_VELOCITY_STATE
+                 soft_penalty: float, slack_weight: float, delay: DelayModel | None = None) -> None:
+        n, m, p = N_STATES, N_INPUTS, N_OUTPUTS
+        n_xi = n if delay is None else n + m * delay.n_q  # ξ = [x; u(k−1); …; u(k−n_q)]
+        nx = n_xi + p  # x̃ = [Δξ; y(k−1)]
         nc, nv, J = m * Nu, m * Nu + 1, input_rows
         self.model, self.Ts, self.N, self.Nu, self.J = model, Ts, N, Nu, J
         self.P_N = P_N
+        self.delay = delay
         K = np.asarray(K, float)
+        C = np.hstack([C, np.zeros((p, n_xi - n))])  # C_ξ
         Ct = np.hstack([C, np.eye(p)])
         # ZOH: expm(T_s [[A, B], [0, 0]]); the rows of q̇ are [0, T_s I, 0], those of q̈ the model's, rewritten
         self._E = np.zeros((n + m, n + m))
@@ -101,10 +113,18 @@ class CondensedQP:
         self._Z_sums, self._W_sums = self._Z[:, :width * (J - 1)].T, np.vstack([-K, K]).T
         self._ones = np.tril(np.ones((J, J)))
         # Z's block 0 is [Ā | B̃]: rows 0…7 are [A_d  B_d] @ [[I, 0, 0], [−K_x, −K_y, I]], the rows of y(k−1) [C I 0]
-        self._Z[n:, :nx] = np.hstack([C, np.eye(p)])
+        # (with a delay, the rows of x are [Φ  E  B_x] @ [[I, 0, 0], [−K_ξ, −K_y, I]], those of the queue
+        # [0  S  B_q] @ the same, constant, and those of y(k−1) [C_ξ I 0])
+        self._Z[n_xi:, :nx] = np.hstack([C, np.eye(p)])
         self._Z0 = self._Z[:n, :width]
-        self._to_Z0 = np.zeros((n + m, width))
-        self._to_Z0[:n, :n], self._to_Z0[n:, :nx], self._to_Z0[n:, nx:] = np.eye(n), -K, np.eye(m)
+        self._to_Z0 = np.zeros((n_xi + m, width))
+        self._to_Z0[:n_xi, :n_xi], self._to_Z0[n_xi:, :nx], self._to_Z0[n_xi:, nx:] = np.eye(n_xi), -K, np.eye(m)
+        if delay is not None:
+            A_xi, B_xi, _ = delay.augmented(np.zeros((p, n)))
+            self._Z[n:n_xi, :width] = np.hstack([A_xi[n:], B_xi[n:]]) @ self._to_Z0  # the queue's rows: constant
+            self._M = np.zeros((n, n_xi + m))  # [Φ  E  B_x], rewritten each step
+            self._late = n + m * (delay.d - 1) if delay.d >= 1 else n_xi  # the columns of Γ_0: E's block d, or B_x
+            self._early = n + m * delay.d  # the columns of Γ_1: E's block d + 1
         const = self._src[at["const"]:]
         const[:len(constants)] = list(constants.values())
         c0 = at["const"] + len(constants)
@@ -155,7 +175,8 @@ class CondensedQP:
         # G: q = Fᵀx̃ (written after the gather) and ρ; l, u as build_qp's G_l s, G_u s
         tiles = np.tile(np.where(np.eye(m) > 0, index["-1"], zero), (J, 1))
         cart_x = neg_cart_Yx.reshape(n_cart, nx)
-        G = np.full((nv + 2 * n_rows + m, N_S), zero)  # the last rows: the free move Δu(k) − c_0 = −K x̃
+        n_s = nx + m + 1  # s = [x̃; u(k−1); 1]
+        G = np.full((nv + 2 * n_rows + m, n_s), zero)  # the last rows: the free move Δu(k) − c_0 = −K x̃
         G[-m:, :nx] = negK_idx
         G[nc, -1] = index["rho"]
         Gl, Gu = G[nv:nv + n_rows], G[nv + n_rows:nv + 2 * n_rows]
@@ -198,6 +219,7 @@ class CondensedQP:
         self.relaxed = False
         self._solver: Any = None
         self._setup_flag = 0
+        self._constant = _CONSTANT if delay is None else np.r_[np.zeros(n_s - 1), 1.0]  # the constant column of G
 
     def reset(self) -> None:
         """Forget the linearisation and DAQP's workspace (so that no warm start survives)."""
@@ -209,8 +231,11 @@ class CondensedQP:
         self.point = (x, u)
         u1, u2 = float(u[0]), float(u[1])
         self._E_rows[:] = self.model.jacobian_rows(x.tolist() if isinstance(x, np.ndarray) else x, u1, u2, self.Ts)
-        E = scipy.linalg.expm(self._E)
-        np.matmul(E[:N_STATES], self._to_Z0, out=self._Z0)
+        if self.delay is None:
+            E = scipy.linalg.expm(self._E)
+            np.matmul(E[:N_STATES], self._to_Z0, out=self._Z0)
+        else:
+            np.matmul(self._delayed_rows(self.delay), self._to_Z0, out=self._Z0)
         for power, source, target in self._doubling:
             np.matmul(power, source, out=target)
         np.matmul(self._W, self._Z, out=self._WZ)
@@ -221,11 +246,25 @@ class CondensedQP:
         np.matmul(self._B1.T, self._B2, out=self._Hc)  # symmetric to round-off; DAQP reads the upper triangle
         np.matmul(self._B2.T, self._D, out=self._Gq_x)
         if self._solver is None:
-            np.matmul(self.G, _CONSTANT, out=self._qlu)  # any bounds: solve() sets the step's
+            np.matmul(self.G, self._constant, out=self._qlu)  # any bounds: solve() sets the step's
             self._solver = daqp.Model()
             self._setup_flag = self._solver.setup(self.H, self.q, self.A, self.u, self.l)[0]
         else:
             self._setup_flag = self._solver.update(H=self.H, A=self.A)
+
+    def _delayed_rows(self, delay: DelayModel) -> np.ndarray:
+        """The x rows [Φ  E  B_x] of the linearisation in ``_E`` (= T_s [[A, B], [0, 0]]) with the delay's split
+        ZOH (`pdip_mj.controllers.delay.split_zoh`): e^{(1−f)E} and e^{fE} give Φ, Γ_0 and Γ_1."""
+        n, m, f, M = N_STATES, N_INPUTS, delay.f, self._M
+        late = scipy.linalg.expm(self._E * (1.0 - f)) if f else scipy.linalg.expm(self._E)
+        if f:
+            early = scipy.linalg.expm(self._E * f)
+            np.matmul(late[:n, :n], early[:n, :n], out=M[:, :n])
+            np.matmul(late[:n, :n], early[:n, n:], out=M[:, self._early:self._early + m])
+        else:
+            M[:, :n] = late[:n, :n]
+        M[:, self._late:self._late + m] = late[:n, n:]
+        return M
 
     def solve(self, s: np.ndarray) -> tuple[np.ndarray | None, int, int]:
         """(v, DAQP's exit flag, iterations) of the prepared QP at parameter s, and `free_move`; v is None unless

@@ -75,8 +75,17 @@ finds the closed loops on the MuJoCo plant, the input limits active, equal to ro
 of noisy outputs, x̃ = [x̂(k) − x̂(k−1); y(k−1)] adds the raw y(k−1): B_d = [I, 0], C_d = [0, I], n_d = 12, with
 d̂ = [x̂(k) − A x̂(k−1) − B u(k−1); y(k−1) − C x̂(k−1)] by the same algebra.)
 
+**With an input delay** (``delay``, `pdip_mj.controllers.delay`): the target is unchanged (at a steady state the
+inputs in flight all equal u_s, and Γ_0 u_s + Γ_1 u_s = B u_s), and the deviations of the augmented state
+δξ = [x − x_s; u(k−1) − u_s; …; u(k−n_q) − u_s] obey δξ(k+1) = A_ξ δξ + B_ξ δu exactly, so the target cost's
+predictions, terminal weight and tail are those of (A_ξ, B_ξ, C_ξ), in s = [δξ(k); u_s; y_s; 1].  The moves
+cost runs on [ξ; d; u(k−1)] (u(k−1) is then also ξ's first queue block: a redundant state, harmless to the
+Riccati recursion and the QP).  A push is not delayed: B_d acts on x alone.  The observers predict through the
+inputs in flight (`pdip_mj.controllers.observers.disturbance_models`).  The horizons stay 10, 3 with a delay
+(from x̿ this form holds every delay the prototype tried up to 200 ms with them).
+
 **When a solve fails**, as the OfMPC: never applied; the shifted last plan while it has moves left, then the
-saturated LQR about the target, u = u_s − K (x̂ − x_s); `Diagnostics.fallback` says which.
+saturated LQR about the target, u = u_s − K (ξ̂ − ξ_s); `Diagnostics.fallback` says which.
 """
 
 from __future__ import annotations
@@ -169,10 +178,12 @@ class DisturbanceMPC(Controller):
 
     Options = DisturbanceMPCOptions
     options: DisturbanceMPCOptions
+    RESOLVED = ("N", "Nu", "Q", "R", "tail")
 
     def _make_observer(self) -> Any:
         """Its own observers, of the state and the disturbance (`DISTURBANCE_MODEL_OBSERVERS`)."""
-        return DISTURBANCE_MODEL_OBSERVERS.make(self.options.observer, self.plant, self.options.observer_options)
+        return DISTURBANCE_MODEL_OBSERVERS.make(self.options.observer, self.plant, self.options.observer_options,
+                                                self.observer_delay)
 
     def _design(self) -> None:
         super()._design()
@@ -180,14 +191,14 @@ class DisturbanceMPC(Controller):
         self.cost = "target" if options.cost is None else options.cost
         R = R_TARGET if options.R is None and self.cost == "target" else options.R
         self.estimator = self.observer  # x̂ and d̂; the base calls it
-        self.N, self.Nu, self.terminal = options.N, options.Nu, options.terminal
+        (self.N, self.Nu), self.terminal = options.horizons, options.terminal
         self.Q, self.R = design.weights(options.Q, R)
         self.input_horizon = options.input_horizon
         self.soft_penalty, self.slack_weight = options.soft_penalty, options.slack_weight
-        A, B, C = self.plant.A, self.plant.B, self.plant.C
+        A, B, C = self.design_plant.A, self.design_plant.B, self.design_plant.C  # (A_ξ, B_ξ, C_ξ) with a delay
         self.Bd, self.Cd = self.estimator.Bd, self.estimator.Cd
         self.S = target_map(self.plant, self.Bd, self.Cd)
-        self.lqr_K, P_lqr = design.output_lqr(self.plant, self.Q, self.R)
+        self.lqr_K, P_lqr = design.output_lqr(self.design_plant, self.Q, self.R)
         limits = {"u_max": self.u_max, "x_max": self.params.x_max, "soft_penalty": self.soft_penalty,
                   "slack_weight": self.slack_weight}
         if self.cost == "target":
@@ -196,13 +207,15 @@ class DisturbanceMPC(Controller):
             J = input_rows(self.N, self.Nu, self.tail, self.input_horizon)
             self.qp, self.rows = build_target_qp(self.pred, J, **limits)
         else:
-            nd, m = self.Bd.shape[1], N_INPUTS
-            self.Phi = np.block([[A, self.Bd, B], [np.zeros((nd, N_STATES)), np.eye(nd), np.zeros((nd, m))],
-                                 [np.zeros((m, N_STATES + nd)), np.eye(m)]])
+            nd, m, n_xi = self.Bd.shape[1], N_INPUTS, len(A)
+            Bd = self.Bd if n_xi == N_STATES else np.vstack([self.Bd, np.zeros((n_xi - N_STATES, nd))])  # undelayed
+            self.Phi = np.block([[A, Bd, B], [np.zeros((nd, n_xi)), np.eye(nd), np.zeros((nd, m))],
+                                 [np.zeros((m, n_xi + nd)), np.eye(m)]])
             self.Gamma = np.vstack([B, np.zeros((nd, m)), np.eye(m)])
             self.C_xi = np.hstack([C, self.Cd, np.zeros((N_OUTPUTS, m))])
             Q_xi = self.C_xi.T @ self.Q @ self.C_xi
-            P_riccati, K_riccati = design.riccati_terminal_weight(self.Phi, self.Gamma, Q_xi, self.R)
+            P_riccati, K_riccati = design.riccati_terminal_weight(self.Phi, self.Gamma, Q_xi, self.R,
+                                                                  min_steps=self.delay_model.riccati_steps)
             self.P_N = P_riccati if self.terminal == "riccati" else Q_xi
             self.tail, self.pred, self.condition_number = self._choose_tail(options.tail, self.Phi, self.Gamma,
                                                                             self.C_xi, K_riccati)
@@ -232,9 +245,27 @@ class DisturbanceMPC(Controller):
         xu = self.S @ d_hat
         return xu[:N_STATES], xu[N_STATES:]
 
+    def _deviation(self, x_hat: np.ndarray, x_s: np.ndarray, u_s: np.ndarray) -> np.ndarray:
+        """δξ = ξ̂ − ξ_s: x̂ − x_s, and with a delay the inputs in flight less u_s."""
+        if not self._delayed:
+            return x_hat - x_s
+        return np.concatenate([x_hat - x_s, self.delay_model.known(self.history) - np.tile(u_s, self.delay_model.n_q)])
+
     def _parameter(self, x_hat: np.ndarray, x_s: np.ndarray, u_s: np.ndarray, d_hat: np.ndarray) -> np.ndarray:
-        """s, written in place: [δx(k); u_s; y_s; 1] (cost ``"target"``) or [ξ(k); u(k−1); 1] (``"moves"``)."""
-        s, n, m = self._s, N_STATES, N_INPUTS
+        """s, written in place: [δx(k); u_s; y_s; 1] (cost ``"target"``) or [ξ(k); u(k−1); 1] (``"moves"``), with
+        a delay δξ and ξ in place of δx and x (the inputs in flight appended)."""
+        s, m = self._s, N_INPUTS
+        if self._delayed:
+            n = len(self.design_plant.A)
+            if self.cost == "target":
+                s[:n], s[n:n + m] = self._deviation(x_hat, x_s, u_s), u_s
+                s[n + m:-1] = self.plant.C @ x_s + self.Cd @ d_hat
+            else:
+                nd = len(d_hat)
+                s[:n], s[n:n + nd] = self.augmented_state(x_hat), d_hat
+                s[n + nd:n + nd + m], s[n + nd + m:-1] = self.u_prev, self.u_prev
+            return s
+        n = N_STATES
         if self.cost == "target":
             s[:n], s[n:n + m] = x_hat - x_s, u_s
             s[n + m:-1] = self.plant.C @ x_s + self.Cd @ d_hat
@@ -277,4 +308,4 @@ class DisturbanceMPC(Controller):
             return self._applied(out), diag
         self._plan = None
         diag.fallback = "lqr"
-        return u_s - self.lqr_K @ (x_hat - x_s), diag
+        return u_s - self.lqr_K @ self._deviation(x_hat, x_s, u_s), diag

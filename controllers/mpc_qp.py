@@ -36,6 +36,11 @@ the LQR tail (J = N) they can, far from upright, where `controllers.nmpc` drops 
 slack's linear price ρ is an exact (ℓ∞) penalty: whenever the hard QP is feasible and ρ > Σ of its cart-row
 multipliers, the soft QP's solution is the hard QP's with ε = 0.  The default ρ = 1e4 is about 5× the largest
 multiplier sum seen on this plant (2.1e3, both carts at 0.9 m heading out at 0.6 m/s; tested).
+
+**With an input delay** (``delay``, `pdip_mj.controllers.delay`) the same QP is built on the augmented model's
+velocity form: x̃ = [Δx; Δu(k−1); …; Δu(k−n_q); y(k−1)], s 2 n_q longer; the moves, and so the input rows, are
+unchanged (`pdip_mj.controllers.velocity_form`).  A horizon left to None is the controller's `default_horizons`,
+which may depend on the delay.
 """
 
 from __future__ import annotations
@@ -49,7 +54,7 @@ import scipy.linalg
 from numpy.typing import ArrayLike
 
 from pdip_mj.controllers import design
-from pdip_mj.controllers.base import ControllerOptions
+from pdip_mj.controllers.base import ControllerOptions, DelayOptions
 from pdip_mj.controllers.design import N_INPUTS, N_OUTPUTS
 from pdip_mj.controllers.options import matrix, option
 from pdip_mj.controllers.qp import INFINITY, ParametricQP
@@ -83,13 +88,13 @@ MAX_PENALTY = 1e12
 
 
 @dataclasses.dataclass(frozen=True)
-class MPCOptions(ControllerOptions):
+class MPCOptions(DelayOptions):
     """The options of the velocity-form MPC that the OfMPC, the NMPC and the disturbance form share."""
 
     IN_EFFECT = {**ControllerOptions.IN_EFFECT, "Q": design.Q_PAPER, "R": design.R_PAPER}
 
-    N: int = option(10, "prediction horizon, control steps (at most MAX_HORIZON = 2000)")
-    Nu: int = option(3, "control horizon: the free moves, 1 <= Nu <= N")
+    N: int | None = option(10, "prediction horizon, control steps (at most MAX_HORIZON = 2000; None: 10)")
+    Nu: int | None = option(3, "control horizon: the free moves, 1 <= Nu <= N (None: 3)")
     Q: ArrayLike | None = option(None, "4×4 output weight (None: the paper's diag(1.5, 0.1, 1.5, 0.1))")
     R: ArrayLike | None = option(None, "2×2 weight of the input moves (None: the paper's 0.05 I)")
     terminal: str = option("riccati", "terminal weight: 'riccati' (the Riccati recursion's, ERRATA 10) or 'output' "
@@ -102,26 +107,40 @@ class MPCOptions(ControllerOptions):
     input_horizon: int | None = option(None, "the moves the input limits hold over, Nu..N (None: Nu for the "
                                              "paper's law, N for the LQR tail)")
 
+    @classmethod
+    def default_horizons(cls, delay: float, Ts: float) -> tuple[int, int]:
+        """(N, N_u) in effect where ``N``, ``Nu`` are None, for an input delay of ``delay`` s at period ``Ts``."""
+        return 10, 3
+
+    @property
+    def horizons(self) -> tuple[int, int]:
+        """(N, N_u) in effect: the options, or where None `default_horizons` of this delay and period."""
+        default_N, default_Nu = self.default_horizons(self.delay, self.period)
+        return (default_N if self.N is None else self.N), (default_Nu if self.Nu is None else self.Nu)
+
     def __post_init__(self) -> None:
         super().__post_init__()
-        self._put("N", integer("N", self.N, low=1))
-        self._put("Nu", integer("Nu", self.Nu, low=1))
-        if self.N > MAX_HORIZON:
+        if self.N is not None:
+            self._put("N", integer("N", self.N, low=1))
+        if self.Nu is not None:
+            self._put("Nu", integer("Nu", self.Nu, low=1))
+        N, Nu = self.horizons
+        if N > MAX_HORIZON:
             raise InputError(f"N must be <= {MAX_HORIZON} steps (the dense QP data grows as N²: 128 MB of input "
-                             f"rows at N = {MAX_HORIZON}), got {self.N!r}")
-        if self.Nu > self.N:
-            raise InputError(f"need horizons 1 <= Nu <= N, got N={self.N!r}, Nu={self.Nu!r}")
+                             f"rows at N = {MAX_HORIZON}), got {N!r}")
+        if Nu > N:
+            raise InputError(f"need horizons 1 <= Nu <= N, got N={N!r}, Nu={Nu!r}")
         if self.input_horizon is not None:
             self._put("input_horizon", integer("input_horizon", self.input_horizon, low=1))
-            if not self.Nu <= self.input_horizon <= self.N:
-                raise InputError(f"input_horizon must lie in Nu..N = {self.Nu}..{self.N}, got {self.input_horizon!r}")
+            if not Nu <= self.input_horizon <= N:
+                raise InputError(f"input_horizon must lie in Nu..N = {Nu}..{N}, got {self.input_horizon!r}")
         if self.terminal not in TERMINALS:
             raise InputError(f"terminal must be 'riccati' or 'output', got {self.terminal!r}")
         if self.tail is not None and self.tail not in TAILS:
             raise InputError(f"tail must be 'zero', 'lqr' or None, got {self.tail!r}")
-        horizon = self.N * self.period
+        horizon = N * self.period
         if self.tail == "zero" and horizon > REFUSED_HORIZON + _slack(horizon):
-            raise InputError(f"tail='zero' (the paper's law) at N={self.N}, Nu={self.Nu}: its predictions run the "
+            raise InputError(f"tail='zero' (the paper's law) at N={N}, Nu={Nu}: its predictions run the "
                              f"unstable plant open loop over N·Ts = {horizon:g} s (> {REFUSED_HORIZON:g} s), where its "
                              "QP's Hessian is too ill-conditioned to solve accurately; use tail='lqr' (pre-stabilised "
                              "predictions)")

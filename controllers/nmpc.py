@@ -35,6 +35,15 @@ the QP is feasible nothing changes.  A converged NMPC on the same problem (``ben
 IPOPT's least-infeasible iterate there instead.  On the README's antisymmetric plane this holds 399 of 441
 starts against 293 with the shifted plan and the LQR taking such steps (the converged NMPC: 432).
 
+**With an input delay** (``delay``, `pdip_mj.controllers.delay`): each step linearises the model at the state
+where u(k) starts acting, x̄ = x̂(k) advanced by the nonlinear model (RK4, `PREDICTION_SUBSTEPS` per T_s, at least
+one per piece) through the inputs in flight (u(k−d−1) for f T_s, then u(k−d) … u(k−1)), with ū = u(k−1); the
+Jacobian is discretised by the split ZOH and put into the augmented velocity form (the affine term still
+cancels: Δξ(k+1) = A_ξ Δξ + B_ξ Δu), `pdip_mj.controllers.condensed_qp`.  The real-time iteration prepares after
+u(k) at x̂(k+1|k) advanced on through the inputs in flight at k + 1.  With N_u = 8 the NMPC falls from x̿ at a
+150 ms delay (the LQR tail's input limits over all 30 moves make 126 of its QPs infeasible), so ``Nu`` defaults
+to None: 8 + n_q with n_q periods in flight (the free moves still cover 8 periods after them), 8 without.
+
 Weights, input limits, soft cart limits, observers, diagnostics and the other fallbacks are the OfMPC's.
 """
 
@@ -48,7 +57,8 @@ import numpy as np
 from pdip_mj import lagrangian
 from pdip_mj.controllers.base import Diagnostics
 from pdip_mj.controllers.condensed_qp import INFEASIBLE, CondensedQP
-from pdip_mj.controllers.design import N_INPUTS, S_X_TILDE
+from pdip_mj.controllers.delay import WHOLE_TOLERANCE
+from pdip_mj.controllers.design import N_INPUTS
 from pdip_mj.controllers.mpc_qp import MAX_PARAMETER, MPCOptions, input_rows
 from pdip_mj.controllers.options import option
 from pdip_mj.controllers.velocity_form import VelocityMPC
@@ -65,20 +75,26 @@ TAIL_LIMITS_DROPPED = "tail_limits_dropped"
 class NMPCOptions(MPCOptions):
     """The NMPC's options: the velocity-form MPC's (`MPCOptions`), with longer horizons and the LQR tail."""
 
-    N: int = option(30, "prediction horizon, control steps (at most MAX_HORIZON = 2000)")
-    Nu: int = option(8, "control horizon: the free moves, 1 <= Nu <= N")
+    N: int | None = option(30, "prediction horizon, control steps (at most MAX_HORIZON = 2000; None: 30)")
+    Nu: int | None = option(None, "control horizon: the free moves, 1 <= Nu <= N (None: 8, or 8 + n_q with n_q "
+                                  "periods of delay in flight)")
     tail: str | None = option("lqr", "the moves after Nu: 'lqr' (pre-stabilised predictions, the input limits over "
                                      "all N moves), 'zero' (the paper's law), or None: 'zero' while N*Ts <= 1 s, "
                                      "else 'lqr'")
+
+    @classmethod
+    def default_horizons(cls, delay: float, Ts: float) -> tuple[int, int]:
+        """(30, 8), and with a delay of n_q periods in flight N_u = 8 + n_q (module docstring)."""
+        return 30, (8 + math.ceil(delay / Ts - WHOLE_TOLERANCE) if delay > 0.0 else 8)
 
 
 class NMPC(VelocityMPC):
     """Successive-linearisation offset-free MPC, linearised at the measured state; see the module docstring.
 
     Options: `NMPCOptions`, the OfMPC's QP options (``params`` is the design model it linearises) with the
-    horizons N = 30, N_u = 8 and the LQR tail by default; the solver is DAQP.  ``qp``, ``K_mpc`` and
-    ``condition_number`` describe the upright design, which the per-step QP (``workspace``, a `CondensedQP`)
-    replaces.
+    horizons N = 30, N_u = 8 (8 + n_q with a delay) and the LQR tail by default; the solver is DAQP.  ``qp``,
+    ``K_mpc`` and ``condition_number`` describe the upright design, which the per-step QP (``workspace``, a
+    `CondensedQP`) replaces.
     """
 
     name = "nmpc"
@@ -96,7 +112,7 @@ class NMPC(VelocityMPC):
                                      self.N, self.Nu, input_rows(self.N, self.Nu, self.tail, self.input_horizon),
                                      u_max=self.u_max,
                                      x_max=self.params.x_max, soft_penalty=self.soft_penalty,
-                                     slack_weight=self.slack_weight)
+                                     slack_weight=self.slack_weight, delay=self.observer_delay)
         #: True while the workspace holds the QP prepared for the coming step.
         self._prepared = False
         #: (outputs, x̃, plan) of the step's solution, whose predictions _prepare fills in.
@@ -119,7 +135,13 @@ class NMPC(VelocityMPC):
         if max(map(abs, x_hat.tolist())) > MAX_PARAMETER:  # (finite: checked by the caller)
             return None, None, Diagnostics(0.0, 0, f"state beyond the QP's range (|x̃| > {MAX_PARAMETER:.0e})")
         if not self._prepared:
-            self.workspace.prepare(x_hat, self.u_prev)
+            if self._delayed:  # where u(k) starts acting: x̂ advanced through the inputs in flight
+                point = self.advance(x_hat, self.delay_model.segments_in_flight(self.history.past))
+                if not (all(map(math.isfinite, point)) and max(map(abs, point)) <= MAX_PARAMETER):
+                    return None, None, Diagnostics(0.0, 0, "the prediction through the inputs in flight diverged")
+                self.workspace.prepare(point, self.u_prev)
+            else:
+                self.workspace.prepare(x_hat, self.u_prev)
         self._prepared = False
         v, flag, iterations = self.workspace.solve(s)
         diag = Diagnostics(0.0, iterations, "solved" if flag >= 1 else f"DAQP exit flag {flag}")
@@ -131,7 +153,7 @@ class NMPC(VelocityMPC):
         # [Δu(k); y(k+1 … k+N)]: Δu(k) = −K x̃ + c_0 now, the predictions in _prepare, once u(k) is out
         out = np.empty(len(self.workspace.Ox))
         np.add(self.workspace.free_move, plan[:N_INPUTS], out=out[:N_INPUTS])
-        self._predictions = (out, s[S_X_TILDE], plan)
+        self._predictions = (out, s[self._s_xt], plan)
         return plan, out, diag
 
     def _prepare(self, x_hat: np.ndarray, u: np.ndarray) -> None:
@@ -146,11 +168,21 @@ class NMPC(VelocityMPC):
         self._prepared = False
         if not self.real_time_iteration or not np.abs(x_hat).max() <= MAX_PARAMETER:  # also NaN
             return
-        u1, u2 = u.tolist()
-        x_next = self.model.step(x_hat.tolist(), u1, u2, self.Ts, PREDICTION_SUBSTEPS)
+        if self._delayed:  # x̂(k+1|k), then on through the inputs in flight at k + 1 (u(k) pushed)
+            past = self.history.past
+            x_next = self.advance(x_hat, self.delay_model.segments_last_period(past)
+                                  + self.delay_model.segments_in_flight(past))
+        else:
+            u1, u2 = u.tolist()
+            x_next = self.model.step(x_hat.tolist(), u1, u2, self.Ts, PREDICTION_SUBSTEPS)
         if all(map(math.isfinite, x_next)) and max(map(abs, x_next)) <= MAX_PARAMETER:
             self.workspace.prepare(x_next, u)
             self._prepared = True
+
+    def advance(self, x: np.ndarray, segments: list[tuple[float, np.ndarray]]) -> list[float]:
+        """The design model's state after the (duration, command) ``segments`` from x (RK4, `PREDICTION_SUBSTEPS`
+        per T_s; `pdip_mj.controllers.delay.DelayModel.flow`): x̂ carried to where the next input acts."""
+        return self.delay_model.flow(self.model, x.tolist(), segments, PREDICTION_SUBSTEPS)
 
 
 class RTINMPC(NMPC):

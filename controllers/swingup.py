@@ -44,6 +44,11 @@ with the angles wrapped to [−π, π) (its own observer reads that state in ful
 and primed: it first sees x̂(k−1) as its first step, then its u(k−1) is set to the input the pumping
 applied, so the velocity-form MPCs start from the true Δx̂(k) = x̂(k) − x̂(k−1) and u(k−1) rather than from
 rest at u = 0 (measured in ``bench/bench_swingup.py``).
+
+**With an input delay** (``delay``, `pdip_mj.controllers.delay`): the balancer is built with it (its design and
+predictions carry the inputs in flight), and the swing-up's observer predicts through them; at the switch the
+balancer is primed with the swing-up's own inputs in flight, which the pumping issued
+(`pdip_mj.controllers.base.Controller.prime_inputs`).  The pumping law itself acts on x̂(k).
 """
 
 from __future__ import annotations
@@ -58,7 +63,7 @@ import numpy as np
 
 from pdip_mj import lagrangian
 from pdip_mj.controllers import registry
-from pdip_mj.controllers.base import CLOSED_FORM, Controller, ControllerOptions, Diagnostics
+from pdip_mj.controllers.base import CLOSED_FORM, Controller, DelayOptions, Diagnostics
 from pdip_mj.controllers.options import option
 from pdip_mj.errors import InputError, real
 from pdip_mj.frozen import freeze, plain
@@ -75,12 +80,12 @@ BALANCER_Q = ((1.5, 0.0, 0.0, 0.0), (0.0, 2.0, 0.0, 0.0), (0.0, 0.0, 1.5, 0.0), 
 #: Default pumping acceleration a_max as a share of u_max / (M_j + m_j), the heavier cart's.
 PUMP_SHARE = 0.85
 #: Options of the balancer that the swing-up sets itself.
-_OWN_OPTIONS = ("params", "Ts", "observer", "observer_options")
+_OWN_OPTIONS = ("params", "Ts", "observer", "observer_options", "delay")
 _POLES = [1, 3]
 
 
 @dataclasses.dataclass(frozen=True)
-class SwingUpOptions(ControllerOptions):
+class SwingUpOptions(DelayOptions):
     """The swing-up's options: the pumping law's gains, the switch, and the balancer (module docstring)."""
 
     catch_angle: float = option(CATCH_ANGLE, "both |wrap θ_j| within it hand over to the balancer, rad")
@@ -88,8 +93,9 @@ class SwingUpOptions(ControllerOptions):
                                                  "(> catch_angle)")
     balancer: str = option("nmpc", "the balancing controller, a registered name other than 'swingup'")
     balancer_options: Mapping[str, Any] | None = option(
-        None, "its options, less params, Ts and the observer, which the swing-up sets (None: Q = BALANCER_Q and, "
-              "for an MPC, input_horizon = its Nu, the input limits over its free moves only; {}: its defaults)")
+        None, "its options, less params, Ts, the observer and the delay, which the swing-up sets (None: Q = "
+              "BALANCER_Q and, for an MPC, input_horizon = its Nu, the input limits over its free moves only; {}: its "
+              "defaults)")
     energy_gain: float = option(10.0, "k_E, the pumping gain, s")
     max_acceleration: float | None = option(None, "a_max, the pumping acceleration, m/s² (None: PUMP_SHARE "
                                                   "u_max / (M_j + m_j), the heavier cart's)")
@@ -124,7 +130,7 @@ class SwingUpOptions(ControllerOptions):
         own = sorted(set(self.balancer_options or {}) & set(_OWN_OPTIONS))
         if own:
             raise InputError(f"balancer_options may not set {own}: the swing-up gives the balancer its design "
-                             "model, its Ts and the state estimate")
+                             "model, its Ts, the state estimate and the delay")
         self._put("balancer_options", None if self.balancer_options is None
                   else freeze("balancer_options", self.balancer_options))
         try:  # the balancer's own checks, on the options it will be made with
@@ -134,15 +140,20 @@ class SwingUpOptions(ControllerOptions):
 
     def balancer_build_options(self) -> dict[str, Any]:
         """The options the balancer is made with: its own (`balancer_options`, or the swing-up's defaults for it)
-        and the swing-up's design model and period."""
+        and the swing-up's design model and period, and its delay if it has one."""
         if self.balancer_options is None:
             options: dict[str, Any] = {"Q": BALANCER_Q}
             takes = registry.describe(self.balancer)[1] if self.balancer in registry.available() else {}
             if "input_horizon" in takes:  # an MPC: input limits over its free moves only, so a catch is feasible
-                options["input_horizon"] = takes["Nu"]
+                Nu = takes["Nu"]
+                default_horizons = getattr(registry.options_class(self.balancer), "default_horizons", None)
+                if Nu is None and default_horizons is not None:  # a default that depends on the delay
+                    Nu = default_horizons(self.delay, self.period)[1]
+                options["input_horizon"] = Nu
         else:
             options = {k: plain(v) for k, v in self.balancer_options.items()}
-        return {**options, "params": self.design_model, "Ts": self.period}
+        delay = {"delay": self.delay} if self.delay > 0.0 else {}  # (a balancer that takes no delay: refused)
+        return {**options, "params": self.design_model, "Ts": self.period, **delay}
 
 
 class SwingUp(Controller):
@@ -257,7 +268,9 @@ class SwingUp(Controller):
         if catching:
             previous = x_hat if self._x_prev is None else self._x_prev
             self.balancer(self._time_step(previous, dm_env.StepType.FIRST))
-            if hasattr(self.balancer, "u_prev"):
+            if self._delayed and hasattr(self.balancer, "prime_inputs"):
+                self.balancer.prime_inputs(self.history)
+            elif hasattr(self.balancer, "u_prev"):
                 self.balancer.u_prev = self.u_prev.copy()
         u = np.asarray(self.balancer(self._time_step(x_hat, dm_env.StepType.MID)), dtype=float)
         inner = getattr(self.balancer, "diagnostics", None)

@@ -19,6 +19,26 @@ disturbances and a steady-state target (`pdip_mj.controllers.disturbance_form`, 
 velocity form is one particular disturbance model and observer); ``controllers.make("ofmpc",
 form="disturbance")`` builds it.  ``cost`` is the form's: the velocity form's is ``"moves"`` (outputs and Δu);
 the disturbance form's is ``"target"`` (x − x_s and u − u_s) or ``"moves"``.
+
+**With an input delay** (``delay``, `pdip_mj.controllers.delay`): the velocity form is built on the augmented
+model ξ = [x; u(k−1); …; u(k−n_q)] (A_ξ, B_ξ, C_ξ = [C 0]) instead of (A_d, B_d, C_d):
+
+.. math::  \tilde x(k) = [ξ(k) - ξ(k-1);\ y(k-1)] = [Δx(k);\ Δu(k-1); …; Δu(k-n_q);\ y(k-1)], \qquad
+           \tilde A = \begin{bmatrix} A_ξ & 0 \\ C_ξ & I \end{bmatrix},\ \tilde B = \begin{bmatrix} B_ξ \\ 0
+           \end{bmatrix},\ \tilde C = [C_ξ\ \ I],
+
+so the predictions carry the inputs in flight.  Nothing else changes: the moves are still Δu(k+i), so the input
+limits on u(k+j) = u(k−1) + Σ Δu are the same rows; the cart limits are on the predicted y(k+i) = C̃ x̃(k+i); the
+terminal weight and the LQR tail come from the Riccati recursion on this (Ã, B̃), whose queue modes are
+nilpotent beside the output integrators at 1 (its first n_q gains are 0, so it runs at least 2 (n_q + 1) steps:
+`pdip_mj.controllers.design.riccati_terminal_weight`).  s = [x̃(k); u(k−1); 1] grows by 2 n_q; at the first step
+Δz = 0 (the plant at rest).  The saturated-LQR fallback is the augmented LQR (`pdip_mj.controllers.lqr`).
+
+**Horizons with a delay.**  With the paper's N = 10, N_u = 3 the full-state OfMPC falls from x̿ at a 150 ms delay
+(its carts reach the rail ends: the unconstrained loop is stable, at the undelayed spectral radius 0.929, so it is
+the saturated transient the 0.5 s horizon does not see); N = 20, N_u = 8 holds every delay to 150 ms (the
+prototype's grid, N 10…30 × N_u 3…8 at 100 to 200 ms).  So ``N``, ``Nu`` default to None: `PAPER_HORIZONS`
+without a delay, `DELAY_HORIZONS` with one; ``settings`` records the values in effect.
 """
 
 from __future__ import annotations
@@ -31,7 +51,8 @@ import numpy as np
 
 from pdip_mj.controllers import design
 from pdip_mj.controllers.base import Controller, ControllerOptions, Diagnostics
-from pdip_mj.controllers.design import N_INPUTS, N_OUTPUTS, N_S, S_DX, S_U_PREV, S_X_TILDE, S_Y_PREV
+from pdip_mj.controllers.delay import InputHistory
+from pdip_mj.controllers.design import N_INPUTS, N_OUTPUTS, N_S, N_STATES, S_DX, S_U_PREV, S_X_TILDE, S_Y_PREV
 from pdip_mj.controllers.mpc_qp import (
     COSTS,
     FORMS,
@@ -46,10 +67,12 @@ from pdip_mj.controllers.qp import SOLVERS, ParametricQP
 from pdip_mj.errors import InputError
 from pdip_mj.frozen import freeze
 
-__all__ = ["OfMPC", "OfMPCOptions", "SolvedMPCOptions", "VelocityMPC"]
+__all__ = ["DELAY_HORIZONS", "PAPER_HORIZONS", "OfMPC", "OfMPCOptions", "SolvedMPCOptions", "VelocityMPC"]
 
 #: How far up the stack the long-horizon warning points: to the code that made the controller.
 _STACKLEVEL = 6
+#: The OfMPC's horizons (N, N_u) by default: the paper's, and with an input delay (module docstring).
+PAPER_HORIZONS, DELAY_HORIZONS = (10, 3), (20, 8)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -82,7 +105,18 @@ class SolvedMPCOptions(MPCOptions):
 
 @dataclasses.dataclass(frozen=True)
 class OfMPCOptions(SolvedMPCOptions):
-    """The paper's OfMPC's options: `SolvedMPCOptions` with ``form="velocity"`` and the moves cost."""
+    """The paper's OfMPC's options: `SolvedMPCOptions` with ``form="velocity"`` and the moves cost, and horizons
+    that default by the delay."""
+
+    N: int | None = option(None, "prediction horizon, control steps (at most MAX_HORIZON = 2000; None: the paper's "
+                                 "10, or 20 with a delay)")
+    Nu: int | None = option(None, "control horizon: the free moves, 1 <= Nu <= N (None: the paper's 3, or 8 with a "
+                                  "delay)")
+
+    @classmethod
+    def default_horizons(cls, delay: float, Ts: float) -> tuple[int, int]:
+        """`PAPER_HORIZONS`, or `DELAY_HORIZONS` with a delay (module docstring)."""
+        return DELAY_HORIZONS if delay > 0.0 else PAPER_HORIZONS
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -104,24 +138,33 @@ class VelocityMPC(Controller):
 
     Options: type[ControllerOptions] = MPCOptions
     options: MPCOptions
+    RESOLVED = ("N", "Nu", "Q", "R", "tail")
 
     def _design(self) -> None:
         super()._design()
         options = self.options
-        self.N, self.Nu, self.terminal = options.N, options.Nu, options.terminal
+        (self.N, self.Nu), self.terminal = options.horizons, options.terminal
         self.Q, self.R = design.weights(options.Q, options.R)
         self.soft_penalty, self.slack_weight = options.soft_penalty, options.slack_weight
         self.input_horizon = options.input_horizon
-        self.At, self.Bt, self.Ct = design.velocity_form(self.plant)
+        self.At, self.Bt, self.Ct = design.velocity_form(self.design_plant)
+        # the parts of s = [Δx; Δz; y(k−1); u(k−1); 1] (z: the inputs in flight, none without delay)
+        nz = len(self.design_plant.A) - N_STATES
+        self._s_dz = slice(S_DX.stop, S_DX.stop + nz)
+        self._s_y = slice(S_Y_PREV.start + nz, S_Y_PREV.stop + nz)
+        self._s_u = slice(S_U_PREV.start + nz, S_U_PREV.stop + nz)
+        self._s_xt = slice(S_X_TILDE.start, S_X_TILDE.stop + nz)
         Qx = self.Ct.T @ self.Q @ self.Ct
-        P_riccati, K_riccati = design.riccati_terminal_weight(self.At, self.Bt, Qx, self.R)
+        P_riccati, K_riccati = design.riccati_terminal_weight(self.At, self.Bt, Qx, self.R,
+                                                              min_steps=self.delay_model.riccati_steps)
         self.P_N = P_riccati if self.terminal == "riccati" else Qx
         self.tail, self.pred, self.condition_number = self._choose_tail(options.tail, K_riccati)
         self.K_mpc = self.pred.unconstrained_gain()
         self._Ox, self._Oc = output_maps(self.pred)
         self.qp, self.rows = self._build_qp(self.pred)
-        self._s = np.zeros(N_S)
+        self._s = np.zeros(N_S + nz)
         self._s[-1] = 1.0
+        self._z_prev: np.ndarray | None = None
         self._lqr_K: np.ndarray | None = None
         self._x_prev: np.ndarray | None = None
         self._y_prev: np.ndarray | None = None
@@ -133,7 +176,7 @@ class VelocityMPC(Controller):
     def lqr_K(self) -> np.ndarray:
         """Gain of the saturated-LQR fallback (`controllers.lqr`), computed on first use."""
         if self._lqr_K is None:
-            self._lqr_K, _ = design.output_lqr(self.plant, self.Q, self.R)
+            self._lqr_K, _ = design.output_lqr(self.design_plant, self.Q, self.R)
         return self._lqr_K
 
     def _predict(self, At: np.ndarray, Bt: np.ndarray, Ct: np.ndarray, K: np.ndarray | None) -> design.Prediction:
@@ -161,17 +204,33 @@ class VelocityMPC(Controller):
         super().reset()
         self._x_prev = None
         self._y_prev = None
+        self._z_prev = None
         self._plan = None
         self._shift = 0
 
+    def prime_inputs(self, history: InputHistory) -> None:
+        """As `Controller.prime_inputs`, and the inputs in flight of the step before, z(k−1), for Δz."""
+        super().prime_inputs(history)
+        if self._delayed:
+            self._z_prev = self.delay_model.known_before(self.history)
+
     def _parameter(self, x_hat: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """s = [x̃(k); u(k−1); 1], written in place, with x̃(k) = [x̂(k) − x̂(k−1); y(k−1)]; at the first step
-        the plant is taken at rest: x(−1) = x(0)."""
+        """s = [x̃(k); u(k−1); 1], written in place, with x̃(k) = [x̂(k) − x̂(k−1); y(k−1)] (with a delay
+        [x̂(k) − x̂(k−1); z(k) − z(k−1); y(k−1)], z the inputs in flight); at the first step the plant is taken at
+        rest: x(−1) = x(0), z(−1) = z(0)."""
         s = self._s
         if self._x_prev is None:
             self._x_prev, self._y_prev = x_hat, y
         np.subtract(x_hat, self._x_prev, out=s[S_DX])
-        s[S_Y_PREV], s[S_U_PREV] = self._y_prev, self.u_prev
+        if self._delayed:
+            z = self.delay_model.known(self.history)
+            if self._z_prev is None:
+                self._z_prev = z
+            np.subtract(z, self._z_prev, out=s[self._s_dz])
+            self._z_prev = z
+            s[self._s_y], s[self._s_u] = self._y_prev, self.u_prev
+        else:
+            s[S_Y_PREV], s[S_U_PREV] = self._y_prev, self.u_prev
         self._x_prev, self._y_prev = x_hat, y
         return s
 
@@ -193,11 +252,11 @@ class VelocityMPC(Controller):
             return self.u_prev + out[:N_INPUTS], diag
         self._plan = None
         diag.fallback = "lqr"
-        return -self.lqr_K @ x_hat, diag
+        return -self.lqr_K @ self.augmented_state(x_hat), diag
 
     def _control(self, x_hat: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, Diagnostics]:
         s = self._parameter(x_hat, y)
-        x_tilde = s[S_X_TILDE]
+        x_tilde = s[self._s_xt]
         s_scale = max(map(abs, s.tolist()))  # = max(s.max(), −s.min()), exactly (s is finite)
         if s_scale > MAX_PARAMETER:
             diag = Diagnostics(0.0, 0, f"state beyond the QP's range (|x̃| > {MAX_PARAMETER:.0e})")
@@ -222,7 +281,7 @@ class OfMPC(VelocityMPC):
     Args:
       params: design model `Params` (default: nominal Table I); the plant may differ.
       Ts: sampling period, s (default `pdip_mj.params.CONTROL_TIMESTEP`).  N, Nu: prediction and control
-        horizons (10, 3).
+        horizons (None: the paper's 10, 3; with a delay 20, 8, `DELAY_HORIZONS`).
       Q: 4×4 output weight (default diag(1.5, 0.1, 1.5, 0.1)); R: 2×2 move weight (default 0.05 I).
       terminal: ``"riccati"`` (default) or ``"output"`` (the printed S = Q).
       tail: ``"zero"`` (the paper's law), ``"lqr"`` (pre-stabilised), or None (default: see the module).
@@ -232,6 +291,7 @@ class OfMPC(VelocityMPC):
       form: ``"velocity"`` (this class); ``controllers.make("ofmpc", form="disturbance")`` builds a
         `pdip_mj.controllers.disturbance_form.DisturbanceMPC` with these options instead (its observers are its own).
       cost: None or ``"moves"``, the velocity form's (outputs and Δu).
+      delay: the plant's input delay the design and predictions know of, s (module docstring).
 
     The options are `OfMPCOptions`, checked when the controller is made.
     """

@@ -35,6 +35,9 @@ class ConvergedNMPCOptions(NMPCOptions):
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        if self.delay:
+            raise InputError(f"delay must be 0 for the reference NMPCs (their problem models no input delay), got "
+                             f"{self.delay!r}; the package's 'nmpc' takes one")
         self._put("tol", real("tol", self.tol, low=0.0, strict_low=True))
         self._put("max_iter", integer("max_iter", self.max_iter, low=1))
         self._put("substeps", integer("substeps", self.substeps, low=1))

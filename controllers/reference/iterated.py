@@ -47,7 +47,7 @@ from pdip_mj.controllers.design import N_INPUTS, S_X_TILDE
 from pdip_mj.controllers.nmpc import NMPC, NMPCOptions
 from pdip_mj.controllers.options import option
 from pdip_mj.controllers.reference import bench_extra
-from pdip_mj.errors import integer, real
+from pdip_mj.errors import InputError, integer, real
 from pdip_mj.params import CART_OUTPUTS
 
 __all__ = ["LINE_SEARCH", "IteratedNMPC", "IteratedNMPCOptions"]
@@ -63,6 +63,9 @@ class IteratedNMPCOptions(NMPCOptions):
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        if self.delay:
+            raise InputError(f"delay must be 0 for the iterated NMPC (its model has no input delay), got "
+                             f"{self.delay!r}; the package's 'nmpc' takes one")
         self._put("iterations", integer("iterations", self.iterations, low=1))
         self._put("tol", real("tol", self.tol, low=0.0))
         self._put("substeps", integer("substeps", self.substeps, low=1))

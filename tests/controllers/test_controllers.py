@@ -250,8 +250,11 @@ def test_describe_lists_each_controllers_own_defaults():
     _, ofmpc = controllers.describe("ofmpc")
     summary, nmpc = controllers.describe("nmpc")
     assert summary.startswith("Successive-linearisation")
-    assert (ofmpc["N"], ofmpc["Nu"], ofmpc["tail"]) == (10, 3, None)
-    assert (nmpc["N"], nmpc["Nu"], nmpc["tail"]) == (30, 8, "lqr")
+    # horizons left to None depend on the delay option (`default_horizons`): the paper's without one
+    assert (ofmpc["N"], ofmpc["Nu"], ofmpc["tail"], ofmpc["delay"]) == (None, None, None, 0.0)
+    assert (nmpc["N"], nmpc["Nu"], nmpc["tail"]) == (30, None, "lqr")
+    assert (controllers.make("ofmpc").settings["N"], controllers.make("ofmpc").settings["Nu"]) == (10, 3)
+    assert controllers.make("nmpc").settings["Nu"] == 8
     assert set(ofmpc) - set(nmpc) == {"solver", "solver_settings", "form", "cost"} and set(nmpc) <= set(ofmpc)
 
 
