@@ -25,6 +25,7 @@ import dataclasses
 import importlib
 import importlib.metadata
 import inspect
+import numbers
 import warnings
 from collections.abc import Iterator, Mapping
 from typing import Any
@@ -149,7 +150,9 @@ def _with_preset(name: str, preset: str | None, options: dict[str, Any]) -> dict
     """``options`` over the defaults of controller ``name``'s ``preset`` (see `make`)."""
     if preset is None:
         return options
-    defaults = preset_options(name, preset, options.pop("params", None))
+    delay = options.get("delay", 0.0)  # a bad value is the options' to refuse (any but 0 counts as a delay here)
+    delayed = not (isinstance(delay, numbers.Real) and delay == 0)
+    defaults = preset_options(name, preset, options.pop("params", None), delayed=delayed)
     if options.get("observer", defaults.get("observer")) != defaults.get("observer"):
         for key in OBSERVER_BOUND:  # the preset's settings of its observer fit no other observer
             defaults.pop(key, None)
@@ -181,7 +184,8 @@ def make(name: str, *, preset: str | None = None, **options: Any) -> Any:
     preset: a named configuration of `PRESETS` (``"paper"``, ``"robust"``) whose options, its observer
     included, are the defaults under ``options``: an option given here wins, ``observer_options`` key by key
     (another ``observer`` drops the preset's settings of its own, `OBSERVER_BOUND`), and ``params`` is the
-    rig's nominal model, which the preset's design scales apply to (`pdip_mj.controllers.presets`).
+    rig's nominal model, which the preset's design scales apply to (`pdip_mj.controllers.presets`; with a
+    ``delay``, its delayed scales and options: ``make("ofmpc", preset="robust", delay=0.05)``).
 
     Raises:
       InputError: unknown name (the message lists the registered ones), unknown preset (the message lists the
