@@ -145,7 +145,8 @@ class ControllerOptions(CheckedOptions):
 
     #: The observers this controller may use, by name (None: `pdip_mj.controllers.observers.OBSERVERS`).
     OBSERVER_REGISTRY: ClassVar[Any] = None
-    #: The value in effect of an option whose default is None, where it is one fixed value (the listings show it).
+    #: The value in effect of an option whose default is None, where it is one value at the other options' defaults
+    #: (the listings show it; its documentation says what else it depends on, e.g. the delay).
     IN_EFFECT: ClassVar[dict[str, Any]] = {"Ts": CONTROL_TIMESTEP}
 
     params: Params | None = option(None, "design model (default Table I, the paper's); the plant may differ")
@@ -189,8 +190,9 @@ class ControllerOptions(CheckedOptions):
 class DelayOptions(ControllerOptions):
     """`ControllerOptions` and the input delay the controller knows of (`pdip_mj.controllers.delay`)."""
 
-    delay: float = option(0.0, "the plant's input delay the design and predictions know of, s (0 to 1, a "
-                               "fraction of a period included; 0: none); tell it input_delay + actuator_tau")
+    delay: float = option(0.0, "the plant's input delay, s, which the design and predictions carry as the inputs in "
+                               "flight (0 to 1, a fraction of a period included; 0: none; an actuator lag τ: tell it "
+                               "the delay + τ)")
 
     def __post_init__(self) -> None:
         super().__post_init__()

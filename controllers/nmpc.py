@@ -75,6 +75,8 @@ TAIL_LIMITS_DROPPED = "tail_limits_dropped"
 class NMPCOptions(MPCOptions):
     """The NMPC's options: the velocity-form MPC's (`MPCOptions`), with longer horizons and the LQR tail."""
 
+    IN_EFFECT = {**MPCOptions.IN_EFFECT, "Nu": 8}  # without a delay
+
     N: int | None = option(30, "prediction horizon, control steps (at most MAX_HORIZON = 2000; None: 30)")
     Nu: int | None = option(None, "control horizon: the free moves, 1 <= Nu <= N (None: 8, or 8 + n_q with n_q "
                                   "periods of delay in flight)")

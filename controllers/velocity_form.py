@@ -108,6 +108,8 @@ class OfMPCOptions(SolvedMPCOptions):
     """The paper's OfMPC's options: `SolvedMPCOptions` with ``form="velocity"`` and the moves cost, and horizons
     that default by the delay."""
 
+    IN_EFFECT = {**SolvedMPCOptions.IN_EFFECT, "N": PAPER_HORIZONS[0], "Nu": PAPER_HORIZONS[1]}  # without a delay
+
     N: int | None = option(None, "prediction horizon, control steps (at most MAX_HORIZON = 2000; None: the paper's "
                                  "10, or 20 with a delay)")
     Nu: int | None = option(None, "control horizon: the free moves, 1 <= Nu <= N (None: the paper's 3, or 8 with a "

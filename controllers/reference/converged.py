@@ -27,6 +27,7 @@ _RK4_SUBSTEPS = 4
 class ConvergedNMPCOptions(NMPCOptions):
     """The converged NMPC's options: the package NMPC's, whose problem it solves, and IPOPT's."""
 
+    delay: float = option(0.0, "must be 0: this problem models no input delay (the package's 'nmpc' takes one)")
     tol: float = option(1e-8, "IPOPT's tolerance (its 'acceptable' early exit off)")
     max_iter: int = option(200, "IPOPT's iteration limit per step")
     substeps: int = option(_RK4_SUBSTEPS, "RK4 steps per Ts of the problem's model")

@@ -57,6 +57,7 @@ __all__ = ["LINE_SEARCH", "IteratedNMPC", "IteratedNMPCOptions"]
 class IteratedNMPCOptions(NMPCOptions):
     """The iterated NMPC's options: the package NMPC's and the iterations'."""
 
+    delay: float = option(0.0, "must be 0: its model has no input delay (the package's 'nmpc' takes one)")
     iterations: int = option(3, "the linearisations (QPs) per step at most, the package's first")
     tol: float = option(1e-6, "the move change that ends them, N")
     substeps: int = option(4, "RK4 steps per Ts of the nonlinear model")

@@ -378,7 +378,7 @@ def test_listing_documents_the_delay():
     """``pdip-mj controllers`` lists the option, from its documentation, for each delay-aware controller."""
     for name in ("lqr", "ofmpc", "nmpc", "nmpc-rti", "swingup"):
         line = next(line for line in option_lines(name) if "--option delay=" in line)
-        assert "(default 0.0)" in line and "input delay" in line and ", s " in line, line
+        assert "(default 0.0)" in line and "input delay, s," in line and "fraction of a period" in line, line
 
 
 # --- delay = 0 is today's controller -----------------------------------------------------------------------
