@@ -43,22 +43,23 @@ def _value(value: Any) -> str:
     return "none" if value is None else repr(value)
 
 
-def option_lines(name: str) -> list[str]:
-    """``--option NAME=…  (default D)  what it is`` for each option of controller ``name``, from its ``Options``
-    dataclass (a None default shown as the value in effect where that is one value), or its signature."""
-    options_type = controllers.options_class(name)
+def option_rows(name: str, form: str | None = None) -> list[tuple[str, str, str]]:
+    """(option, default, what it is) for each option of controller ``name`` (of its ``form``), from its
+    ``Options`` dataclass (a None default shown as the value in effect where that is one value), or its signature,
+    leaving out the options with a flag of their own: what `option_lines` and the documentation's tables show."""
+    options_type = controllers.options_class(name, form)
     if options_type is None:
-        return [f"    --option {option}=…  (default {'required' if d is inspect.Parameter.empty else _value(d)})"
+        return [(option, "required" if d is inspect.Parameter.empty else _value(d), "")
                 for option, d in controllers.describe(name)[1].items() if option not in _OWN_FLAGS]
     in_effect = getattr(options_type, "IN_EFFECT", {})
-    lines = []
-    for spec in option_docs(options_type):
-        if spec.name in _OWN_FLAGS:
-            continue
-        default = _value(in_effect[spec.name]) if spec.default is None and spec.name in in_effect else \
-            repr(spec.default)
-        lines.append(f"    --option {spec.name}=…  (default {default})  {spec.doc}")
-    return lines
+    return [(spec.name, _value(in_effect[spec.name]) if spec.default is None and spec.name in in_effect else
+             repr(spec.default), spec.doc) for spec in option_docs(options_type) if spec.name not in _OWN_FLAGS]
+
+
+def option_lines(name: str) -> list[str]:
+    """``--option NAME=…  (default D)  what it is`` for each option of controller ``name`` (`option_rows`)."""
+    return [f"    --option {option}=…  (default {default})  {doc}".rstrip()
+            for option, default, doc in option_rows(name)]
 
 
 def _controllers(args: argparse.Namespace) -> int:
