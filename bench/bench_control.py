@@ -33,6 +33,7 @@ import time
 
 import mujoco
 import numpy as np
+from bench_json import write
 from threadpoolctl import threadpool_limits
 
 import pdip_mj
@@ -201,8 +202,11 @@ def main():
     print(f"\n10 s from x̿ ({STEPS} control steps), median of {REPEATS}:")
     print(f"{'run':40s} {'wall':>9s} {'x real time':>12s} {'/ reference':>12s} {'floor':>7s} "
           f"{'/ no disturbance':>17s} {'floor':>6s}")
+    loop_rows = []
     for name, wall in median.items():
         ratio = wall / reference
+        loop_rows.append([name, f"{wall * 1e3:.1f} ms", f"{DURATION / wall:.0f}×", f"{ratio:.2f}×",
+                          f"≤ {floors[name]:g}×" if name in floors else ""])
         floor = f"{floors[name]:5.1f}x {verdict(ratio <= floors[name]):6s}" if name in floors else " " * 14
         pushed = "push" in name or "gust" in name
         vs_plain = f"{wall / plain:16.2f}x {'1.1x':>5s} {verdict(wall / plain <= 1.1)}" if pushed else ""
@@ -214,8 +218,11 @@ def main():
           f"({REPEATS * (STEPS - 1)} steps):")
     print(f"{'':28s} {'condition':9s} {'median':>8s} {'p99':>8s} {'p99/med':>8s} {'feedback':>9s} "
           f"{'steps x real time':>18s} {'simulate wall':>14s}")
+    step_rows = []
     for condition, table in results.items():
         for label, r in table.items():
+            step_rows.append([label, condition, f"{r['median'] * us:.1f} µs", f"{r['p99'] * us:.1f} µs",
+                              f"{r['feedback'] * us:.1f} µs", f"{DURATION / (STEPS * r['median']):.0f}×"])
             print(f"{label:28s} {condition:9s} {r['median'] * us:6.1f}us {r['p99'] * us:6.1f}us "
                   f"{r['p99'] / r['median']:7.1f}x {r['feedback'] * us:7.1f}us "
                   f"{DURATION / (STEPS * r['median']):17.0f}x {r['wall'] * 1e3:11.1f}ms")
@@ -259,6 +266,16 @@ def main():
     print(f"  controllers.make('nmpc'):  {nmpc_quiet * 1e3:5.2f} | {nmpc_busy * 1e3:5.2f} ms")
     print(f"  pdip_mj.load():            {load_quiet * 1e3:5.2f} | {load_busy * 1e3:5.2f} ms  (floor 4 ms: "
           f"{verdict(max(load_quiet, load_busy) <= 4e-3)})")
+    setup_rows = [[what, f"{quiet * 1e3:.2f} ms", f"{busy * 1e3:.2f} ms"] for what, quiet, busy in (
+        ("controllers.make('ofmpc')", make_quiet, make_busy), ("controllers.make('nmpc')", nmpc_quiet, nmpc_busy),
+        ("pdip_mj.load()", load_quiet, load_busy))]
+    write("control", "bench/bench_control.py", {
+        "loop": {"headers": [f"10 s from x̿ ({STEPS} control steps), median of {REPEATS}", "wall", "× real time",
+                             "/ bare physics", "floor"], "rows": loop_rows},
+        "steps": {"headers": ["controller step", "machine", "median", "p99", "measurement to input",
+                              "a 10 s run's steps, × real time"], "rows": step_rows},
+        "setup": {"headers": ["building per run, median of 30", "quiet", "beside a busy process"],
+                  "rows": setup_rows}})
 
 
 if __name__ == "__main__":

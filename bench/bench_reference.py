@@ -37,6 +37,7 @@ import subprocess
 import time
 
 import numpy as np
+from bench_json import write
 
 import pdip_mj
 from pdip_mj import controllers, paper
@@ -144,46 +145,46 @@ def main() -> None:
     maps = {label: read_map(run_map(*spec)) for label, spec in CONTROLLERS.items()}
     labels = list(CONTROLLERS)
 
-    print("\n| controller | step median | step p99 | iterations (median) | steps with a fallback |")
-    print("| --- | --- | --- | --- | --- |")
-    for label in labels:
-        t = results["times"][label]
-        print(f"| {label} | {t['median_us'] / 1e3:.3g} ms | {t['p99_us'] / 1e3:.3g} ms | "
-              f"{t['median_iterations']:g} | {t['fallback_steps']} of {t['steps']} |")
+    tables: dict[str, dict] = {}
+
+    def show(key: str, headers: list[str], rows: list[list[str]]) -> None:
+        """Print a table as Markdown and keep it for docs/bench/reference.json."""
+        tables[key] = {"headers": headers, "rows": rows}
+        print("\n| " + " | ".join(headers) + " |\n|" + " --- |" * len(headers))
+        for row in rows:
+            print("| " + " | ".join(row) + " |")
+
+    show("steps", ["controller", "step median", "step p99", "iterations (median)", "steps with a fallback"],
+         [[label, f"{t['median_us'] / 1e3:.3g} ms", f"{t['p99_us'] / 1e3:.3g} ms", f"{t['median_iterations']:g}",
+           f"{t['fallback_steps']} of {t['steps']}"] for label, t in ((k, results["times"][k]) for k in labels)])
     median = {label: results["times"][label]["median_us"] for label in labels}
     ratio = median[DOMPC] / median[NMPC]
-    print(f"\nThe package NMPC is {ratio:.0f}× faster than do-mpc (floor {FLOOR_SPEED:g}×: "
-          f"{'met' if ratio >= FLOOR_SPEED else 'NOT met'}) and {median[CONVERGED] / median[NMPC]:.0f}× faster "
-          f"than the converged NMPC (medians).")
+    speed = (f"The package NMPC is {ratio:.0f}× faster than do-mpc (floor {FLOOR_SPEED:g}×: "
+             f"{'met' if ratio >= FLOOR_SPEED else 'NOT met'}) and {median[CONVERGED] / median[NMPC]:.0f}× faster "
+             f"than the converged NMPC (medians).")
+    print("\n" + speed)
+    tables["speed"] = {"headers": ["speed"], "rows": [[speed]]}
 
-    print("\n| start (10 s) | " + " | ".join(labels) + " |")
-    print("| --- |" + " --- |" * len(labels))
-    for start_label in STARTS:
-        print(f"| {start_label} | " + " | ".join(settle_text(results["settle"][start_label][label])
-                                                for label in labels) + " |")
+    show("settling", ["start (10 s)", *labels],
+         [[start_label, *(settle_text(results["settle"][start_label][label]) for label in labels)]
+          for start_label in STARTS])
 
-    print("\n| antisymmetric plane, 21 × 21, 8 s | stabilised | of which with fallback steps | area | "
-          "fraction of the converged NMPC's |")
-    print("| --- | --- | --- | --- | --- |")
     reference = maps[CONVERGED][1]["area_stabilised"]
-    fractions = {}
-    for label in labels:
-        entry = maps[label][1]
-        fractions[label] = entry["area_stabilised"] / reference
-        print(f"| {label} | {entry['stabilised']} of {entry['runs']} | {entry['with_fallbacks']} | "
-              f"{entry['area_stabilised']:.4f} m·rad | {100 * fractions[label]:.1f} % |")
+    fractions = {label: maps[label][1]["area_stabilised"] / reference for label in labels}
+    show("area", ["antisymmetric plane, 21 × 21, 8 s", "stabilised", "of which with fallback steps", "area",
+                  "fraction of the converged NMPC's"],
+         [[label, f"{e['stabilised']} of {e['runs']}", f"{e['with_fallbacks']}", f"{e['area_stabilised']:.4f} m·rad",
+           f"{100 * fractions[label]:.1f} %"] for label, e in ((k, maps[k][1]) for k in labels)])
     print(f"\nFloor: the package NMPC ≥ {100 * FLOOR_AREA:g} % of the converged NMPC's area: "
           f"{'met' if fractions[NMPC] >= FLOOR_AREA else 'NOT met'}.")
 
-    print("\n| cell by cell (first vs second) | both stabilise | only the first | only the second | neither |")
-    print("| --- | --- | --- | --- | --- |")
     agreement = {}
     for a, b in ((NMPC, CONVERGED), (DOMPC, CONVERGED), (ITERATED, CONVERGED), (INPUT8, CONVERGED), (NMPC, DOMPC)):
         ca, cb = maps[a][0], maps[b][0]
-        counts = [sum(ca[k] and cb[k] for k in ca), sum(ca[k] and not cb[k] for k in ca),
-                  sum(cb[k] and not ca[k] for k in ca), sum(not ca[k] and not cb[k] for k in ca)]
-        agreement[f"{a} vs {b}"] = counts
-        print(f"| {a} vs {b} | " + " | ".join(map(str, counts)) + " |")
+        agreement[f"{a} vs {b}"] = [sum(ca[k] and cb[k] for k in ca), sum(ca[k] and not cb[k] for k in ca),
+                                    sum(cb[k] and not ca[k] for k in ca), sum(not ca[k] and not cb[k] for k in ca)]
+    show("agreement", ["cell by cell (first vs second)", "both stabilise", "only the first", "only the second",
+                       "neither"], [[pair, *map(str, counts)] for pair, counts in agreement.items()])
 
     check = converged_input8(maps[INPUT8][0])
     gained = sum(c["stabilised"] for c in check)
@@ -199,6 +200,7 @@ def main() -> None:
         {**results, "speed_ratio_dompc_over_nmpc": ratio, "maps": {label: maps[label][1] for label in labels},
          "area_fractions": fractions, "cell_agreement": agreement, "converged_input8_on_nmpc_input8_failures":
          {"starts": len(check), "stabilised": gained}}, indent=2) + "\n")
+    write("reference", "bench/bench_reference.py", tables)
 
 
 if __name__ == "__main__":

@@ -11,6 +11,7 @@ import tempfile
 import time
 
 import mujoco
+from bench_json import write
 
 import pdip_mj
 from pdip_mj import controllers, paper, render
@@ -51,10 +52,20 @@ def main():
     defaults = bare_render_fps(offsamples=4, shadows=True, frames=30, all_lights=True)
     print(f"reference: MuJoCo's defaults (shadows, 4x MSAA), render only: {defaults:6.1f} frames/s")
     print(f"{'quality':8s} {'render only':>12s} {'end to end':>11s} {'10 s video in':>14s} {'/ defaults':>11s}")
+    rows = []
     for quality, settings in render.QUALITY.items():
         bare = bare_render_fps(settings.offsamples, shadows=settings.shadows, frames=FRAMES)
         fps = end_to_end_fps(trajectory, quality)
         print(f"{quality:8s} {bare:9.1f} f/s {fps:7.1f} f/s {FRAMES / fps:12.2f} s {fps / defaults:10.1f}x")
+        shown = (f"{settings.offsamples}× MSAA" if settings.offsamples else "no MSAA",
+                 "the key light's shadows" if settings.shadows else "no shadows",
+                 f"x264 {settings.preset}, CRF {settings.crf}")
+        rows.append([quality, ", ".join(shown), f"{bare:.0f} f/s", f"{fps:.0f} f/s", f"{FRAMES / fps:.1f} s"])
+    rows.append(["MuJoCo's defaults, for scale", "shadows from every light, 4× MSAA", f"{defaults:.0f} f/s", "", ""])
+    write("render", "bench/bench_render.py", {"quality": {
+        "headers": ["--quality", "settings", "render only", "end to end",
+                    f"{FRAMES / render.DEFAULT_FPS:g} s video in"],
+        "rows": rows}})
 
 
 if __name__ == "__main__":
