@@ -1,13 +1,18 @@
-"""A controller of your own: any callable u = f(time_step), or a class with name, label and reset().
+"""
+Write your own controller and compare it
+========================================
 
-To make it available by name (`controllers.make("pd")`, `pdip-mj simulate --controller pd`), register it
+A controller is any callable ``u = f(time_step)``, or a class with ``name``, ``label`` and ``reset()``
+(`pdip_mj.controllers.Policy`). Here a naive decoupled PD on each pendulum angle, beside the saturated LQR.
+
+To make it available by name (``controllers.make("pd")``, ``pdip-mj simulate --controller pd``), register it
 under the entry-point group ``pdip_mj.controllers`` in your package: ``pd = "mypackage.module:PD"``.
 """
 
 import numpy as np
 
 import pdip_mj
-from pdip_mj import paper
+from pdip_mj import controllers, paper, plots
 
 
 class PD:
@@ -27,5 +32,10 @@ class PD:
         return np.clip(-(self.kp * theta + self.kd * omega), -5, 5)  # push the cart under the pendulum
 
 
-trajectory = pdip_mj.simulate(PD(), paper.X_BAR, duration=2)
-print(trajectory.label, "max |theta| =", abs(trajectory.x[:, [1, 3]]).max())
+runs = [pdip_mj.simulate(c, paper.X_BAR, duration=2) for c in (PD(), controllers.make("lqr"))]
+for trajectory in runs:
+    print(trajectory.label, "max |theta| =", abs(trajectory.x[:, [1, 3]]).max())
+
+# %%
+# The PD keeps the pendulums up for these 2 s but lets the carts drift; the LQR brings everything back.
+plots.plot_outputs(runs, title="a PD of your own against the saturated LQR, from x̄")
