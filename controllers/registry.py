@@ -60,7 +60,12 @@ def _registry() -> dict[str, str]:
 
 
 def available() -> list[str]:
-    """Names of every registered controller."""
+    """Names of every registered controller.
+
+    >>> from pdip_mj import controllers
+    >>> {"lqr", "nmpc", "ofmpc", "swingup"} <= set(controllers.available())
+    True
+    """
     return sorted(_registry())
 
 

@@ -114,7 +114,12 @@ class Params:
         return Params(**values)
 
     def scaled_masses(self, factor: float) -> Params:
-        """The same plant with every mass (carts and pendulums) multiplied by ``factor`` (> 0)."""
+        """The same plant with every mass (carts and pendulums) multiplied by ``factor`` (> 0).
+
+        >>> heavy = Params().scaled_masses(1.2)
+        >>> round(heavy.M1 / Params().M1, 12), heavy.ks == Params().ks
+        (1.2, True)
+        """
         factor = real("scaled_masses factor", factor, low=0.0, strict_low=True)
         return self.replace(M1=self.M1 * factor, M2=self.M2 * factor, m1=self.m1 * factor, m2=self.m2 * factor)
 

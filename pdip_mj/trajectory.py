@@ -42,7 +42,13 @@ def as_band(band: ArrayLike) -> np.ndarray:
 
 
 def band_text(band: ArrayLike = SETTLING_BAND) -> str:
-    """``0.01 m / 0.01 rad`` (each output's bound when they differ: ``x1 0.01 m, theta1 0.02 rad, ...``)."""
+    """``0.01 m / 0.01 rad`` (each output's bound when they differ: ``x1 0.01 m, theta1 0.02 rad, ...``).
+
+    >>> band_text()
+    '0.01 m / 0.01 rad'
+    >>> band_text([0.01, 0.02, 0.03, 0.02])
+    'x1 0.01 m, theta1 0.02 rad, x2 0.03 m, theta2 0.02 rad'
+    """
     b = as_band(band)
     carts, poles = b[list(CART_OUTPUTS)], b[list(POLE_OUTPUTS)]
     if np.all(carts == carts[0]) and np.all(poles == poles[0]):

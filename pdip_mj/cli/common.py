@@ -55,7 +55,11 @@ def initial_state(values: list[float] | None) -> np.ndarray | None:
 
 def options_of(pairs: Iterable[str] | None, flag: str) -> dict:
     """``["N=20", "terminal=output", "Q=[[...]]"]`` → {"N": 20, "terminal": "output", ...}: Python literals
-    where the value is one (numbers, lists, None, True), else the text.  A name given twice is refused."""
+    where the value is one (numbers, lists, None, True), else the text.  A name given twice is refused.
+
+    >>> options_of(["N=20", "terminal=output", "Q=None"], "--option")
+    {'N': 20, 'terminal': 'output', 'Q': None}
+    """
     options: dict[str, Any] = {}
     for pair in pairs or ():
         key, sep, text = pair.partition("=")
@@ -149,8 +153,12 @@ def hold_of_summary(summary: dict, longest: float) -> float:
 
 
 def folder_name(text: str) -> str:
-    """``text`` as one folder name: every character but letters, digits and ``. _ = , + -`` as ``-``, no leading
-    dot (a summary's run name never picks another folder: ``../../x`` is ``-..-x``)."""
+    """``text`` as one folder name: every character but letters, digits and ``._=,+-`` as ``-``, no leading
+    dot (a summary's run name never picks another folder: ``../../x`` is ``-..-x``).
+
+    >>> folder_name("../../x")
+    '-..-x'
+    """
     name = re.sub(r"[^A-Za-z0-9._=,+-]", "-", text).lstrip(".")
     return name or "run"
 
