@@ -4,14 +4,19 @@ PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
+DOCS_STAMP := $(VENV)/.docs-installed-stamp
 
-.PHONY: demo artefacts robustness test test-slow lint bench clean
+.PHONY: demo artefacts robustness test test-slow lint bench docs docs-linkcheck clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e ".[test]"
 	touch $(STAMP)
+
+$(DOCS_STAMP): $(STAMP)
+	$(PY) -m pip install --quiet -e ".[test,docs]"
+	touch $(DOCS_STAMP)
 
 # The headline: the paper's hard start x̿, OfMPC against saturated LQR: summaries, CSVs, paper-style plots,
 # and the side-by-side video (headless, EGL) with its poster frame.
@@ -39,7 +44,7 @@ artefacts: demo
 		--samples 4 --spread 0.1 --duration 10 --jobs 2 --out out/maps/swingup --quiet
 	cp out/maps/swingup/roa.png docs/maps/roa_swingup.png
 
-# How far each controller and observer holds a plant unlike its design model (README, "Robust output feedback"):
+# How far each controller and observer holds a plant unlike its design model (docs/robustness.md):
 # about 21,000 runs of 10 s, ~40 min on 2 shared cores; rerunning resumes.
 robustness: $(STAMP)
 	$(VENV)/bin/pdip-mj robustness --out out/robustness --jobs 2
@@ -67,5 +72,16 @@ test-slow: $(STAMP)
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .; ruff=$$?; $(PY) .ci/typecheck.py && exit $$ruff
 
+# The documentation site, docs/_build/html (open index.html): warnings are errors, every gallery example runs
+# (examples/), then tests/docs checks the site: its pages in headless Chromium offline (screenshots in
+# docs/_build/screenshots), its internal links, every public function, option and CLI flag on it.  No network.
+docs: $(DOCS_STAMP)
+	$(VENV)/bin/sphinx-build -W --keep-going -b html docs docs/_build/html
+	$(PY) -m pytest -m docs tests/docs
+
+# The external links (needs the network; CI has none, so it does not run this).
+docs-linkcheck: $(DOCS_STAMP)
+	$(VENV)/bin/sphinx-build -b linkcheck -D plot_gallery=0 docs docs/_build/linkcheck
+
 clean:
-	rm -rf $(VENV) build dist *.egg-info
+	rm -rf $(VENV) build dist *.egg-info docs/_build docs/api docs/auto_examples

@@ -28,7 +28,7 @@ class Disturbance:
     """A disturbance profile f(t) = magnitude · s(t).
 
     kind: ``"constant"`` (s = 1), ``"step"`` (s = 1 for t ≥ start, else 0) or ``"gust"``, the
-      "1 − cos" gust ``s = ½(1 − cos(2π (t − start)/duration))`` on [start, start + duration], else 0.
+    "1 − cos" gust ``s = ½(1 − cos(2π (t − start)/duration))`` on [start, start + duration], else 0.
     magnitude: 4 generalised forces [F1 (N), τ1 (N·m), F2 (N), τ2 (N·m)].
     start: s (a step or a gust).  duration: s (a gust).  A field the kind does not use is set to its default.
     """
