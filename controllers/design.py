@@ -123,7 +123,7 @@ def riccati_terminal_weight(A: np.ndarray, B: np.ndarray, Qx: np.ndarray, R: np.
 @dataclasses.dataclass(frozen=True)
 class Prediction:
     r"""Predictions over the horizon with moves :math:`\Delta u(k+i) = -K \tilde x(k+i) + c_i`, the free
-    :math:`c = [c_0; \dots; c_{N_u-1}]` and :math:`c_i = 0` for i ≥ N_u:
+    :math:`c = [c_0; \dots; c_{N_u-1}]` and :math:`c_i = 0` for i ≥ N_u, for two gains K.
 
     * K = 0: the paper's law, Δu = 0 after the N_u free moves (eq. 22);
     * K = the Riccati gain: pre-stabilised predictions, the moves after N_u follow the LQR ("LQR tail").

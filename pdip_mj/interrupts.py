@@ -50,6 +50,7 @@ class Signalled(KeyboardInterrupt):
 
 
 def stopped_message(signum: int) -> str:
+    """The one line a command stopped by signal ``signum`` prints: the signal and what was kept."""
     return f"pdip-mj: stopped by {signal.Signals(signum).name}; {_kept[0]}\n"
 
 

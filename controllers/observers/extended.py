@@ -252,7 +252,7 @@ class ExtendedKalman:
 
 class DisturbanceEKF(ExtendedKalman):
     r"""`ExtendedKalman` on the nonlinear model augmented with a constant force d_j on each cart, entering like
-    the input (as `DisturbanceKalman` does on the linear model): z = [x; d],
+    the input (as `DisturbanceKalman` does on the linear model), z = [x; d].
 
     .. math::  \dot x = g(x, u + d), \qquad d(k+1) = d(k) + w_d, \quad w_d \sim N(0, q_d I_2)
 

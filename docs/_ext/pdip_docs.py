@@ -251,6 +251,7 @@ def _absolute_values(app: Sphinx, what: str, name: str, obj: Any, options: Any, 
 
 
 def setup(app: Sphinx) -> dict[str, Any]:
+    """Register the directives, the docstrings' absolute-value bars and the maths renderer."""
     app.connect("autodoc-process-docstring", _absolute_values)
     # The docstrings' few formulae shown as their source, so no page loads a maths renderer from the network.
     app.add_html_math_renderer("source", (_math_inline, None), (_math_block, None))

@@ -28,6 +28,7 @@ __all__ = ["add_estimate_options", "add_rig_options", "add_run_options", "band_o
 
 
 def floats(text: str) -> list[float]:
+    """A flag's comma-separated numbers (``0.04,-0.1``), or argparse's error naming them."""
     try:
         return [float(v) for v in text.split(",")]
     except ValueError:
@@ -35,6 +36,7 @@ def floats(text: str) -> list[float]:
 
 
 def size(text: str) -> tuple[int, int]:
+    """``--size WIDTHxHEIGHT`` in pixels (``640x480``) as (width, height), or argparse's error naming it."""
     try:
         width, height = (int(v) for v in text.lower().split("x"))
     except ValueError:

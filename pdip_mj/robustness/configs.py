@@ -86,6 +86,8 @@ class Config:
 
 
 def parse_configs(configs: str | Iterable[str | Config]) -> tuple[Config, ...]:
+    """``--configs``: the configurations (comma-separated ``CONTROLLER[:PRESET][+OBSERVER]`` or `Config`), at
+    least one and none twice, else an `InputError` naming them."""
     items = configs.split(",") if isinstance(configs, str) else list(configs)
     out = tuple(c if isinstance(c, Config) else Config.parse(c) for c in items if not isinstance(c, str) or c.strip())
     if not out:
@@ -98,6 +100,7 @@ def parse_configs(configs: str | Iterable[str | Config]) -> tuple[Config, ...]:
 
 
 def parameter_names(params: str | Iterable[str]) -> tuple[str, ...]:
+    """``--params``: the plant parameters a report scales one at a time (comma-separated), each checked."""
     names = tuple(p.strip() for p in (params.split(",") if isinstance(params, str) else params) if p.strip())
     for name in names:
         if name not in SCALED and name not in ABSOLUTE:
