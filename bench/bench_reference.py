@@ -4,13 +4,13 @@ IPOPT, multiple shooting) and the same problem in do-mpc (`pdip_mj.controllers.r
 extra), on the same machine in the
 same run.  Run: ``make bench`` or ``.venv/bin/python bench/bench_reference.py`` (needs the ``bench`` extra).
 
-1. **Settling and step times.**  From the README's NMPC starts (x̄, x̿, and opposite cart offsets x1 = −x2
+1. **Settling and step times.**  From the NMPC starts of docs/comparison.md (x̄, x̿, and opposite cart offsets x1 = −x2
    = 2, 3, 5 and 8 cm at rest), 10 s each, the controllers interleaved start by start (each built once,
    reset by each run); ``Trajectory.summary()["settling_time_s"]`` (1 cm / 0.01 rad, held to the end) and
    every step's whole-step wall time (`Diagnostics.solve_time`, the first step of each run, the cold start,
    left out), pooled per controller: median and p99.  Floor: the package NMPC ≥ 50× faster than do-mpc
    (median).
-2. **Maps.**  The README's antisymmetric plane (x1 = −x2 ∈ ±0.1 m × θ1 = −θ2 ∈ ±0.2 rad, 21 × 21, 8 s), one
+2. **Maps.**  The antisymmetric plane of docs/sweeps.md (x1 = −x2 ∈ ±0.1 m × θ1 = −θ2 ∈ ±0.2 rad, 21 × 21, 8 s), one
    ``pdip-mj sweep --jobs 1`` per controller into ``out/maps/reference_*`` (resumed from there: a complete
    folder costs the sweep's check build of its controller, ~20 s for the converged NMPC, ~90 s for do-mpc;
    from scratch the converged NMPC's map took 55 min of one core here, do-mpc's 75 min).  The area the

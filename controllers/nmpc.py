@@ -16,15 +16,15 @@ model's prediction, (x̄, ū) = (x̂(k+1|k), u(k)) with x̂(k+1|k) from the nonl
 arrives, the *feedback* phase forms the QP's vectors (one matrix-vector product) and solves it.
 `Diagnostics.feedback_time` is the measurement-to-input latency, ``solve_time`` the whole step (in this
 synchronous loop the preparation runs inside the call, after u(k) is fixed).  The split changes the
-controller only through the point: on the README's antisymmetric plane it stabilises 401 of 441 starts
+controller only through the point: on the antisymmetric plane of docs/sweeps.md it stabilises 401 of 441 starts
 (0.0802 m·rad) against 399 (0.0798) at the measured state, 1548 against 1541 of 1681 on a 41 × 41 grid of
-it (0.4 %, boundary cells); both settle at the same times from the README's starts, and the whole step costs
+it (0.4 %, boundary cells); both settle at the same times from the starts of its page, and the whole step costs
 ~16 % more, so the measured state stays the default; ``bench/bench_control.py`` measures both.
 
 **The QP, condensed by recursion**: `pdip_mj.controllers.condensed_qp`.
 
 Why linearise at all: the upright model underestimates the spring's pull between the pendulum tops, which
-the current state's linearisation sees; for the trials behind the method and its settings, see the README.
+the current state's linearisation sees; for the trials behind the method and its settings, see docs/controllers/nmpc.md.
 
 **An infeasible QP.**  With the LQR tail the input limits hold over all N moves (J = N), and far from upright
 no N_u free moves keep the tail's inputs −K x̃ within ±u_max: the QP has no solution (the soft cart rows do
@@ -32,7 +32,7 @@ not help).  Such a step is solved again with the input rows of the tail's moves 
 the free moves, and so the applied u(k), stay within the limits.  It is recorded as
 `Diagnostics.fallback` = ``"tail_limits_dropped"`` (`TAIL_LIMITS_DROPPED`), the first of the fallbacks; where
 the QP is feasible nothing changes.  A converged NMPC on the same problem (``bench/reference_nmpc.py``) applies
-IPOPT's least-infeasible iterate there instead.  On the README's antisymmetric plane this holds 399 of 441
+IPOPT's least-infeasible iterate there instead.  On the antisymmetric plane of docs/sweeps.md this holds 399 of 441
 starts against 293 with the shifted plan and the LQR taking such steps (the converged NMPC: 432).
 
 **With an input delay** (``delay``, `pdip_mj.controllers.delay`): each step linearises the model at the state

@@ -27,7 +27,7 @@ from pdip_mj.errors import InputError, checked_arguments, real
 __all__ = ["ACTUATORS", "CART_OUTPUTS", "CONTROL_TIMESTEP", "DEFAULT_DURATION", "OUTPUTS", "PHYSICS_TIMESTEP",
            "POLE_OUTPUTS", "STATES", "UNITS", "Params", "as_params", "control_substeps"]
 
-#: Physics step of the MuJoCo plant, s (RK4; see the README, "Integrator and timestep").
+#: Physics step of the MuJoCo plant, s (RK4; see docs/model.md, "Integrator and timestep").
 PHYSICS_TIMESTEP = 0.0025
 #: Control period T_s of the paper's experiments (Section IV), s: the tasks' default, and the controllers'.
 CONTROL_TIMESTEP = 0.05

@@ -125,7 +125,7 @@ class RigEffects:
 
 NO_EFFECTS = RigEffects()
 
-#: Named bundles of effects (``--rig NAME``; the README's "A rig, not an ideal plant" gives the reasoning):
+#: Named bundles of effects (``--rig NAME``; docs/rig.md gives the reasoning):
 #: ``typical``, a bench rig of two DC-motor carts driven from a PC at 20 Hz: 10 ms from command to force (the
 #: PC's loop, USB or CAN, the motor driver), a 20 ms current-and-belt response, force ripple of 1 % of ±5 N
 #: (PWM, brushes), a 1000-line encoder on a belt pulley (0.1 mm) and a 1024-line quadrature encoder on each
