@@ -79,7 +79,7 @@ sphinx_gallery_conf = {
     "within_subsection_order": "FileNameSortKey",
     "show_memory": False,
     "matplotlib_animations": False,
-    "image_scrapers": ("matplotlib",),
+    "image_scrapers": ("pdip_docs", "matplotlib"),  # those pdip_mj.plots returns (before pyplot's are closed), pyplot's
     "abort_on_example_error": True,
     "plot_gallery": "True",
     "min_reported_time": 0,

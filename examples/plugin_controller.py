@@ -38,4 +38,4 @@ for trajectory in runs:
 
 # %%
 # The PD keeps the pendulums up for these 2 s but lets the carts drift; the LQR brings everything back.
-plots.plot_outputs(runs, title="a PD of your own against the saturated LQR, from x̄")
+figure = plots.plot_outputs(runs, title="a PD of your own against the saturated LQR, from x̄")

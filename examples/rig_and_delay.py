@@ -28,4 +28,4 @@ for what, trajectory in runs.items():
 
 # %%
 # The three runs' outputs; the force each applied, after the rig's delay, lag and noise, is in ``u_applied``.
-plots.plot_outputs(list(runs.values()), title="OfMPC from x̿: ideal plant, typical rig, told of its delay")
+figure = plots.plot_outputs(list(runs.values()), title="OfMPC from x̿: ideal plant, typical rig, told of its delay")

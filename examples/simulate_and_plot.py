@@ -18,8 +18,8 @@ for trajectory in (mpc, lqr):
 # %%
 # The outputs, as Fig. 4, both controllers on the same axes (each plot function returns its matplotlib Figure,
 # and saves it when given a path):
-plots.plot_outputs([mpc, lqr], "outputs.png", "OfMPC and saturated LQR from x̿")
+outputs = plots.plot_outputs([mpc, lqr], "outputs.png", "OfMPC and saturated LQR from x̿")
 
 # %%
 # The inputs, as Fig. 5: both saturate at ±5 N at first.
-plots.plot_controls([mpc, lqr], "control.png", "OfMPC and saturated LQR from x̿")
+inputs = plots.plot_controls([mpc, lqr], "control.png", "OfMPC and saturated LQR from x̿")

@@ -20,4 +20,4 @@ print(f"caught and switched to balancing at {summary['switches'][-1]['t']:.2f} s
 
 # %%
 # The angles and the cart positions, the switch to balancing marked:
-plots.plot_outputs(trajectory, "outputs.png", "swing-up")
+figure = plots.plot_outputs(trajectory, "outputs.png", "swing-up")

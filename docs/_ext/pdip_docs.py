@@ -2,8 +2,8 @@
 
 * ``controller-options NAME`` (``:form:``): the options of a controller, from its frozen ``Options`` dataclass
   (`pdip_mj.cli.listing.option_rows`, what ``pdip-mj controllers`` prints);
-* ``controller-listing NAME``: that controller's block of ``pdip-mj controllers`` (its presets among it), or
-  ``observers`` for the observers' block;
+* ``controller-listing NAME``: that controller's block of ``pdip-mj controllers`` (``:presets:``: its presets'
+  lines only), or ``observers`` for the observers' block;
 * ``cli-reference``: every subcommand of the ``pdip-mj`` parser with its usage and flags (`pdip_mj.cli.build_parser`);
 * ``summary-schema``: the keys of ``summary.json`` as a short run writes them, with their definitions
   (`pdip_mj.trajectory.SUMMARY_DOC`), and ``csv-columns`` the columns of ``trajectory.csv``
@@ -112,12 +112,17 @@ def listing_block(name: str) -> str:
 
 
 class ControllerListing(SphinxDirective):
-    """A controller's block of ``pdip-mj controllers``, as the command prints it."""
+    """A controller's block of ``pdip-mj controllers``, as the command prints it; ``:presets:`` leaves out its
+    ``--option`` lines (the options table shows them) for what its presets set."""
 
     required_arguments = 1
+    option_spec = {"presets": directives.flag}
 
     def run(self) -> list[nodes.Node]:
-        text = "$ pdip-mj controllers\n" + listing_block(self.arguments[0])
+        lines = listing_block(self.arguments[0]).splitlines()
+        if "presets" in self.options:
+            lines = [lines[0], *(line for line in lines[1:] if not line.lstrip().startswith("--option "))]
+        text = "$ pdip-mj controllers\n" + "\n".join(lines)
         block = nodes.literal_block(text, text)
         block["language"] = "text"
         return [block]
@@ -236,6 +241,28 @@ def _math_block(self: Any, node: nodes.Element) -> None:
     self.body.append(self.starttag(node, "pre", "", CLASS="math"))
     self.body.append(self.encode(node.astext()) + "</pre>\n")
     raise nodes.SkipNode
+
+
+def _figure_scraper(block: Any, block_vars: dict[str, Any], gallery_conf: dict[str, Any]) -> str:
+    """sphinx-gallery's scraper for the figures `pdip_mj.plots` returns, which are made without pyplot (so its
+    own matplotlib scraper does not see them): each new one an example holds in a variable is shown once."""
+    from matplotlib.figure import Figure
+    from sphinx_gallery.scrapers import figure_rst
+
+    shown = block_vars.setdefault("pdip_figures_shown", set())
+    paths = []
+    for value in list(block_vars["example_globals"].values()):
+        if isinstance(value, Figure) and value.canvas.manager is None and id(value) not in shown:
+            shown.add(id(value))
+            path = next(block_vars["image_path_iterator"])
+            value.savefig(path, dpi=80)
+            paths.append(path)
+    return figure_rst(paths, gallery_conf["src_dir"])
+
+
+def _get_sg_image_scraper() -> Any:
+    """The scraper sphinx-gallery takes by this module's name (``"pdip_docs"`` in ``image_scrapers``)."""
+    return _figure_scraper
 
 
 _LITERAL = re.compile(r"(``.+?``)")

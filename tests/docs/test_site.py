@@ -169,6 +169,19 @@ def test_every_cli_flag_is_documented(site):
     assert not missing, missing
 
 
+def test_every_gallery_page_shows_a_figure(site):
+    """Each example's page shows what it drew (pyplot's figures and those `pdip_mj.plots` returns), from files of
+    the site."""
+    blank = []
+    for path in (site / "auto_examples").glob("*.html"):
+        if path.name == "index.html":
+            continue
+        images = re.findall(r'<img src="([^"]+)"[^>]*class\s*=\s*"sphx-glr-(?:single|multi)-img"', path.read_text())
+        if not images or not all((path.parent / src).is_file() for src in images):
+            blank.append(path.name)
+    assert not blank, blank
+
+
 def test_every_gallery_example_ran_within_its_budget(site):
     """Each script of examples/ ran, none for longer than the budget: the time sphinx-gallery wrote on its page."""
     times = {}
