@@ -1,6 +1,9 @@
 """The built documentation site (``make docs`` builds it, then runs these, marked ``docs``): its pages load in a
 real browser offline, its internal links resolve, every public function, controller option and CLI flag is on
-it, and each gallery example ran within its budget."""
+it, and each gallery example ran within its budget.
+
+The docs extra's packages (Sphinx, docutils, Playwright) are imported in the tests that use them, so that
+``make test``, whose venv may not have them, still collects this file (and deselects it)."""
 
 import argparse
 import html.parser
@@ -14,8 +17,6 @@ import shutil
 import urllib.parse
 
 import pytest
-from docutils import nodes
-from sphinx.util.inventory import InventoryFile
 
 import pdip_mj
 from pdip_mj import controllers
@@ -132,6 +133,8 @@ def _public(module):
 
 
 def test_every_public_function_and_class_is_documented(site):
+    from sphinx.util.inventory import InventoryFile
+
     inventory = InventoryFile.load((site / "objects.inv").open("rb"), "", os.path.join)
     documented = {name for kind in ("py:function", "py:class", "py:exception") for name in inventory.get(kind, {})}
     modules = [importlib.import_module(m.name) for m in pkgutil.walk_packages(pdip_mj.__path__, "pdip_mj.")]
@@ -151,6 +154,8 @@ def _controller_pages(site) -> set[str]:
 def test_every_controller_option_is_documented(site):
     """Each registered controller's options, as ``pdip-mj controllers`` lists them, in its page's table (the
     disturbance form's too)."""
+    from docutils import nodes
+
     ids = _controller_pages(site)
     wanted = [(name, None) for name in controllers.available()] + [("ofmpc", "disturbance")]
     missing = [f"{name}{'/' + form if form else ''}: {option}" for name, form in wanted
@@ -160,6 +165,8 @@ def test_every_controller_option_is_documented(site):
 
 
 def test_every_cli_flag_is_documented(site):
+    from docutils import nodes
+
     ids = _parse(site / "cli.html").ids
     sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
     flags = [(name, (a.option_strings or [a.dest])[-1]) for name, command in sub.choices.items()
