@@ -27,5 +27,7 @@ for what, trajectory in runs.items():
     print(f"{what:32s} settled at {s['settling_time_s']} s, max |u applied| {s['max_abs_u_applied_N']:.2f} N")
 
 # %%
-# The three runs' outputs; the force each applied, after the rig's delay, lag and noise, is in ``u_applied``.
-figure = plots.plot_outputs(list(runs.values()), title="OfMPC from x̿: ideal plant, typical rig, told of its delay")
+# The three runs' outputs, each labelled with its plant; the force each applied, after the rig's delay, lag and
+# noise, is in ``u_applied``.
+labelled = [dataclasses.replace(trajectory, label=what) for what, trajectory in runs.items()]
+figure = plots.plot_outputs(labelled, title="OfMPC from x̿: ideal plant, typical rig, told of its delay")
