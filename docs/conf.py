@@ -56,6 +56,10 @@ autodoc_preserve_defaults = True
 viewcode_line_numbers = True
 viewcode_follow_imported_members = False
 
+# make docs-linkcheck (external links; needs the network, so CI does not run it)
+linkcheck_timeout = 15
+linkcheck_retries = 1
+
 html_theme = "furo"
 html_title = f"pdip-mj {release}"
 html_static_path: list[str] = []
