@@ -61,6 +61,11 @@ def option_lines(name: str) -> list[str]:
     return lines
 
 
+def _scaled(scales: dict[str, float]) -> str:
+    """A preset's design scales as ``design model M1 x1.5, …``."""
+    return "design model " + ", ".join(f"{k} x{v:g}" for k, v in scales.items())
+
+
 def _controllers(args: argparse.Namespace) -> int:
     """Every registered controller with its options and defaults, and the observers with theirs."""
     for name in controllers.available():
@@ -72,8 +77,14 @@ def _controllers(args: argparse.Namespace) -> int:
             shown = [f"{k}={_value(v) if not isinstance(v, str) else v}" for k, v in values.items()]
             scales = presets.DESIGN_SCALES.get((name, preset), {})
             if scales:
-                shown.append("design model " + ", ".join(f"{k} x{v:g}" for k, v in scales.items()))
+                shown.append(_scaled(scales))
             print(f"    --preset {preset}  ({', '.join(shown) or 'the defaults'})")
+            told = [f"{k}={_value(v)}" for k, v in presets.DELAYED_OPTIONS.get((name, preset), {}).items()]
+            delayed_scales = presets.DELAYED_DESIGN_SCALES.get((name, preset), {})
+            if delayed_scales:
+                told.append(_scaled(delayed_scales))
+            if told:
+                print(f"      with --option delay=… > 0: {', '.join(told)}")
     print("observers (--observer NAME, --observer-option KEY=VALUE; a covariance c means c*I):")
     for name in observers.OBSERVERS:
         options = observers.describe_observer(name)

@@ -276,7 +276,15 @@ class SweepGrid:
                 "success": success_doc(self.band, self.window), "success_1cm_1s": SUCCESS_DOC}
         if self.controller_options:  # a key of its own only when used, so that older folders still resume
             spec["controller_options"] = plain(self.controller_options)
+        if preset is not None and self._told_a_delay():  # the delayed design of the preset, also only when used
+            spec["delayed_presets"] = {name: preset_options(name, preset, delayed=True) for name in self.controllers}
         return dict(json.loads(json.dumps(spec, default=_jsonable)))  # as sweep.json reads back
+
+    def _told_a_delay(self) -> bool:
+        """Whether a row's controller may be told a delay (a ``delay`` axis, or a ``delay`` option of the base's
+        or of one controller's), and so run its preset's delayed design (`preset_options` ``delayed``)."""
+        options = [self.base.options or {}, *self.controller_options.values()]
+        return any("delay" in a.names for a in self.params) or any(o.get("delay", 0.0) != 0 for o in options)
 
     def columns(self) -> list:
         """Input columns of results.csv: every state or parameter an axis sets, then controller and seed."""

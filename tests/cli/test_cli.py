@@ -89,6 +89,10 @@ def test_controllers_lists_the_presets(capsys):
         block = block[:next((i for i, line in enumerate(block) if not line.startswith(" ")), len(block))]
         assert [line.split()[1] for line in block if line.strip().startswith("--preset")] == list(presets), name
     assert "--preset paper  (observer=kalman)" in out
+    # each preset told of a delay says what it changes: DELAYED_OPTIONS and DELAYED_DESIGN_SCALES
+    ofmpc = ("\n" + out).split("\nofmpc: ")[1]
+    robust = ofmpc[ofmpc.index("--preset robust"):].split("\n")[1]
+    assert robust.strip() == "with --option delay=… > 0: N=10, Nu=3, design model M1 x1.2, M2 x1.2, ks x0.8", robust
 
 
 def test_a_preset_through_the_cli(tmp_path, capsys):

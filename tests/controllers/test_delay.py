@@ -1,9 +1,8 @@
 """Controllers that know the plant's input delay (`pdip_mj.controllers.delay`): the maths against independent
 constructions (the continuous plant with its input delayed, the undelayed designs, the QP built from arrays),
 delay=0 being today's controllers bit for bit, the options (defaults by the delay, presets, settings, the
-listing), bad input, and (once the plant has its delay) the closed loops."""
+listing), bad input, and the closed loops on a delayed plant."""
 
-import dataclasses
 import math
 
 import dm_env
@@ -30,10 +29,6 @@ DELAY_AWARE = [("lqr", {}), ("ofmpc", {}), ("ofmpc", {"form": "disturbance"}), (
                ("swingup", {})]
 PHYSICS_STEP = 0.0025
 
-#: The plant side of issue 26 (the rig's effects on `pdip_mj.Run`) is not in this branch yet.
-HAS_DELAYED_PLANT = "input_delay" in {f.name for f in dataclasses.fields(pdip_mj.Run)}
-needs_delayed_plant = pytest.mark.skipif(
-    not HAS_DELAYED_PLANT, reason="needs the delayed plant: pdip_mj.Run(input_delay=...) (issue 26's plant side)")
 
 
 def time_step(x, first=False, measured=None):
@@ -423,7 +418,6 @@ def test_controllers_that_model_no_delay_refuse_one():
 
 # --- on the delayed plant ----------------------------------------------------------------------------------
 
-@needs_delayed_plant
 @pytest.mark.parametrize("name,options", [("lqr", {}), ("ofmpc", {}), ("nmpc", {}), ("nmpc-rti", {}),
                                           ("ofmpc", {"form": "disturbance"})])
 @pytest.mark.parametrize("delay", (0.05, 0.075, 0.1, 0.15))
@@ -437,7 +431,6 @@ def test_full_state_settles_told_the_delay(name, options, delay):
     assert summary["settling_time_s"] < 5.0, summary["settling_time_s"]
 
 
-@needs_delayed_plant
 @pytest.mark.parametrize("name", ("ofmpc", "nmpc", "lqr"))
 def test_robust_presets_hold_a_delay_on_outputs_only(name):
     """Outputs only at 35 dB, ``preset="robust", delay=0.05`` on a 50 ms plant, from x̄ and x̿, 3 seeds each: no
@@ -453,7 +446,6 @@ def test_robust_presets_hold_a_delay_on_outputs_only(name):
             assert entry is not None and entry < 6.0, (x0, seed, entry)
 
 
-@needs_delayed_plant
 def test_swingup_told_the_rig_settles():
     """The swing-up on the typical rig's delay and lag, told delay = input_delay + actuator_tau = 0.03 s: settles
     (the prototype: 100 of 100 seeds, at most 6.05 s; unaware 92)."""

@@ -222,6 +222,25 @@ def test_band_and_hold_are_checked_and_recorded():
         sweep.Sweep.build("lqr", samples=1, hold=9.0, duration=8.0)
 
 
+def test_a_preset_told_a_delay_records_its_delayed_design(tmp_path, monkeypatch):
+    """A sweep whose controllers may be told a delay records the preset's delayed design too, so that a change
+    of DELAYED_DESIGN_SCALES is not resumed; without a delay the spec is as before (older folders resume)."""
+    plain = sweep.Sweep.build("lqr", samples=1, duration=1.0, options={"preset": "robust"})
+    assert "delayed_presets" not in plain.spec()
+    delayed = {"lqr": json.loads(json.dumps(preset_options("lqr", "robust", delayed=True),
+                                            default=sweep.grid._jsonable))}
+    assert delayed["lqr"] != plain.spec()["presets"]["lqr"]  # the delayed design differs (x1.35, cart weight 5)
+    for kwargs in ({"options": {"preset": "robust", "delay": 0.05}},
+                   {"options": {"preset": "robust"}, "params": ["input_delay,delay=0:0.1:3"]}):
+        s = sweep.Sweep.build("lqr", samples=1, duration=1.0, **kwargs)
+        assert s.spec()["delayed_presets"] == delayed, kwargs
+    s = sweep.Sweep.build("lqr", samples=1, duration=1.0, options={"preset": "robust", "delay": 0.05})
+    s.run(tmp_path, progress=False, plot=False)
+    monkeypatch.setitem(controllers.presets.DELAYED_DESIGN_SCALES, ("lqr", "robust"), {"M1": 1.1})
+    with pytest.raises(InputError, match="different sweep"):
+        sweep.Sweep.build("lqr", samples=1, duration=1.0, options={"preset": "robust", "delay": 0.05}).run(tmp_path)
+
+
 def test_a_preset_reaches_every_controller_and_a_changed_one_is_not_resumed(tmp_path, monkeypatch):
     s = sweep.Sweep.build("ofmpc,lqr", samples=1, duration=1.0, options={"preset": "robust"})
     assert {r["run"].controller: r["run"].options["preset"] for r in s.runs()} == {"ofmpc": "robust", "lqr": "robust"}
