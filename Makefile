@@ -5,7 +5,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: demo artefacts robustness test test-slow lint bench clean
+.PHONY: demo artefacts robustness rig-floors test test-slow lint bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -44,6 +44,11 @@ artefacts: demo
 robustness: $(STAMP)
 	$(VENV)/bin/pdip-mj robustness --out out/robustness --jobs 2
 
+# The typical rig's floors of the delay-aware presets (README, "Controllers that know the delay"): about 3,000 runs,
+# ~30 min on 2 shared cores.
+rig-floors: $(STAMP)
+	$(PY) bench/bench_delay.py rig
+
 bench: $(STAMP)
 	$(PY) bench/bench_control.py
 	$(PY) bench/bench_solvers.py
@@ -51,6 +56,8 @@ bench: $(STAMP)
 	$(PY) bench/bench_render.py
 	$(PY) bench/bench_robust.py
 	$(PY) bench/bench_rig.py
+	$(PY) bench/bench_delay.py table
+	$(PY) bench/bench_delay.py robust
 	$(PY) -m pip install --quiet -e ".[bench]"
 	$(PY) bench/bench_reference.py
 
