@@ -30,7 +30,7 @@ def real(name: str, value: object, *, low: float | None = None, high: float | No
     Strings, ``None`` and booleans are refused rather than coerced (``True`` is not a mass).
     """
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
-        raise InputError(f"{name} must be a number{_unit(unit)}, got {value!r}")
+        raise InputError(f"{name} must be a number{f' (in {unit})' if unit else ''}, got {value!r}")
     result = float(value)
     if not math.isfinite(result):
         raise InputError(f"{name} must be finite, got {value!r}")
