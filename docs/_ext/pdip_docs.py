@@ -225,8 +225,8 @@ class BenchTable(SphinxDirective):
         tab = data["tables"][wanted]
         where = data["measured"]
         versions = ", ".join(f"{k} {v}" for k, v in where["versions"].items())
-        note = (f"Written by {data['bench']} at commit {where['commit']} on {where['date']}: {where['machine']}; "
-                f"{versions}.")
+        note = (f"Measured by {data['bench']} at commit {where['commit']}, {where['date']}: {where['machine']}; "
+                f"{versions}. {where.get('note', '')}").strip()
         return [table(tab["headers"], tab["rows"], code_columns=()),
                 nodes.paragraph("", "", nodes.emphasis(note, note))]
 
