@@ -223,6 +223,8 @@ class BenchTable(SphinxDirective):
         if wanted not in data["tables"]:
             raise self.error(f"{path.name} has no table {wanted!r}: {sorted(data['tables'])}")
         tab = data["tables"][wanted]
+        if any(len(row) != len(tab["headers"]) for row in tab["rows"]):
+            raise self.error(f"{path.name}'s table {wanted!r} has rows of another width than its headers")
         where = data["measured"]
         versions = ", ".join(f"{k} {v}" for k, v in where["versions"].items())
         note = (f"Measured by {data['bench']} at commit {where['commit']}, {where['date']}: {where['machine']}; "
