@@ -34,6 +34,8 @@ extensions = [
 source_suffix = {".md": "markdown", ".rst": "restructuredtext"}
 exclude_patterns = ["_build"]
 root_doc = "index"
+# Quotes and ellipses made typographic, dashes never: "--samples" in a flag's help stays two hyphens.
+smartquotes_action = "qe"
 
 # The docstrings write `name` for a reference, as this project always has: resolved where Sphinx knows the name,
 # shown as code where it does not (a number type, a parameter).
