@@ -174,6 +174,9 @@ def test_every_cli_flag_is_documented(site):
     missing = [f"pdip-mj {name} {flag}" for name, flag in flags if nodes.make_id(f"cli-{name}-{flag}") not in ids]
     assert len(flags) > 100
     assert not missing, missing
+    text = (site / "cli.html").read_text()
+    dashed = sorted({flag for _, flag in flags if flag.startswith("--") and f"\u2013{flag[2:]}" in text})
+    assert not dashed, f"flags shown with a typographic dash: {dashed}"
 
 
 def test_every_gallery_page_shows_a_figure(site):
