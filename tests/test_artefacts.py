@@ -6,6 +6,7 @@ import json
 import pathlib
 import re
 import shlex
+import subprocess
 
 import imageio_ffmpeg
 import pytest
@@ -45,7 +46,9 @@ PLOTS = [(c, cp) for c, cp in COPIES if c[0] != "sweep"]
 def test_every_committed_artefact_has_its_command():
     made = {c[c.index("--video") + 1] for c in VIDEOS} | {cp[2] for _, cp in COPIES}
     made |= {v.replace(".mp4", ".png") for v in made if v.endswith(".mp4")}
-    committed = {str(p.relative_to(ROOT)) for folder in ("videos", "docs") for p in (ROOT / folder).rglob("*.*")}
+    listed = subprocess.run(["git", "ls-files", "videos", "docs"], cwd=ROOT, capture_output=True, text=True,
+                            check=True).stdout.split()
+    committed = {path for path in listed if path.endswith((".png", ".mp4"))}  # the pages and bench JSON aside
     assert committed == made
 
 
