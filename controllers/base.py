@@ -87,6 +87,7 @@ class Action(np.ndarray):
 
     @classmethod
     def of(cls, u: np.ndarray, Ts: float) -> Action:
+        """``u`` as an action of a controller of period ``Ts``, s."""
         action = np.array(u, dtype=float).view(cls)
         action.Ts = Ts
         return action
@@ -105,9 +106,11 @@ class Policy(Protocol):
     name: str
     label: str
 
-    def reset(self) -> None: ...
+    def reset(self) -> None:
+        """Forget the last run: the next call starts a new one."""
 
-    def __call__(self, time_step: Any) -> np.ndarray: ...
+    def __call__(self, time_step: Any) -> np.ndarray:
+        """The cart forces [u1, u2], N, for this time step."""
 
 
 @dataclasses.dataclass
@@ -298,6 +301,7 @@ class Controller:
         self.diagnostics: Diagnostics | None = None
 
     def __call__(self, time_step: Any) -> Action:
+        """The action for ``time_step`` (a first step resets the controller), its diagnostics recorded."""
         with one_blas_thread:
             if time_step.first():
                 self.reset()

@@ -108,6 +108,7 @@ class DelayModel:
 
     @property
     def active(self) -> bool:
+        """Whether there is a delay to model (delay > 0)."""
         return self.delay > 0.0
 
     @property
@@ -189,9 +190,11 @@ class InputHistory:
         self.past = np.zeros((n, _M))
 
     def reset(self) -> None:
+        """Forget the inputs issued: none in flight, all zero."""
         self.past[:] = 0.0
 
     def push(self, u: np.ndarray) -> None:
+        """Record the input just issued, ``u``, as the newest one in flight."""
         if len(self.past):
             self.past[1:] = self.past[:-1]
             self.past[0] = u

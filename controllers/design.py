@@ -67,6 +67,7 @@ class Plant:
 
     @classmethod
     def from_params(cls, params: Params | None = None, Ts: float = CONTROL_TIMESTEP) -> Plant:
+        """The linearised plant of ``params`` (the nominal model if None), discretised at ``Ts``."""
         params = as_params(params)
         Ad, Bd = lagrangian.discretize(*lagrangian.linearize(params), Ts)
         return cls(Ad, Bd, C_OUT.copy(), Ts, params)

@@ -235,6 +235,7 @@ class DisturbanceMPC(Controller):
                            stacklevel=5)  # to the code that made the controller
 
     def reset(self) -> None:
+        """Forget the last run: the observer, the solver's warm start and the plan."""
         super().reset()
         self.backend.reset()
         self._plan: np.ndarray | None = None

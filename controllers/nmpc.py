@@ -121,6 +121,7 @@ class NMPC(VelocityMPC):
         self._predictions: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def reset(self) -> None:
+        """Forget the last run: the observer, the QP's workspace and the prepared step."""
         super().reset()
         self.workspace.reset()
         self._prepared = False

@@ -51,6 +51,7 @@ class CheckedOptions:
     """Unknown or repeated option names are an `InputError` naming them (`pdip_mj.errors.checked_arguments`)."""
 
     def __new__(cls, *args: Any, **kwargs: Any) -> Self:
+        """The options, their names checked before the dataclass sets them."""
         checked_arguments(cls, args, kwargs)
         return super().__new__(cls)
 

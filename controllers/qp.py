@@ -137,9 +137,11 @@ class QPSolver(Protocol):
     name: str
     settings: dict[str, Any]
 
-    def reset(self) -> None: ...
+    def reset(self) -> None:
+        """Forget every warm start."""
 
-    def solve(self, s: np.ndarray, s_scale: float) -> Solution: ...
+    def solve(self, s: np.ndarray, s_scale: float) -> Solution:
+        """The `Solution` for parameter ``s``, given ``s_scale`` = max|s|."""
 
 
 class ExactSolver:
@@ -168,6 +170,7 @@ class ExactSolver:
         self._model: Any = None
 
     def solve(self, s: np.ndarray, s_scale: float) -> Solution:
+        """The `Solution` for ``s``: the last certified active set if it certifies, else DAQP's, certified."""
         if self._last is not None:
             found = self.qp.certify(self._last, s, s_scale)
             if found is not None:
@@ -229,6 +232,7 @@ class OSQPSolver:
             raise InputError(f"bad solver_settings {self._given}: OSQP refused them ({why})") from None
 
     def solve(self, s: np.ndarray, s_scale: float) -> Solution:
+        """The `Solution` for ``s`` by OSQP, its active set certified as the exact backend's."""
         q, l, u = self.qp.data(s)
         if not (np.abs(q).max() < INFINITY and np.all(l <= u)):  # OSQP would print an error and keep old data
             return Solution(None, "QP data OSQP rejects (|q| >= 1e30 or l > u)")

@@ -203,6 +203,7 @@ class VelocityMPC(Controller):
 
     # --- online --------------------------------------------------------------------------------------
     def reset(self) -> None:
+        """Forget the last run: the observer and the previous state and outputs the velocity form differences."""
         super().reset()
         self._x_prev = None
         self._y_prev = None
@@ -309,6 +310,7 @@ class OfMPC(VelocityMPC):
         self.backend = SOLVERS[self.options.solver](self.qp, self.options.solver_settings)
 
     def reset(self) -> None:
+        """Forget the last run, and every warm start of the QP backend."""
         super().reset()
         self.backend.reset()
 

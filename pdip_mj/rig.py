@@ -97,6 +97,7 @@ class RigEffects:
 
     @property
     def delay_steps(self) -> int:
+        """The input delay in whole physics steps."""
         return round(self.input_delay / PHYSICS_TIMESTEP)
 
     @property
@@ -106,6 +107,7 @@ class RigEffects:
 
     @property
     def any(self) -> bool:
+        """Whether the plant differs from the ideal one at all (the actuator or the encoders)."""
         return self.actuated or self.encoder_resolution is not None
 
     def quantise(self, y: np.ndarray) -> np.ndarray:
@@ -118,6 +120,7 @@ class RigEffects:
         return np.array([round(y1 / m) * m, round(y2 / rad) * rad, round(y3 / m) * m, round(y4 / rad) * rad])
 
     def as_dict(self) -> dict[str, Any]:
+        """The effects as JSON data (the encoder steps as a list, or None)."""
         return {"input_delay": self.input_delay, "actuator_tau": self.actuator_tau,
                 "force_noise_std": self.force_noise_std,
                 "encoder_resolution": None if self.encoder_resolution is None else list(self.encoder_resolution)}
@@ -172,6 +175,7 @@ class Actuator:
         self._noise: list[list[float]] = []
 
     def command(self, u: np.ndarray) -> None:
+        """Take the command ``u`` of this control step: queued behind the delay, with this step's force noise drawn."""
         u1, u2 = float(u[0]), float(u[1])
         self.pending.append((self.step_index + self.n_delay, u1, u2))
         if self.sigma:

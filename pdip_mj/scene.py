@@ -142,6 +142,7 @@ class SceneRenderer:
         return self.renderer.render()
 
     def close(self) -> None:
+        """Free the renderer's OpenGL context; closing it twice does nothing."""
         if getattr(self, "renderer", None) is not None:
             self.renderer.close()
             self.renderer = None

@@ -184,6 +184,7 @@ class Trajectory:
 
     @property
     def diverged(self) -> bool:
+        """Whether MuJoCo found the physics diverged (`diverged_at_s`)."""
         return self.diverged_at_s is not None
 
     @property

@@ -69,13 +69,17 @@ class Observer(Protocol):
     options: dict[str, Any] | None
 
     @property
-    def disturbance(self) -> np.ndarray | None: ...
+    def disturbance(self) -> np.ndarray | None:
+        """The estimated cart forces d̂ = [d1, d2], N, or None for an observer without them."""
 
-    def reset(self) -> None: ...
+    def reset(self) -> None:
+        """Forget the last run's estimate."""
 
-    def make_step(self, observation: Observation, u_prev: np.ndarray) -> np.ndarray: ...
+    def make_step(self, observation: Observation, u_prev: np.ndarray) -> np.ndarray:
+        """The state estimate x̂(k) from this step's observation and the input applied over the last period."""
 
-    def outputs(self, observation: Observation) -> np.ndarray: ...
+    def outputs(self, observation: Observation) -> np.ndarray:
+        """The outputs the controller regulates, from this step's observation (after `make_step`)."""
 
 
 #: The observers by name; the first is the default.

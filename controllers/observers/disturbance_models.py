@@ -105,6 +105,7 @@ class DeadbeatDisturbance:
         self.reset()
 
     def reset(self) -> None:
+        """Forget the last run: the state, the disturbance estimate and the inputs in flight."""
         self._x: np.ndarray | None = None
         self._r = np.zeros(N_STATES)
         self._past.reset()
@@ -115,13 +116,16 @@ class DeadbeatDisturbance:
 
     @property
     def d_hat(self) -> np.ndarray:
+        """The estimated disturbance d̂ of the disturbance model."""
         return self._estimate @ self._r
 
     @property
     def disturbance(self) -> np.ndarray:
+        """The estimated cart forces, N."""
         return self._forces @ self._r
 
     def make_step(self, observation: Observation, u_prev: np.ndarray) -> np.ndarray:
+        """The state x(k), measured, and the disturbance estimate updated from it."""
         x = np.concatenate([observation["position"], observation["velocity"]])
         if self.delay is not None:
             self._past.push(u_prev)
@@ -136,6 +140,7 @@ class DeadbeatDisturbance:
         return x.copy()
 
     def outputs(self, observation: Observation) -> np.ndarray:
+        """The measured positions."""
         return np.asarray(observation["position"], dtype=float)
 
 
@@ -192,6 +197,7 @@ class AugmentedKalman:
         self.reset()
 
     def reset(self) -> None:
+        """Forget the last run: the augmented estimate and the inputs in flight."""
         self._z: np.ndarray | None = None
         self._past.reset()
 
@@ -202,9 +208,11 @@ class AugmentedKalman:
 
     @property
     def disturbance(self) -> np.ndarray | None:
+        """The estimated cart forces, N (None before the first step)."""
         return None if self._z is None else self._z[N_STATES:N_STATES + N_INPUTS].copy()
 
     def make_step(self, observation: Observation, u_prev: np.ndarray) -> np.ndarray:
+        """The augmented estimate updated from this step's measured outputs; its state part."""
         y = np.asarray(observation["measured"], dtype=float)
         delay = self.delay
         if delay is not None:
@@ -220,6 +228,7 @@ class AugmentedKalman:
         return self._z[:N_STATES].copy()
 
     def outputs(self, observation: Observation) -> np.ndarray:
+        """The outputs of the augmented estimate, C z (after `make_step`)."""
         assert self._z is not None, "outputs() follows make_step()"
         return self.C @ self._z
 

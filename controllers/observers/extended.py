@@ -173,11 +173,13 @@ class ExtendedKalman:
         return self._P.copy()
 
     def reset(self) -> None:
+        """Forget the last run: the estimate, its covariance and the inputs in flight."""
         self._x: np.ndarray | None = None
         self._P = self.P0.copy()
         self._past.reset()
 
     def outputs(self, observation: Observation) -> np.ndarray:
+        """The estimated positions (after `make_step`)."""
         assert self._x is not None, "outputs() follows make_step()"
         return self._x[:N_OUTPUTS].copy()
 
@@ -208,6 +210,7 @@ class ExtendedKalman:
         return np.array(state + x[N_STATES:]), Phi
 
     def make_step(self, observation: Observation, u_prev: np.ndarray) -> np.ndarray:
+        """The estimate predicted through the nonlinear model and corrected by this step's measured outputs."""
         y = np.asarray(observation["measured"], dtype=float)
         P, work = self._P, self._work
         delay = self.delay

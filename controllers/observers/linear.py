@@ -36,12 +36,15 @@ class FullState:
         pass
 
     def reset(self) -> None:
+        """Nothing to forget: the state is measured."""
         pass
 
     def make_step(self, observation: Observation, u_prev: np.ndarray) -> np.ndarray:
+        """The exact state [q, q̇] of the observation."""
         return np.concatenate([observation["position"], observation["velocity"]])
 
     def outputs(self, observation: Observation) -> np.ndarray:
+        """The exact positions."""
         return np.asarray(observation["position"], dtype=float)
 
 
@@ -94,13 +97,16 @@ class Kalman:
         return None
 
     def reset(self) -> None:
+        """Forget the last run: the estimate and the inputs in flight."""
         self._x = None
         self._past.reset()
 
     def outputs(self, observation: Observation) -> np.ndarray:
+        """The measured outputs themselves."""
         return np.asarray(observation["measured"], dtype=float)
 
     def make_step(self, observation: Observation, u_prev: np.ndarray) -> np.ndarray:
+        """The estimate predicted by the model and corrected by this step's measured outputs (filter form)."""
         y = np.asarray(observation["measured"], dtype=float)
         delay = self.delay
         if delay is not None:
@@ -170,5 +176,6 @@ class DisturbanceKalman(Kalman):
         return None if self._x is None else self._x[N_STATES:].copy()
 
     def outputs(self, observation: Observation) -> np.ndarray:
+        """The filtered outputs C x̂ (after `make_step`)."""
         assert self._x is not None, "outputs() follows make_step()"
         return self.C_out @ self._x[:N_STATES]

@@ -40,6 +40,7 @@ class ObserverRegistry:
         return key
 
     def options_class(self, name: str | None) -> type[ObserverOptions]:
+        """The options dataclass of observer ``name`` (None: the default observer)."""
         options: type[ObserverOptions] = getattr(self.classes[self.key(name)], "Options", ObserverOptions)
         return options
 

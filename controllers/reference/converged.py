@@ -68,6 +68,7 @@ class ReferenceNMPC(Controller):
         return {k: (self.options.params if k == "params" else v) for k, v in given.items() if k in names}
 
     def reset(self) -> None:
+        """Forget the last run and its failed steps."""
         super().reset()
         #: Steps of the current run whose solve was not accepted: (step, IPOPT's status).
         self.failures: list[tuple[int, str]] = []
@@ -157,6 +158,7 @@ class ConvergedNMPC(ReferenceNMPC):
         self._guess: np.ndarray | None = None
 
     def reset(self) -> None:
+        """Forget the last run, its warm start and its last solution."""
         super().reset()
         self._guess = None
         self.last = None

@@ -109,6 +109,7 @@ class DoMPC(ReferenceNMPC):
         self._x_prev: np.ndarray | None = None
 
     def reset(self) -> None:
+        """Forget the last run and do-mpc's last state."""
         super().reset()
         self._x_prev = None
 

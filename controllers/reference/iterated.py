@@ -100,6 +100,7 @@ class IteratedNMPC(NMPC):
         self._E[:4, 4:8] = self.Ts * np.eye(4)
 
     def reset(self) -> None:
+        """Forget the last run and its warm-started moves."""
         super().reset()
         self._moves: np.ndarray | None = None
 

@@ -77,6 +77,7 @@ class ControllerOptions(SphinxDirective):
     option_spec = {"form": directives.unchanged}
 
     def run(self) -> list[nodes.Node]:
+        """The nodes that stand in the page for the directive (the class docstring says which)."""
         from pdip_mj.cli.listing import option_rows
 
         names, form = self.arguments, self.options.get("form")
@@ -119,6 +120,7 @@ class ControllerListing(SphinxDirective):
     option_spec = {"presets": directives.flag}
 
     def run(self) -> list[nodes.Node]:
+        """The nodes that stand in the page for the directive (the class docstring says which)."""
         lines = listing_block(self.arguments[0]).splitlines()
         if "presets" in self.options:
             lines = [lines[0], *(line for line in lines[1:] if not line.lstrip().startswith("--option "))]
@@ -147,6 +149,7 @@ class CliReference(SphinxDirective):
     """Every subcommand of ``pdip-mj``: its help, usage and a table of its flags."""
 
     def run(self) -> list[nodes.Node]:
+        """The nodes that stand in the page for the directive (the class docstring says which)."""
         from pdip_mj.cli import build_parser
 
         parser = build_parser()
@@ -176,6 +179,7 @@ class SummarySchema(SphinxDirective):
     """The keys of summary.json, from a run's own summary, with their definitions."""
 
     def run(self) -> list[nodes.Node]:
+        """The nodes that stand in the page for the directive (the class docstring says which)."""
         import pdip_mj
         from pdip_mj.trajectory import SUMMARY_DOC
 
@@ -191,6 +195,7 @@ class CsvColumns(SphinxDirective):
     """The columns of trajectory.csv."""
 
     def run(self) -> list[nodes.Node]:
+        """The nodes that stand in the page for the directive (the class docstring says which)."""
         from pdip_mj import Trajectory
 
         text = ",".join(Trajectory.COLUMNS)
@@ -203,6 +208,7 @@ class Scenarios(SphinxDirective):
     """The named scenarios."""
 
     def run(self) -> list[nodes.Node]:
+        """The nodes that stand in the page for the directive (the class docstring says which)."""
         from pdip_mj import scenarios
 
         return [table(["scenario", "what it runs"], [[n, d] for n, d in scenarios.DESCRIPTIONS.items()])]
@@ -216,6 +222,7 @@ class BenchTable(SphinxDirective):
     option_spec = {"table": directives.unchanged_required}
 
     def run(self) -> list[nodes.Node]:
+        """The nodes that stand in the page for the directive (the class docstring says which)."""
         path = DOCS / "bench" / self.arguments[0]
         self.env.note_dependency(str(path))
         data = json.loads(path.read_text())

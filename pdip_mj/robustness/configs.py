@@ -66,6 +66,7 @@ class Config:
 
     @property
     def text(self) -> str:
+        """The configuration as ``--configs`` spells it: ``CONTROLLER[:PRESET][+OBSERVER]``."""
         return self.controller + (f":{self.preset}" if self.preset else "") + (f"+{self.observer}"
                                                                                if self.observer else "")
 

@@ -160,6 +160,7 @@ class Report:
         return self._sweep(config, plant=Params().scaled_masses(self.mass_scale(k)))
 
     def mass_scale(self, k: int) -> float:
+        """The scale of every mass at step ``k`` of the masses × s search."""
         return round(1.0 + k * self.mass_step, 10)
 
     def _mass_limits(self) -> tuple[int, int]:
@@ -168,6 +169,7 @@ class Report:
         return -math.floor((1.0 - low) / self.mass_step + 1e-9), math.floor((high - 1.0) / self.mass_step + 1e-9)
 
     def settings(self) -> dict:
+        """The report's settings as JSON data: its configurations, ranges, runs, band and verdicts."""
         return {"configs": [c.text for c in self.configs], "seeds": self.seeds, "samples": self.samples,
                 "params": list(self.params), "steps": self.steps, "scale_range": list(SCALE_RANGE),
                 "absolute_ranges": {k: list(v) for k, v in ABSOLUTE.items() if k in self.params},

@@ -83,6 +83,7 @@ class Axis:
 
     @property
     def label(self) -> str:
+        """The axis's states or parameters as ``--axis`` names them, a minus for each negated one."""
         return ",".join(("-" if s < 0 else "") + n for n, s in zip(self.names, self.signs))
 
     @functools.cached_property
@@ -94,6 +95,7 @@ class Axis:
         return values
 
     def text(self) -> str:
+        """The axis as ``--axis`` takes it back: ``NAME=START:STOP:COUNT``."""
         return f"{self.label}={self.start!r}:{self.stop!r}:{self.count}"
 
 

@@ -38,6 +38,7 @@ class FallRule:
         return bool(max(abs(y[POLE_OUTPUTS[0]]), abs(y[POLE_OUTPUTS[1]])) >= FALL_ANGLE)
 
     def at_end(self) -> bool:
+        """Whether a run that ended without a fallen sample has fallen all the same: never, for the balance."""
         return False
 
 
@@ -97,6 +98,7 @@ class Balance(base.Task):
 
     @property
     def params(self) -> Params:
+        """The plant's `Params`."""
         return self._params
 
     @staticmethod
@@ -117,6 +119,7 @@ class Balance(base.Task):
 
     @property
     def visualize_reward(self) -> bool:
+        """Always False: the geoms' colours say which pendulum is which."""
         return False
 
     @visualize_reward.setter
@@ -131,6 +134,8 @@ class Balance(base.Task):
         return np.concatenate([self.random.uniform(-0.05, 0.05, n), 0.01 * self.random.randn(n)])
 
     def initialize_episode(self, physics: Physics) -> None:
+        """Start the episode: its state (the task's initial state, else a random one), no applied forces, the
+        disturbance, the rig's actuator and the sensor noise's size."""
         x0 = self._initial_state if self._initial_state is not None else self.random_start()
         physics.set_state_vector(x0)
         physics.data.qfrc_applied[:] = 0.0
@@ -157,10 +162,12 @@ class Balance(base.Task):
                                   name=",".join(physics.model.id2name(i, "actuator") for i in range(physics.model.nu)))
 
     def before_step(self, action: ArrayLike, physics: Physics) -> None:
+        """Check the action's period and its forces, and command them to the plant."""
         check_period(action, self.control_timestep)
         physics.command(check_action(action))
 
     def after_step(self, physics: Physics) -> None:
+        """Draw the next step's sensor noise."""
         self._draw_noise()
 
     def get_observation(self, physics: Physics) -> collections.OrderedDict:

@@ -42,6 +42,7 @@ class CatchFallRule(FallRule):
         self._entered: float | None = None
 
     def __call__(self, t: float, y: np.ndarray) -> bool:
+        """Whether the run has fallen at sample (t, y): caught first, then a pendulum past horizontal."""
         angles = np.abs(wrap(y[list(POLE_OUTPUTS)]))
         if not self.caught:
             inside = bool(angles.max() <= CATCH_ANGLE)
@@ -51,6 +52,7 @@ class CatchFallRule(FallRule):
         return bool(angles.max() >= FALL_ANGLE)
 
     def at_end(self) -> bool:
+        """A run never caught has fallen at its end."""
         return not self.caught
 
 
@@ -87,15 +89,18 @@ class SwingUp(Balance):
 
     @staticmethod
     def fall_rule() -> FallRule:
+        """The swing-up's rule: a fall counts only after the catch (`CatchFallRule`)."""
         return CatchFallRule()
 
     @staticmethod
     def goal_error(y: np.ndarray) -> np.ndarray:
+        """The outputs with the angles modulo 2π, so a full turn is upright again."""
         error = np.array(y, dtype=float)
         error[..., list(POLE_OUTPUTS)] = wrap(error[..., list(POLE_OUTPUTS)])
         return error
 
     def get_reward(self, physics: Physics) -> float:
+        """The smooth reward of the balance, or the sparse one (1 inside the goal region, else 0)."""
         if not self.sparse:
             return super().get_reward(physics)
         carts, poles = physics.cart_positions(), physics.pole_angles()
