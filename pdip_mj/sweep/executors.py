@@ -3,7 +3,9 @@ worker processes (`LocalProcesses`) or a Dask cluster (`DaskCluster`).  An execu
 one at a time, as it has room for them (`QUEUED_PER_WORKER` ahead of each worker, never the whole sweep), and
 yields (tag, `run_one` of the row) as each finishes, in any order.  A batched or GPU executor plugs in here: it
 takes rows in batches and yields the same rows (results.csv is sorted by the rows' inputs, so the order in which
-they finish never shows).
+they finish never shows).  Each executor takes the function it applies to a row (``work``, default `run_one`; a
+scorecard's runs, `pdip_mj.score`, use their own): a top-level function, so that worker processes and Dask can
+import it.
 
 Each worker builds each controller once (`controller_of`) and resets it per run (bit for bit a fresh one),
 reuses its physics, and uses one BLAS thread.  Local workers are spawned (no state forked from the caller's) and
@@ -22,7 +24,7 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import TYPE_CHECKING, Any, Protocol
 
 from threadpoolctl import threadpool_limits
@@ -38,8 +40,8 @@ if TYPE_CHECKING:  # for the annotations only: dask is optional (pdip-mj[cluster
 
     from pdip_mj.controllers.base import Policy
 
-__all__ = ["MAX_JOBS", "QUEUED_PER_WORKER", "DaskCluster", "Executor", "InProcess", "LocalProcesses", "controller_of",
-           "executor", "jobs_of", "run_one"]
+__all__ = ["MAX_JOBS", "QUEUED_PER_WORKER", "DaskCluster", "Executor", "InProcess", "LocalProcesses", "Work",
+           "controller_of", "executor", "jobs_of", "run_one"]
 
 #: Runs queued ahead per worker: enough to keep each busy, never the whole sweep.
 QUEUED_PER_WORKER = 4
@@ -47,13 +49,16 @@ QUEUED_PER_WORKER = 4
 MAX_JOBS = 64
 #: A tagged row of a sweep: (tag, row), the row as `pdip_mj.sweep.SweepGrid.rows` makes it.
 Tagged = tuple[Any, dict]
+#: What an executor applies to each row: a top-level function (picklable by name), `run_one` for a sweep.
+Work = Callable[[dict], dict]
 
 
 class Executor(Protocol):
     """Computes a sweep's runs (module docstring)."""
 
     def results(self, todo: Iterator[Tagged]) -> Iterator[Tagged]:
-        """(tag, `run_one(row)`) for each (tag, row) of ``todo`` as it finishes, taking rows only as it has room."""
+        """(tag, ``work(row)``) for each (tag, row) of ``todo`` as it finishes, taking rows only as it has room
+        (``work``: the executor's function, `run_one` for a sweep)."""
         ...
 
     def close(self) -> None:
@@ -64,9 +69,12 @@ class Executor(Protocol):
 class InProcess:
     """Each run in this process, one after another."""
 
+    def __init__(self, work: Work | None = None) -> None:
+        self.work = run_one if work is None else work
+
     def results(self, todo: Iterator[Tagged]) -> Iterator[Tagged]:
         for tag, row in todo:
-            yield tag, run_one(row)
+            yield tag, self.work(row)
 
     def close(self) -> None:
         pass
@@ -75,8 +83,9 @@ class InProcess:
 class LocalProcesses:
     """``jobs`` spawned worker processes on this machine, each dying with the sweep's process."""
 
-    def __init__(self, jobs: int) -> None:
+    def __init__(self, jobs: int, work: Work | None = None) -> None:
         self.jobs = jobs_of(jobs)
+        self.work = run_one if work is None else work
         context = multiprocessing.get_context("spawn")  # a fresh interpreter: no state forked from the caller's
         self._pool = concurrent.futures.ProcessPoolExecutor(self.jobs, mp_context=context, initializer=_start_worker,
                                                             initargs=(os.getpid(),))
@@ -90,7 +99,7 @@ class LocalProcesses:
                 if item is None:
                     return
                 with _sigint_blocked():  # a worker started here inherits it: Ctrl-C is the sweep's to handle
-                    pending[self._pool.submit(run_one, item[1])] = item[0]
+                    pending[self._pool.submit(self.work, item[1])] = item[0]
 
         fill()
         while pending:
@@ -108,8 +117,9 @@ class DaskCluster:
     """The workers of the Dask scheduler at ``address`` (``pip install 'pdip-mj[cluster]'``), each of its threads
     `QUEUED_PER_WORKER` runs ahead.  An unreachable scheduler is an `InputError`, before anything is written."""
 
-    def __init__(self, address: str) -> None:
+    def __init__(self, address: str, work: Work | None = None) -> None:
         self.client = _dask_client(address)
+        self.work = run_one if work is None else work
 
     def results(self, todo: Iterator[Tagged]) -> Iterator[Tagged]:
         from dask.distributed import as_completed  # optional: pdip-mj[cluster]
@@ -121,7 +131,7 @@ class DaskCluster:
             item = next(todo, None)
             if item is None:
                 return None
-            future = self.client.submit(run_one, item[1], pure=False)
+            future = self.client.submit(self.work, item[1], pure=False)
             where[future.key] = item[0]
             return future
 
@@ -149,12 +159,13 @@ def jobs_of(jobs: object) -> int:
     return jobs
 
 
-def executor(jobs: int = 1, scheduler: str | None = None) -> Executor:
-    """The executor of ``jobs`` local workers (1: this process), or of the Dask ``scheduler`` at that address."""
+def executor(jobs: int = 1, scheduler: str | None = None, work: Work | None = None) -> Executor:
+    """The executor of ``jobs`` local workers (1: this process), or of the Dask ``scheduler`` at that address,
+    applying ``work`` to each row (default `run_one`)."""
     jobs = jobs_of(jobs)
     if scheduler:
-        return DaskCluster(scheduler)
-    return InProcess() if jobs == 1 else LocalProcesses(jobs)
+        return DaskCluster(scheduler, work)
+    return InProcess(work) if jobs == 1 else LocalProcesses(jobs, work)
 
 
 def _dask_client(address: str) -> Client:
