@@ -1,7 +1,7 @@
 """Output folders: checked writable as the first step of any work, so a run never ends unable to save; each
-holds one kind of output (a run's or a comparison's, a sweep, a robustness report) and nothing else of ours;
-a run's outputs are written aside and moved in whole (`staged`), so an interrupted command leaves the folder as
-it was."""
+holds one kind of output (a run's or a comparison's, a sweep, a robustness report, a scorecard or several) and
+nothing else of ours; a run's outputs are written aside and moved in whole (`staged`), so an interrupted command
+leaves the folder as it was."""
 
 from __future__ import annotations
 
@@ -17,8 +17,8 @@ from typing import Any
 from pdip_mj import interrupts
 from pdip_mj.errors import InputError
 
-__all__ = ["KINDS", "MANIFEST", "REPORT", "SWEEP", "Staging", "check_claim", "check_kind", "check_writable_dir",
-           "staged", "writable_dir"]
+__all__ = ["KINDS", "MANIFEST", "REPORT", "SCORE", "SCORES", "SWEEP", "Staging", "check_claim", "check_kind",
+           "check_writable_dir", "staged", "writable_dir"]
 
 
 def check_writable_dir(path: str | os.PathLike[str]) -> pathlib.Path:
@@ -56,8 +56,11 @@ MANIFEST = "outputs.json"
 SWEEP = "sweep.json"
 #: The file that marks a robustness report's folder (`pdip_mj.robustness`).
 REPORT = "robustness.json"
+#: The file that marks a scorecard's folder, and a folder of several scorecards or a leaderboard (`pdip_mj.score`).
+SCORE, SCORES = "scorecard.json", "scorecards.json"
 #: The file that marks each kind of output folder, and what the kind is called.
-KINDS = {MANIFEST: "a run's outputs", SWEEP: "a sweep", REPORT: "a robustness report"}
+KINDS = {MANIFEST: "a run's outputs", SWEEP: "a sweep", REPORT: "a robustness report", SCORE: "a scorecard",
+         SCORES: "scorecards (several, or a leaderboard)"}
 
 
 def check_kind(path: str | os.PathLike[str], marker: str) -> pathlib.Path:

@@ -1,0 +1,147 @@
+"""The leaderboard: every built-in controller's card, each with its presets, on both tasks, ranked; see
+`pdip_mj.score`.  ``make leaderboard`` (``pdip-mj leaderboard --out DIR``) computes it and copies its table
+(docs/leaderboard.md), plots (docs/leaderboard_<task>.png) and data (pdip_mj/score/leaderboard.json, which
+every card's score.png reads) into the repository."""
+
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from pdip_mj import version
+from pdip_mj.errors import InputError
+from pdip_mj.output_folders import check_kind
+from pdip_mj.score.board import BOARD_FORMAT, DATA
+from pdip_mj.score.card import Scorecard
+from pdip_mj.score.plot import plot_scores
+from pdip_mj.score.protocol import PERFORMANCE, PROTOCOL_VERSION, ROBUSTNESS, STANDARD, Protocol, check_task
+from pdip_mj.score.scoring import Entry, score_many
+
+__all__ = ["DELAY_TOLD", "ENTRIES", "build", "delay_gains", "leaders", "markdown", "ranked"]
+
+#: The input delay the delay-aware robust presets are told, s (the controllers' ``delay`` option): the middle of
+#: the delay criterion's range, 0 … 0.1 s.
+DELAY_TOLD = 0.05
+#: The leaderboard's entries per task.  Balance: each balancing controller with its presets, ``paper`` and
+#: ``robust``, and the delay-aware robust preset (``robust`` told ``DELAY_TOLD``).  Swing-up: the swing-up
+#: controller (the only one that swings up: the balancers fall from hanging) with each built-in balancer, from the
+#: full state and from the noisy positions (its extended Kalman filter).
+ENTRIES: Mapping[str, tuple[Entry, ...]] = {
+    "balance": tuple(Entry(name, preset, options) for name in ("ofmpc", "nmpc", "lqr")
+                     for preset, options in (("paper", {}), ("robust", {}), ("robust", {"delay": DELAY_TOLD}))),
+    "swingup": (Entry("swingup"), Entry("swingup", observer="ekf"), Entry("swingup", options={"balancer": "ofmpc"}),
+                Entry("swingup", options={"balancer": "lqr"})),
+}
+#: The columns of a task's table: the overall scores, then each criterion's.
+COLUMNS = ("overall", "performance", "robustness", *PERFORMANCE, *ROBUSTNESS)
+
+
+def ranked(cards: Sequence[tuple[Entry, Scorecard]]) -> list[tuple[Entry, Scorecard]]:
+    """Highest overall score first; a tie by the performance score, then by the entry's text (so the order is
+    the same on every machine)."""
+    return sorted(cards, key=lambda pair: (-pair[1].overall, -pair[1].performance, pair[0].text))
+
+
+def leaders(rows: Sequence[Mapping[str, Any]]) -> dict[str, tuple[list[str], float]]:
+    """Per column: the entries with the highest score (all of them when tied) and that score."""
+    out = {}
+    for column in COLUMNS:
+        scores = [(row["entry"], Scorecard.from_dict(row["card"]).scores()[column]) for row in rows]
+        if not scores:
+            continue
+        best = max(s for _, s in scores)
+        out[column] = ([name for name, s in scores if s == best], best)
+    return out
+
+
+def delay_gains(rows: Sequence[Mapping[str, Any]]) -> list[tuple[str, float, float]]:
+    """Per controller with both: (controller, the delay criterion's score of ``robust`` told ``DELAY_TOLD``, that
+    of ``robust``)."""
+    cards = {row["entry"]: Scorecard.from_dict(row["card"]) for row in rows}
+    out = []
+    for entry in [e for task in ENTRIES.values() for e in task]:
+        if entry.preset == "robust" and entry.options.get("delay") == DELAY_TOLD:
+            plain = Entry(entry.controller, "robust")
+            if entry.text in cards and plain.text in cards:
+                out.append((entry.controller, cards[entry.text].criterion("delay").score,
+                            cards[plain.text].criterion("delay").score))
+    return out
+
+
+def build(out_dir: str | os.PathLike[str], jobs: int = 1, scheduler: str | None = None, progress: bool = False,
+          protocol: Protocol = STANDARD, entries: Mapping[str, Sequence[Entry]] | None = None) -> dict[str, Any]:
+    """Score every entry (default `ENTRIES`; each card in ``out_dir/<task>/<entry>/``, resumed as a card is), then
+    write ``out_dir``'s leaderboard.json, leaderboard.md and leaderboard_<task>.png; return leaderboard.json's data.
+    A protocol other than `STANDARD` (a quick look) is written, marked as such, but is no leaderboard to commit."""
+    out = check_kind(out_dir, "scorecards.json")
+    chosen = dict(ENTRIES if entries is None else entries)
+    for task, listed in chosen.items():
+        check_task(task)
+        if not listed or not all(isinstance(e, Entry) for e in listed):
+            raise InputError(f"entries of {task!r}: a list of pdip_mj.score.Entry")
+        texts = [e.text for e in listed]
+        if len(set(texts)) != len(texts):
+            raise InputError(f"entries of {task!r} name an entry twice: {', '.join(texts)}")
+    plan = [(entry, task, out / task / entry.folder) for task, listed in chosen.items() for entry in listed]
+    marker = {"kind": "leaderboard", "entries": {task: [e.text for e in listed] for task, listed in chosen.items()}}
+    cards = score_many(plan, jobs, scheduler, progress, protocol, parent=(out, marker))
+    board: dict[str, Any] = {"format": BOARD_FORMAT, "protocol": PROTOCOL_VERSION, "standard": protocol.standard,
+                             "pdip_mj": version.__version__, "command": "pdip-mj leaderboard", "tasks": {}}
+    for task in chosen:
+        mine = ranked([(entry, card) for (entry, t, _), card in zip(plan, cards) if t == task])
+        board["tasks"][task] = [{"rank": i + 1, "entry": entry.text, "command": entry.command(task),
+                                 "folder": f"{task}/{entry.folder}", "card": card.to_dict()}
+                                for i, (entry, card) in enumerate(mine)]
+        plot_scores([], [card for _, card in mine], f"Leaderboard, {task} (scorecard protocol {PROTOCOL_VERSION}"
+                    + ("" if protocol.standard else ", NOT the standard protocol") + ")",
+                    out / f"leaderboard_{task}.png")
+    (out / DATA).write_text(json.dumps(board, indent=2) + "\n")
+    (out / "leaderboard.md").write_text(markdown(board))
+    return board
+
+
+def _cell(value: float) -> str:
+    return f"{value:.3f}"
+
+
+def markdown(board: Mapping[str, Any]) -> str:
+    """docs/leaderboard.md of a leaderboard.json's data: a ranked table per task, who leads each criterion, and
+    what knowing the delay gains."""
+    lines = ["# Leaderboard", "",
+             f"Scorecard protocol {board['protocol']}, pdip-mj {board['pdip_mj']}"
+             + ("" if board["standard"] else " (**not the standard protocol: a quick look, not a leaderboard**)")
+             + ".  Made by `make leaderboard` (`pdip-mj leaderboard --out out/leaderboard --jobs 2`); every row is "
+             "one scorecard, made again by the command beside it (`--out DIR` added).  The protocol, its criteria, "
+             "normalisations and weights: `pdip_mj.score` (its module docstring).  Your controller joins by the same "
+             "command: `pdip-mj score mymodule:MyController --task balance --out DIR` (its score.png draws it beside "
+             "these).", "",
+             "Scores are in [0, 1], higher is better: *overall* is the mean of *performance* (the weighted "
+             "performance criteria, 0 without success) and *robustness* (the mean of the five robustness "
+             "criteria, each the fraction of its runs that succeeded).", ""]
+    for task, rows in board["tasks"].items():
+        lines += [f"## {task}", "", f"![the scores of every entry on {task}](leaderboard_{task}.png)", ""]
+        head = ["rank", "entry", *(c.replace("_", " ") for c in COLUMNS), "command"]
+        lines += ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
+        for row in rows:
+            scores = Scorecard.from_dict(row["card"]).scores()
+            lines.append("| " + " | ".join([str(row["rank"]), f"`{row['entry']}`",
+                                            *(_cell(scores[c]) for c in COLUMNS), f"`{row['command']}`"]) + " |")
+        lines += ["", "Who leads each criterion:", ""]
+        for column, (names, best) in leaders(rows).items():
+            lines.append(f"- {column.replace('_', ' ')}: {', '.join(f'`{n}`' for n in names)} ({_cell(best)})")
+        gains = delay_gains(rows)
+        if gains:
+            lines += ["", f"Knowing the delay: the delay criterion of the robust preset told delay = {DELAY_TOLD:g} s "
+                      "against the same preset without it:", ""]
+            for controller, told, plain in gains:
+                lines.append(f"- {controller}: {_cell(told)} against {_cell(plain)} ({told - plain:+.3f})")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def committed_path() -> pathlib.Path:
+    """Where the repository keeps the package's copy of leaderboard.json."""
+    return pathlib.Path(__file__).with_name(DATA)
