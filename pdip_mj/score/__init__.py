@@ -106,8 +106,8 @@ preset, option or observer, ``--jobs 0``): one ``pdip-mj:`` line, exit 2, no fol
 **Cost** (2 shared cores, ``--jobs 2``, while other work ran): a balance card is 1018 runs of the protocol, 975
 distinct (the nominal run is shared by every criterion's nominal value): about 45 s (LQR, robust) to 75 s (OfMPC)
 and 2.5 min (NMPC, robust); on an idle machine about half.  ``--quick`` (`QUICK`: 3 values per criterion, one
-random start, the model criterion on M1 and k_s only; 36 runs) is a first look in seconds; its card says it is
-not the standard protocol, and no leaderboard takes it.
+random start, the model criterion on M1 and k_s only; 39 runs, 28 distinct) is a first look in seconds; its card
+says it is not the standard protocol, and no leaderboard takes it.
 
 **The leaderboard** (`pdip_mj.score.leaderboard`, docs/leaderboard.md): ``make leaderboard`` scores every
 built-in balancing controller (OfMPC, NMPC, LQR) with its presets ``paper`` and ``robust``, and the delay-aware

@@ -113,9 +113,13 @@ class Entry:
 
 
 def _literal(value: Any) -> str:
-    """An option's value as ``--option`` reads it back (a Python literal)."""
-    text = repr(plain(value))
-    return text if " " not in text else text.replace(" ", "")
+    """An option's value as ``--option`` reads it back: a Python literal without spaces, or text as itself where it
+    reads back as that text (``balancer=ofmpc``)."""
+    value = plain(value)
+    if isinstance(value, str) and re.fullmatch(r"[A-Za-z_][A-Za-z0-9_.:-]*", value) and value not in (
+            "None", "True", "False"):
+        return value
+    return repr(value).replace(" ", "")
 
 
 @dataclasses.dataclass

@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Any
 
 from pdip_mj import version
 from pdip_mj.errors import InputError
-from pdip_mj.output_folders import SWEEP, check_kind
+from pdip_mj.output_folders import KINDS, SWEEP, check_kind
 from pdip_mj.sweep.outcomes import OUTCOME_NAMES, OUTCOMES, outcome, text
 from pdip_mj.sweep.roa_map import plot_roa
 from pdip_mj.trajectory import SUCCESS_DOC, success_doc
@@ -29,7 +29,8 @@ def check_folder(out: pathlib.Path, spec: dict) -> None:
     """An `InputError` unless ``out`` can hold the sweep ``spec``: new, empty, or holding the same sweep (to
     resume it, or its runs.jsonl); never a folder of another kind or of files pdip-mj did not write
     (`pdip_mj.output_folders.check_kind`)."""
-    if not (out / LOG).is_file():  # a sweep's own (before 0.3, a sweep wrote no sweep.json)
+    other = any((out / marker).exists() for marker in KINDS if marker != SWEEP)  # a scorecard has a runs.jsonl too
+    if other or not (out / LOG).is_file():  # a runs.jsonl alone is a sweep's (before 0.3 a sweep wrote no sweep.json)
         check_kind(out, SWEEP)
     saved = out / SWEEP
     if saved.exists():
