@@ -61,14 +61,17 @@ class Entry:
             raise InputError(f"a scorecard's controller is a name, 'module:Class' or a controller object, got "
                              f"{self.controller!r}")
         controllers.describe(self.controller)  # an unknown name: InputError listing the registered ones
+        if isinstance(self.options, Mapping) and "preset" in self.options:  # --option preset=NAME: the same
+            if self.preset is not None:
+                raise InputError("the preset is given as preset= and among the options; give it once")
+            object.__setattr__(self, "preset", self.options["preset"])
+            object.__setattr__(self, "options", {k: v for k, v in self.options.items() if k != "preset"})
         if self.preset is not None:
             if not isinstance(self.preset, str):
                 raise InputError(f"preset must be a preset's name, got {self.preset!r}")
             check_preset([self.controller], {"preset": self.preset})
         if not isinstance(self.options, Mapping):
             raise InputError(f"options must be a dict of controller options, got {self.options!r}")
-        if "preset" in self.options:
-            raise InputError("give the preset as preset=..., not among the options")
         object.__setattr__(self, "options", freeze("options", self.options))
         if self.observer is not None and self.observer not in OBSERVERS:
             raise InputError(f"unknown observer {self.observer!r}; observers: {', '.join(OBSERVERS)}")
