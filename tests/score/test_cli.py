@@ -1,12 +1,16 @@
 """``pdip-mj score`` and ``pdip-mj leaderboard``: the card the API makes, several controllers, a plug-in outside the
 package, bad input as one line with no folder left, and Ctrl-C keeping the finished runs."""
 
+import fcntl
 import json
 import os
 import pathlib
+import pty
 import signal
+import struct
 import subprocess
 import sys
+import termios
 import time
 
 import pytest
@@ -154,3 +158,29 @@ def test_ctrl_c_keeps_the_finished_runs_and_says_so(tmp_path):
     assert (process.returncode, err) == (130, f"pdip-mj: stopped by SIGINT; the runs finished are kept in {out}: "
                                               "the same command resumes\n")
     assert (out / "runs.jsonl").read_text().count("\n") >= 1 and not (out / "scores.json").exists()
+
+
+def test_a_card_shows_a_progress_bar_on_a_terminal(tmp_path):
+    """On a terminal (here a pseudo-terminal as stderr) the card draws a bar of its distinct runs; --quiet, none."""
+    out, printed = {}, {}
+    for name, extra in (("shown", []), ("quiet", ["--quiet"])):
+        leader, follower = pty.openpty()
+        fcntl.ioctl(follower, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))  # a new one is 0 wide
+        result = subprocess.run([sys.executable, "-m", "pdip_mj", "score", "lqr", "--task", "balance", "--quick",
+                                 "--out", str(tmp_path / name), *extra], stderr=follower, stdout=subprocess.DEVNULL,
+                                cwd=ROOT, timeout=300)
+        os.close(follower)
+        chunks = []
+        while True:
+            try:
+                chunk = os.read(leader, 65536)
+            except OSError:  # the terminal's other end closed: all read
+                break
+            if not chunk:
+                break
+            chunks.append(chunk)
+        os.close(leader)
+        out[name], printed[name] = result.returncode, b"".join(chunks).decode(errors="replace")
+    assert out == {"shown": 0, "quiet": 0}
+    assert "score:" in printed["shown"] and "28/28" in printed["shown"] and "run/s" in printed["shown"], printed
+    assert printed["quiet"] == ""
