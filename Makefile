@@ -5,7 +5,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: demo artefacts robustness test test-slow lint bench clean
+.PHONY: demo artefacts robustness leaderboard test test-slow lint bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -44,6 +44,17 @@ artefacts: demo
 robustness: $(STAMP)
 	$(VENV)/bin/pdip-mj robustness --out out/robustness --jobs 2
 
+# The scorecards' leaderboard (docs/leaderboard.md, docs/scorecard.md): every built-in controller with its presets
+# on both tasks, 14 cards of about 1000 runs each; ~25 min on 2 idle cores, rerunning resumes.  The copies are what
+# the repository commits (tests/score/test_committed.py checks them against this command); the package's
+# leaderboard.json is what every card's score.png draws beside its own bars.
+leaderboard: $(STAMP)
+	$(VENV)/bin/pdip-mj leaderboard --out out/leaderboard --jobs 2 --quiet
+	cp out/leaderboard/leaderboard.md docs/leaderboard.md
+	cp out/leaderboard/leaderboard_balance.png docs/leaderboard_balance.png
+	cp out/leaderboard/leaderboard_swingup.png docs/leaderboard_swingup.png
+	cp out/leaderboard/leaderboard.json pdip_mj/score/leaderboard.json
+
 bench: $(STAMP)
 	$(PY) bench/bench_control.py
 	$(PY) bench/bench_solvers.py
@@ -51,6 +62,7 @@ bench: $(STAMP)
 	$(PY) bench/bench_render.py
 	$(PY) bench/bench_robust.py
 	$(PY) bench/bench_rig.py
+	$(PY) bench/bench_score.py
 	$(PY) -m pip install --quiet -e ".[bench]"
 	$(PY) bench/bench_reference.py
 

@@ -17,14 +17,14 @@ from pdip_mj.cli import build_parser, main, runs_of, sweep_of
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
-def _commands() -> list[list[str]]:
-    """The pdip-mj and cp command lines of the Makefile's demo and artefacts recipes, continuations joined."""
+def _commands(targets: tuple[str, ...] = ("demo", "artefacts")) -> list[list[str]]:
+    """The pdip-mj and cp command lines of the Makefile's ``targets`` recipes, continuations joined."""
     text = (ROOT / "Makefile").read_text().replace("\\\n", " ")
     commands, target = [], None
     for line in text.splitlines():
         if re.match(r"^[a-z-]+:", line):
             target = line.split(":")[0]
-        elif line.startswith("\t") and target in ("demo", "artefacts"):
+        elif line.startswith("\t") and target in targets:
             words = shlex.split(line.strip())
             if words[0].endswith("pdip-mj") and words[1] != "check-model":
                 commands.append(words[1:])
@@ -43,10 +43,14 @@ PLOTS = [(c, cp) for c, cp in COPIES if c[0] != "sweep"]
 
 
 def test_every_committed_artefact_has_its_command():
+    """Every file in videos/ and docs/ but the hand-written pages (docs/scorecard.md, ...) is made by a command
+    (the leaderboard's: tests/score/test_committed.py)."""
     made = {c[c.index("--video") + 1] for c in VIDEOS} | {cp[2] for _, cp in COPIES}
     made |= {v.replace(".mp4", ".png") for v in made if v.endswith(".mp4")}
+    made |= {c[2] for c in _commands(("leaderboard",)) if c[0] == "cp" and c[2].startswith("docs/")}
     committed = {str(p.relative_to(ROOT)) for folder in ("videos", "docs") for p in (ROOT / folder).rglob("*.*")}
-    assert committed == made
+    pages = {p for p in committed if p.endswith(".md")} - made
+    assert committed - pages == made
 
 
 @pytest.mark.parametrize("command", VIDEOS, ids=[c[c.index("--video") + 1] for c in VIDEOS])

@@ -12,7 +12,6 @@ from pdip_mj import controllers
 from pdip_mj.cli.common import check_preset_given_once, controller_options, options_of
 from pdip_mj.controllers.observers import OBSERVERS
 from pdip_mj.errors import InputError
-from pdip_mj.output_folders import SCORES
 from pdip_mj.score import QUICK, STANDARD, Entry, Scorecard, leaderboard, score_many
 from pdip_mj.score.protocol import PROTOCOL_VERSION, TASKS
 from pdip_mj.sweep import MAX_JOBS
@@ -120,5 +119,5 @@ def _leaderboard(args: argparse.Namespace) -> int:
             print(f"  {row['rank']}. {row['entry']}: overall {card.overall:.3f} (performance {card.performance:.3f}, "
                   f"robustness {card.robustness:.3f})")
     print(f"  wrote {args.out}/leaderboard.md, {', '.join(f'leaderboard_{t}.png' for t in board['tasks'])}, "
-          f"leaderboard.json and one card per entry (the {SCORES} folder)")
+          "leaderboard.json, and each entry's card in <task>/<entry>/")
     return 0

@@ -5,9 +5,9 @@ every card's score.png reads) into the repository."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
-import pathlib
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -20,7 +20,7 @@ from pdip_mj.score.plot import plot_scores
 from pdip_mj.score.protocol import PERFORMANCE, PROTOCOL_VERSION, ROBUSTNESS, STANDARD, Protocol, check_task
 from pdip_mj.score.scoring import Entry, score_many
 
-__all__ = ["DELAY_TOLD", "ENTRIES", "build", "delay_gains", "leaders", "markdown", "ranked"]
+__all__ = ["DELAY_TOLD", "ENTRIES", "build", "cell", "delay_gains", "leaders", "markdown", "ranked"]
 
 #: The input delay the delay-aware robust presets are told, s (the controllers' ``delay`` option): the middle of
 #: the delay criterion's range, 0 … 0.1 s.
@@ -28,12 +28,13 @@ DELAY_TOLD = 0.05
 #: The leaderboard's entries per task.  Balance: each balancing controller with its presets, ``paper`` and
 #: ``robust``, and the delay-aware robust preset (``robust`` told ``DELAY_TOLD``).  Swing-up: the swing-up
 #: controller (the only one that swings up: the balancers fall from hanging) with each built-in balancer, from the
-#: full state and from the noisy positions (its extended Kalman filter).
+#: full state and from the noisy positions (its extended Kalman filter), and told ``DELAY_TOLD`` (its balancer built
+#: with it).
 ENTRIES: Mapping[str, tuple[Entry, ...]] = {
     "balance": tuple(Entry(name, preset, options) for name in ("ofmpc", "nmpc", "lqr")
                      for preset, options in (("paper", {}), ("robust", {}), ("robust", {"delay": DELAY_TOLD}))),
     "swingup": (Entry("swingup"), Entry("swingup", observer="ekf"), Entry("swingup", options={"balancer": "ofmpc"}),
-                Entry("swingup", options={"balancer": "lqr"})),
+                Entry("swingup", options={"balancer": "lqr"}), Entry("swingup", options={"delay": DELAY_TOLD})),
 }
 #: The columns of a task's table: the overall scores, then each criterion's.
 COLUMNS = ("overall", "performance", "robustness", *PERFORMANCE, *ROBUSTNESS)
@@ -58,16 +59,16 @@ def leaders(rows: Sequence[Mapping[str, Any]]) -> dict[str, tuple[list[str], flo
 
 
 def delay_gains(rows: Sequence[Mapping[str, Any]]) -> list[tuple[str, float, float]]:
-    """Per controller with both: (controller, the delay criterion's score of ``robust`` told ``DELAY_TOLD``, that
-    of ``robust``)."""
+    """Per entry of ``rows`` told ``DELAY_TOLD`` whose twin (the same entry without ``delay``) is in ``rows`` too:
+    (the twin's text, the delay criterion's score of the entry told, the twin's)."""
     cards = {row["entry"]: Scorecard.from_dict(row["card"]) for row in rows}
     out = []
     for entry in [e for task in ENTRIES.values() for e in task]:
-        if entry.preset == "robust" and entry.options.get("delay") == DELAY_TOLD:
-            plain = Entry(entry.controller, "robust")
-            if entry.text in cards and plain.text in cards:
-                out.append((entry.controller, cards[entry.text].criterion("delay").score,
-                            cards[plain.text].criterion("delay").score))
+        if entry.options.get("delay") == DELAY_TOLD and entry.text in cards:
+            twin = dataclasses.replace(entry, options={k: v for k, v in entry.options.items() if k != "delay"})
+            if twin.text in cards:
+                out.append((twin.text, cards[entry.text].criterion("delay").score,
+                            cards[twin.text].criterion("delay").score))
     return out
 
 
@@ -103,7 +104,8 @@ def build(out_dir: str | os.PathLike[str], jobs: int = 1, scheduler: str | None 
     return board
 
 
-def _cell(value: float) -> str:
+def cell(value: float) -> str:
+    """A score as the tables print it."""
     return f"{value:.3f}"
 
 
@@ -113,11 +115,11 @@ def markdown(board: Mapping[str, Any]) -> str:
     lines = ["# Leaderboard", "",
              f"Scorecard protocol {board['protocol']}, pdip-mj {board['pdip_mj']}"
              + ("" if board["standard"] else " (**not the standard protocol: a quick look, not a leaderboard**)")
-             + ".  Made by `make leaderboard` (`pdip-mj leaderboard --out out/leaderboard --jobs 2`); every row is "
-             "one scorecard, made again by the command beside it (`--out DIR` added).  The protocol, its criteria, "
-             "normalisations and weights: `pdip_mj.score` (its module docstring).  Your controller joins by the same "
-             "command: `pdip-mj score mymodule:MyController --task balance --out DIR` (its score.png draws it beside "
-             "these).", "",
+             + ".  Made by `make leaderboard` (`pdip-mj leaderboard --out out/leaderboard`); every row is one "
+             "scorecard, made again by the command beside it (`--out DIR` added).  The protocol, its criteria, "
+             "normalisations and weights: [the scorecard](scorecard.md).  Your controller joins by the same command, "
+             "`pdip-mj score mymodule:MyController --task balance --out DIR`, whose score.png draws it beside "
+             "these.", "",
              "Scores are in [0, 1], higher is better: *overall* is the mean of *performance* (the weighted "
              "performance criteria, 0 without success) and *robustness* (the mean of the five robustness "
              "criteria, each the fraction of its runs that succeeded).", ""]
@@ -128,20 +130,18 @@ def markdown(board: Mapping[str, Any]) -> str:
         for row in rows:
             scores = Scorecard.from_dict(row["card"]).scores()
             lines.append("| " + " | ".join([str(row["rank"]), f"`{row['entry']}`",
-                                            *(_cell(scores[c]) for c in COLUMNS), f"`{row['command']}`"]) + " |")
+                                            *(cell(scores[c]) for c in COLUMNS), f"`{row['command']}`"]) + " |")
         lines += ["", "Who leads each criterion:", ""]
         for column, (names, best) in leaders(rows).items():
-            lines.append(f"- {column.replace('_', ' ')}: {', '.join(f'`{n}`' for n in names)} ({_cell(best)})")
+            led = ", ".join(f"`{n}`" for n in names) if best > 0 else "none (every entry scores 0)"
+            lines.append(f"- {column.replace('_', ' ')}: {led} ({cell(best)})")
         gains = delay_gains(rows)
         if gains:
-            lines += ["", f"Knowing the delay: the delay criterion of the robust preset told delay = {DELAY_TOLD:g} s "
-                      "against the same preset without it:", ""]
-            for controller, told, plain in gains:
-                lines.append(f"- {controller}: {_cell(told)} against {_cell(plain)} ({told - plain:+.3f})")
+            lines += ["", f"Knowing the delay: the delay criterion (input delays 0 … 0.1 s) of each entry told delay = "
+                      f"{DELAY_TOLD:g} s against the same entry without it:", ""]
+            for twin, told, plain in gains:
+                lines.append(f"- `{twin}` told delay={DELAY_TOLD:g}: {cell(told)} against {cell(plain)} "
+                             f"({told - plain:+.3f})")
         lines.append("")
     return "\n".join(lines)
 
-
-def committed_path() -> pathlib.Path:
-    """Where the repository keeps the package's copy of leaderboard.json."""
-    return pathlib.Path(__file__).with_name(DATA)

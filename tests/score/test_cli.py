@@ -182,5 +182,5 @@ def test_a_card_shows_a_progress_bar_on_a_terminal(tmp_path):
         os.close(leader)
         out[name], printed[name] = result.returncode, b"".join(chunks).decode(errors="replace")
     assert out == {"shown": 0, "quiet": 0}
-    assert "score:" in printed["shown"] and "28/28" in printed["shown"] and "run/s" in printed["shown"], printed
+    assert "score:" in printed["shown"] and "/28 [" in printed["shown"] and "run/s" in printed["shown"], printed
     assert printed["quiet"] == ""

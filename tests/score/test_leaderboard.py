@@ -57,8 +57,10 @@ def test_the_board_resumes_and_refuses_other_entries(board, tmp_path):
 
 
 def test_the_leaderboards_entries():
-    """Each balancing controller with paper, robust and robust told the delay; the swing-up with each balancer."""
+    """Each balancing controller with paper, robust and robust told the delay; the swing-up with each balancer,
+    with its EKF, and told the delay."""
     texts = {task: [e.text for e in entries] for task, entries in lb.ENTRIES.items()}
     assert texts["balance"] == [f"{c}:{p}" for c in ("ofmpc", "nmpc", "lqr")
                                 for p in ("paper", "robust", f"robust delay={lb.DELAY_TOLD}")]
-    assert texts["swingup"] == ["swingup", "swingup+ekf", "swingup balancer=ofmpc", "swingup balancer=lqr"]
+    assert texts["swingup"] == ["swingup", "swingup+ekf", "swingup balancer=ofmpc", "swingup balancer=lqr",
+                                f"swingup delay={lb.DELAY_TOLD}"]
