@@ -45,7 +45,7 @@ robustness: $(STAMP)
 	$(VENV)/bin/pdip-mj robustness --out out/robustness --jobs 2
 
 # The scorecards' leaderboard (docs/leaderboard.md, docs/scorecard.md): every built-in controller with its presets
-# on both tasks, 14 cards of about 1000 runs each; ~25 min on 2 idle cores, rerunning resumes.  The copies are what
+# on both tasks, 14 cards of about 1000 runs each: 48 min on 2 shared cores; rerunning resumes.  The copies are what
 # the repository commits (tests/score/test_committed.py checks them against this command); the package's
 # leaderboard.json is what every card's score.png draws beside its own bars.
 leaderboard: $(STAMP)
