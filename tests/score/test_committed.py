@@ -52,6 +52,7 @@ def test_the_committed_board_is_this_protocol_and_these_entries():
     card's settings what that command builds today (a preset changed since would show here)."""
     assert BOARD is not None
     assert (BOARD["standard"], BOARD["protocol"], BOARD["pdip_mj"]) == (True, PROTOCOL_VERSION, pdip_mj.__version__)
+    assert BOARD["command"] == f"pdip-mj {COMMAND[0]}"
     assert {task: sorted(r["entry"] for r in rows) for task, rows in BOARD["tasks"].items()} == {
         task: sorted(e.text for e in entries) for task, entries in lb.ENTRIES.items()}
     for task, row in ROWS:
