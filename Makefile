@@ -6,7 +6,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 DOCS_STAMP := $(VENV)/.docs-installed-stamp
 
-.PHONY: demo artefacts robustness rig-floors test test-slow lint bench docs docs-linkcheck clean
+.PHONY: demo artefacts robustness rig-floors leaderboard test test-slow lint bench docs docs-linkcheck clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -54,6 +54,17 @@ robustness: $(STAMP)
 rig-floors: $(STAMP)
 	$(PY) bench/bench_delay.py rig
 
+# The scorecards' leaderboard (docs/leaderboard.md, docs/scorecard.md): every built-in controller with its presets
+# on both tasks, 14 cards of about 1000 runs each: 48 min on 2 shared cores; rerunning resumes.  The copies are what
+# the repository commits (tests/score/test_committed.py checks them against this command); the package's
+# leaderboard.json is what every card's score.png draws beside its own bars.
+leaderboard: $(STAMP)
+	$(VENV)/bin/pdip-mj leaderboard --out out/leaderboard --jobs 2 --quiet
+	cp out/leaderboard/leaderboard.md docs/leaderboard.md
+	cp out/leaderboard/leaderboard_balance.png docs/leaderboard_balance.png
+	cp out/leaderboard/leaderboard_swingup.png docs/leaderboard_swingup.png
+	cp out/leaderboard/leaderboard.json pdip_mj/score/leaderboard.json
+
 bench: $(STAMP)
 	$(PY) bench/bench_control.py
 	$(PY) bench/bench_solvers.py
@@ -63,6 +74,7 @@ bench: $(STAMP)
 	$(PY) bench/bench_rig.py
 	$(PY) bench/bench_delay.py table
 	$(PY) bench/bench_delay.py robust
+	$(PY) bench/bench_score.py
 	$(PY) -m pip install --quiet -e ".[bench]"
 	$(PY) bench/bench_reference.py
 
