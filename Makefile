@@ -56,14 +56,14 @@ rig-floors: $(STAMP)
 
 # The scorecards' leaderboard (docs/leaderboard.md, docs/scorecard.md): every built-in controller with its presets
 # on both tasks, 14 cards of about 1000 runs each: 48 min on 2 shared cores; rerunning resumes.  The copies are what
-# the repository commits (tests/score/test_committed.py checks them against this command); the package's
+# the repository commits (tests/scorecard/test_committed.py checks them against this command); the package's
 # leaderboard.json is what every card's score.png draws beside its own bars.
 leaderboard: $(STAMP)
 	$(VENV)/bin/pdip-mj leaderboard --out out/leaderboard --jobs 2 --quiet
 	cp out/leaderboard/leaderboard.md docs/leaderboard.md
 	cp out/leaderboard/leaderboard_balance.png docs/leaderboard_balance.png
 	cp out/leaderboard/leaderboard_swingup.png docs/leaderboard_swingup.png
-	cp out/leaderboard/leaderboard.json pdip_mj/score/leaderboard.json
+	cp out/leaderboard/leaderboard.json pdip_mj/scorecard/leaderboard.json
 
 bench: $(STAMP)
 	$(PY) bench/bench_control.py
@@ -95,7 +95,8 @@ lint: $(STAMP)
 # (examples/), then tests/docs checks the site: its pages in headless Chromium offline (screenshots in
 # docs/_build/screenshots), its internal links, every public function, option and CLI flag on it.  No network.
 docs: $(DOCS_STAMP)
-	$(VENV)/bin/sphinx-build -W --keep-going -b html docs docs/_build/html
+	rm -rf docs/api  # autosummary's pages, made again: none left of a module since renamed or removed
+	$(VENV)/bin/sphinx-build -E -W --keep-going -b html docs docs/_build/html
 	$(PY) -m pytest -m docs tests/docs
 
 # The external links (needs the network; CI has none, so it does not run this).

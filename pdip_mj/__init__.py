@@ -21,7 +21,7 @@ from pdip_mj.errors import InputError  # noqa: E402
 from pdip_mj.model import build_model, build_spec, model_path  # noqa: E402
 from pdip_mj.params import CONTROL_TIMESTEP, Params  # noqa: E402
 from pdip_mj.run_description import Run  # noqa: E402
-from pdip_mj.score import score  # noqa: E402  (pdip_mj.score, the function; its subpackage: from pdip_mj.score import ...)
+from pdip_mj.scorecard import score  # noqa: E402  (the function; its package is pdip_mj.scorecard)
 from pdip_mj.tasks import SUITE, Physics, load  # noqa: E402
 from pdip_mj.trajectory import Trajectory  # noqa: E402
 

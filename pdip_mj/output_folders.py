@@ -56,7 +56,7 @@ MANIFEST = "outputs.json"
 SWEEP = "sweep.json"
 #: The file that marks a robustness report's folder (`pdip_mj.robustness`).
 REPORT = "robustness.json"
-#: The file that marks a scorecard's folder, and a folder of several scorecards or a leaderboard (`pdip_mj.score`).
+#: The file that marks a scorecard's folder, and a folder of several scorecards or a leaderboard (`pdip_mj.scorecard`).
 SCORE, SCORES = "scorecard.json", "scorecards.json"
 #: The file that marks each kind of output folder, and what the kind is called.
 KINDS = {MANIFEST: "a run's outputs", SWEEP: "a sweep", REPORT: "a robustness report", SCORE: "a scorecard",

@@ -45,14 +45,15 @@ PLOTS = [(c, cp) for c, cp in COPIES if c[0] != "sweep"]
 
 def test_every_committed_artefact_has_its_command():
     """Every image and video git holds in videos/ and docs/ is made by a command of the Makefile (the
-    leaderboard's: tests/score/test_committed.py); the pages and the bench JSON are not artefacts."""
+    leaderboard's: tests/scorecard/test_committed.py); the pages and the bench JSON are not artefacts."""
     made = {c[c.index("--video") + 1] for c in VIDEOS} | {cp[2] for _, cp in COPIES}
     made |= {v.replace(".mp4", ".png") for v in made if v.endswith(".mp4")}
     made |= {c[2] for c in _commands(("leaderboard",)) if c[0] == "cp" and c[2].startswith("docs/")}
     listed = subprocess.run(["git", "ls-files", "videos", "docs"], cwd=ROOT, capture_output=True, text=True,
                             check=True).stdout.split()
-    committed = {path for path in listed if path.endswith((".png", ".mp4"))}  # the pages and bench JSON aside
-    assert committed == made
+    images = (".png", ".mp4")  # the pages and bench JSON aside (the board's leaderboard.md: test_committed.py)
+    assert {path for path in listed if path.endswith(images)} == {path for path in made if path.endswith(images)}
+    assert made <= set(listed), sorted(made - set(listed))
 
 
 @pytest.mark.parametrize("command", VIDEOS, ids=[c[c.index("--video") + 1] for c in VIDEOS])

@@ -21,7 +21,7 @@ env = pdip_mj.load(task_kwargs={"initial_state": np.zeros(8)})
 env.reset()
 assert env.step(np.zeros(2)).reward > 0.99
 tr = pdip_mj.simulate(controllers.make("ofmpc"), pdip_mj.paper.X_BAR, duration=0.5)
-from pdip_mj.score.board import committed  # the leaderboard every card's score.png draws
+from pdip_mj.scorecard.board import committed  # the leaderboard every card's score.png draws
 assert committed()["standard"]
 print("ok", pdip_mj.__version__, tr.summary()["fallback_count"])
 """
@@ -56,8 +56,8 @@ def test_wheel_has_one_top_level_name(wheel):
     roots = {n.split("/")[0] for n in names}
     assert {r for r in roots if not r.endswith(".dist-info")} == {"pdip_mj"}, roots
     for member in ("pdip_mj/py.typed", "pdip_mj/models/pdip.xml", "pdip_mj/controllers/velocity_form.py",
-                   "pdip_mj/controllers/observers/linear.py", "pdip_mj/score/protocol.py",
-                   "pdip_mj/score/leaderboard.json"):
+                   "pdip_mj/controllers/observers/linear.py", "pdip_mj/scorecard/protocol.py",
+                   "pdip_mj/scorecard/leaderboard.json"):
         assert member in names
 
 

@@ -1,5 +1,5 @@
-"""``pdip-mj score``: a controller's scorecard (`pdip_mj.score`); ``pdip-mj leaderboard``: every built-in
-controller's (`pdip_mj.score.leaderboard`)."""
+"""``pdip-mj score``: a controller's scorecard (`pdip_mj.scorecard`); ``pdip-mj leaderboard``: every built-in
+controller's (`pdip_mj.scorecard.leaderboard`)."""
 
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ from pdip_mj import controllers
 from pdip_mj.cli.common import check_preset_given_once, controller_options, options_of
 from pdip_mj.controllers.observers import OBSERVERS
 from pdip_mj.errors import InputError
-from pdip_mj.score import QUICK, STANDARD, Entry, Scorecard, leaderboard, score_many
-from pdip_mj.score.protocol import PROTOCOL_VERSION, TASKS
+from pdip_mj.scorecard import QUICK, STANDARD, Entry, Scorecard, leaderboard, score_many
+from pdip_mj.scorecard.protocol import PROTOCOL_VERSION, TASKS
 from pdip_mj.sweep import MAX_JOBS
 
 __all__ = ["add_parsers", "entries_of"]
@@ -22,7 +22,7 @@ __all__ = ["add_parsers", "entries_of"]
 def add_parsers(sub: Any) -> None:
     """The ``score`` and ``leaderboard`` subcommands."""
     sc = sub.add_parser("score", help="a controller's scorecard: performance and robustness scores by a fixed protocol",
-                        description="Scores each controller by the scorecard protocol (pdip_mj.score, version "
+                        description="Scores each controller by the scorecard protocol (pdip_mj.scorecard, version "
                                     f"{PROTOCOL_VERSION}) on --task; writes scores.json, scores.csv, runs.csv and "
                                     "score.png into --out (one folder per controller when several). Rerunning the "
                                     "same command resumes.")

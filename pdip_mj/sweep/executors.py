@@ -4,7 +4,7 @@ one at a time, as it has room for them (`QUEUED_PER_WORKER` ahead of each worker
 yields (tag, `run_one` of the row) as each finishes, in any order.  A batched or GPU executor plugs in here: it
 takes rows in batches and yields the same rows (results.csv is sorted by the rows' inputs, so the order in which
 they finish never shows).  Each executor takes the function it applies to a row (``work``, default `run_one`; a
-scorecard's runs, `pdip_mj.score`, use their own): a top-level function, so that worker processes and Dask can
+scorecard's runs, `pdip_mj.scorecard`, use their own): a top-level function, so that worker processes and Dask can
 import it.
 
 Each worker builds each controller once (`controller_of`) and resets it per run (bit for bit a fresh one),

@@ -204,7 +204,7 @@ class SweepGrid:
 
     @property
     def size(self) -> int:
-        """The number of runs: controllers × the counts of the axes × samples (at least 1)."""
+        """The number of runs, controllers × the counts of the axes × samples (at least 1)."""
         return len(self.controllers) * math.prod(a.count for a in self.axes + self.params) * max(1, self.samples)
 
     def shape_text(self) -> str:

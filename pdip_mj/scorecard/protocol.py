@@ -1,5 +1,5 @@
 """The scorecard's protocol: its constants (the version, the starts, the criteria, their values, normalisations
-and weights) and the runs it makes of one controller on one task (`cases`); see `pdip_mj.score`."""
+and weights) and the runs it makes of one controller on one task (`cases`); see `pdip_mj.scorecard`."""
 
 from __future__ import annotations
 
@@ -86,7 +86,7 @@ MODEL_PARAMETERS = ("M1", "M2", "m1", "m2", "l1", "l2", "J1", "J2", "h", "d", "k
 #: Table I, over the robustness report's absolute ranges instead (`pdip_mj.robustness.ABSOLUTE`: Fc_j 0 … 0.5 N,
 #: Tc_j 0 … 0.005 N·m).
 SCALE_RANGE = (0.5, 1.5)
-#: The ranges of the rig's effects, (first, last) over linspace(first, last, steps): the Run field each sets.
+#: The ranges of the rig's effects, each the Run field it sets and (first, last) over linspace(first, last, steps).
 RIG_RANGES: Mapping[str, tuple[str, float, float]] = types.MappingProxyType({
     "noise": ("noise_std", 0.0, 0.004), "force_noise": ("force_noise_std", 0.0, 0.5),
     "lag": ("actuator_tau", 0.0, 0.1), "delay": ("input_delay", 0.0, 0.1)})

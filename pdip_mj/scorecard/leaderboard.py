@@ -1,6 +1,6 @@
 """The leaderboard: every built-in controller's card, each with its presets, on both tasks, ranked; see
-`pdip_mj.score`.  ``make leaderboard`` (``pdip-mj leaderboard --out DIR``) computes it and copies its table
-(docs/leaderboard.md), plots (docs/leaderboard_<task>.png) and data (pdip_mj/score/leaderboard.json, which
+`pdip_mj.scorecard`.  ``make leaderboard`` (``pdip-mj leaderboard --out DIR``) computes it and copies its table
+(docs/leaderboard.md), plots (docs/leaderboard_<task>.png) and data (pdip_mj/scorecard/leaderboard.json, which
 every card's score.png reads) into the repository."""
 
 from __future__ import annotations
@@ -14,11 +14,11 @@ from typing import Any
 from pdip_mj import version
 from pdip_mj.errors import InputError
 from pdip_mj.output_folders import check_kind
-from pdip_mj.score.board import BOARD_FORMAT, DATA
-from pdip_mj.score.card import Scorecard
-from pdip_mj.score.plot import plot_scores
-from pdip_mj.score.protocol import PERFORMANCE, PROTOCOL_VERSION, ROBUSTNESS, STANDARD, Protocol, check_task
-from pdip_mj.score.scoring import Entry, score_many
+from pdip_mj.scorecard.board import BOARD_FORMAT, DATA
+from pdip_mj.scorecard.card import Scorecard
+from pdip_mj.scorecard.plot import plot_scores
+from pdip_mj.scorecard.protocol import PERFORMANCE, PROTOCOL_VERSION, ROBUSTNESS, STANDARD, Protocol, check_task
+from pdip_mj.scorecard.scoring import Entry, score_many
 
 __all__ = ["DELAY_TOLD", "ENTRIES", "build", "cell", "delay_gains", "leaders", "markdown", "ranked"]
 
@@ -82,7 +82,7 @@ def build(out_dir: str | os.PathLike[str], jobs: int = 1, scheduler: str | None 
     for task, listed in chosen.items():
         check_task(task)
         if not listed or not all(isinstance(e, Entry) for e in listed):
-            raise InputError(f"entries of {task!r}: a list of pdip_mj.score.Entry")
+            raise InputError(f"entries of {task!r}: a list of pdip_mj.scorecard.Entry")
         texts = [e.text for e in listed]
         if len(set(texts)) != len(texts):
             raise InputError(f"entries of {task!r} name an entry twice: {', '.join(texts)}")

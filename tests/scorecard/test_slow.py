@@ -3,7 +3,7 @@
 
 import pytest
 
-from pdip_mj.score import STANDARD, score
+from pdip_mj.scorecard import STANDARD, score
 
 
 @pytest.mark.slow

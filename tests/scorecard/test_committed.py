@@ -1,4 +1,4 @@
-"""The committed leaderboard (docs/leaderboard.md, docs/leaderboard_<task>.png, pdip_mj/score/leaderboard.json) is
+"""The committed leaderboard (docs/leaderboard.md, docs/leaderboard_<task>.png, pdip_mj/scorecard/leaderboard.json) is
 what `make leaderboard`'s command makes: the board's cards are of this protocol and package version, of the
 leaderboard's entries with the settings their commands build today; its table and plots are drawn from it; and a
 row's command, rerun briefly (the quick protocol), gives the committed card's verdicts at the values both share."""
@@ -15,10 +15,10 @@ import pdip_mj
 from pdip_mj import render
 from pdip_mj.cli import main
 from pdip_mj.frozen import plain
-from pdip_mj.score import PROTOCOL_VERSION, QUICK, STANDARD, Scorecard, read_card
-from pdip_mj.score import leaderboard as lb
-from pdip_mj.score.board import committed
-from pdip_mj.score.plot import metadata
+from pdip_mj.scorecard import PROTOCOL_VERSION, QUICK, STANDARD, Scorecard, read_card
+from pdip_mj.scorecard import leaderboard as lb
+from pdip_mj.scorecard.board import committed
+from pdip_mj.scorecard.plot import metadata
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 
@@ -43,7 +43,7 @@ def test_make_leaderboard_commits_every_file_of_the_board():
     assert COMMAND[0] == "leaderboard" and "--quick" not in COMMAND
     assert COPIES == {f"{out}/leaderboard.md": "docs/leaderboard.md",
                       **{f"{out}/leaderboard_{t}.png": f"docs/leaderboard_{t}.png" for t in lb.ENTRIES},
-                      f"{out}/leaderboard.json": "pdip_mj/score/leaderboard.json"}
+                      f"{out}/leaderboard.json": "pdip_mj/scorecard/leaderboard.json"}
     assert all((ROOT / committed_path).is_file() for committed_path in COPIES.values())
 
 

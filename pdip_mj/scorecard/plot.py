@@ -14,9 +14,9 @@ from matplotlib import colormaps
 from matplotlib.figure import Figure
 
 from pdip_mj.render import POSTER_KEY
-from pdip_mj.score.board import committed_cards
-from pdip_mj.score.card import Scorecard
-from pdip_mj.score.protocol import RIG_RANGES, ROBUSTNESS
+from pdip_mj.scorecard.board import committed_cards
+from pdip_mj.scorecard.card import Scorecard
+from pdip_mj.scorecard.protocol import RIG_RANGES, ROBUSTNESS
 
 __all__ = ["metadata", "plot_card", "plot_scores"]
 

@@ -6,9 +6,9 @@ import pytest
 from PIL import Image
 
 from pdip_mj import InputError, render
-from pdip_mj.score import QUICK, Entry, read_card
-from pdip_mj.score import leaderboard as lb
-from pdip_mj.score.board import read_board
+from pdip_mj.scorecard import QUICK, Entry, read_card
+from pdip_mj.scorecard import leaderboard as lb
+from pdip_mj.scorecard.board import read_board
 
 ENTRIES = {"balance": [Entry("lqr", "paper"), Entry("lqr", "robust")], "swingup": [Entry("swingup")]}
 

@@ -1,5 +1,5 @@
 """`Scorecard`: one controller's scores on one task, typed, checked when read, JSON both ways (`Scorecard.from_json(
-card.to_json()) == card`), and computed from the card's runs (`tally`); see `pdip_mj.score`."""
+card.to_json()) == card`), and computed from the card's runs (`tally`); see `pdip_mj.scorecard`."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from pdip_mj.errors import InputError, json_data
-from pdip_mj.score.protocol import (
+from pdip_mj.scorecard.protocol import (
     NORMALISATION,
     PERFORMANCE,
     PERFORMANCE_WEIGHTS,
@@ -77,7 +77,7 @@ class Criterion:
 
 @dataclasses.dataclass(frozen=True)
 class Scorecard:
-    """One controller's scorecard on one task (`pdip_mj.score`): every criterion's score (`criteria`, in the order
+    """One controller's scorecard on one task (`pdip_mj.scorecard`): every criterion's score (`criteria`, in the order
     of scores.csv: the performance criteria, the robustness criteria, then `OVERALL`) and what it was made with.
 
     task; controller (its registered name, ``module:Class``, or a controller object's name), label (as plots name
@@ -121,7 +121,7 @@ class Scorecard:
 
     @property
     def standard(self) -> bool:
-        """Made with the standard protocol (`pdip_mj.score.STANDARD`) of this version."""
+        """Made with the standard protocol (`pdip_mj.scorecard.STANDARD`) of this version."""
         return bool(self.protocol.get("standard")) and self.protocol.get("version") == PROTOCOL_VERSION
 
     def criterion(self, name: str) -> Criterion:

@@ -1,12 +1,12 @@
-"""docs/scorecard.md states the protocol's constants as `pdip_mj.score.protocol` holds them: each criterion's row of
+"""docs/scorecard.md states the protocol's constants as `pdip_mj.scorecard.protocol` holds them: each criterion's row of
 its tables (normalising constants, weights, ranges), the version, the seeds, the push and the delay told."""
 
 import pathlib
 import re
 
-from pdip_mj.score import PROTOCOL_VERSION
-from pdip_mj.score import leaderboard as lb
-from pdip_mj.score import protocol as P
+from pdip_mj.scorecard import PROTOCOL_VERSION
+from pdip_mj.scorecard import leaderboard as lb
+from pdip_mj.scorecard import protocol as P
 
 PAGE = (pathlib.Path(__file__).resolve().parents[2] / "docs" / "scorecard.md").read_text()
 

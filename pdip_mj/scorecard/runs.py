@@ -19,7 +19,7 @@ from pdip_mj.closed_loop import simulate
 from pdip_mj.controllers.base import as_policy
 from pdip_mj.controllers.registry import BUILTIN
 from pdip_mj.run_description import Run
-from pdip_mj.score.protocol import PROTOCOL_VERSION
+from pdip_mj.scorecard.protocol import PROTOCOL_VERSION
 from pdip_mj.trajectory import Trajectory
 
 if TYPE_CHECKING:  # for the annotations only
@@ -36,7 +36,7 @@ _built = threading.local()
 
 
 def metrics(tr: Trajectory) -> dict[str, float | None]:
-    """The performance criteria's values of a trajectory (`pdip_mj.score.protocol.PERFORMANCE`), from the force
+    """The performance criteria's values of a trajectory (`pdip_mj.scorecard.protocol.PERFORMANCE`), from the force
     applied to the plant (`pdip_mj.Trajectory.applied`) and the true velocities."""
     F = tr.applied
     Ts = tr.Ts

@@ -1,5 +1,5 @@
-"""The committed leaderboard's data, ``pdip_mj/score/leaderboard.json`` (package data, written by ``make
-leaderboard``): read as data (`committed`), never run; see `pdip_mj.score.leaderboard`."""
+"""The committed leaderboard's data, ``pdip_mj/scorecard/leaderboard.json`` (package data, written by ``make
+leaderboard``): read as data (`committed`), never run; see `pdip_mj.scorecard.leaderboard`."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import json
 from typing import Any
 
 from pdip_mj.errors import InputError
-from pdip_mj.score.card import Scorecard
+from pdip_mj.scorecard.card import Scorecard
 
 __all__ = ["BOARD_FORMAT", "DATA", "committed", "committed_cards", "read_board"]
 
@@ -35,7 +35,7 @@ def read_board(text: str) -> dict[str, Any]:
 
 def committed() -> dict[str, Any] | None:
     """The leaderboard committed with this package, or None if it has none (yet)."""
-    resource = importlib.resources.files("pdip_mj.score").joinpath(DATA)
+    resource = importlib.resources.files("pdip_mj.scorecard").joinpath(DATA)
     if not resource.is_file():
         return None
     return read_board(resource.read_text())

@@ -10,8 +10,8 @@ import pytest
 import pdip_mj
 from pdip_mj import InputError, Params, controllers, paper
 from pdip_mj.params import PHYSICS_TIMESTEP
-from pdip_mj.score import QUICK, STANDARD, Protocol, Scorecard, cases, read_card, score
-from pdip_mj.score import protocol as P
+from pdip_mj.scorecard import QUICK, STANDARD, Protocol, Scorecard, cases, read_card, score
+from pdip_mj.scorecard import protocol as P
 
 PERFORMANCE = [name for name in P.PERFORMANCE]
 CRITERIA = PERFORMANCE + list(P.ROBUSTNESS) + ["performance", "robustness", "overall"]
@@ -104,7 +104,7 @@ def test_a_card_is_data_both_ways(lqr_card, tmp_path):
 
 
 def test_a_controller_that_always_returns_zero_scores_zero():
-    """The floor, on the quick protocol (tests/score/test_slow.py holds the standard one): no run succeeds, so
+    """The floor, on the quick protocol (tests/scorecard/test_slow.py holds the standard one): no run succeeds, so
     every performance criterion is 0 (a failed run scores 0 on each), and so is the robustness on balance."""
     card = score("tests.zero_controller:Zero", "balance", protocol=QUICK)
     assert set(card.scores().values()) == {0.0} and card.errors == 0 and card.runs == 28
@@ -208,7 +208,7 @@ def test_the_swing_up_card():
     (lambda: score(controllers.make("lqr"), preset="robust"), "a controller object comes with its settings"),
     (lambda: score("lqr", protocol=Protocol(steps=1)), "steps must be an integer >= 2"),
     (lambda: score("lqr", protocol=Protocol(parameters=("g",))), "parameters: each of"),
-    (lambda: score("lqr", protocol={"steps": 3}), "protocol must be a pdip_mj.score.Protocol"),
+    (lambda: score("lqr", protocol={"steps": 3}), "protocol must be a pdip_mj.scorecard.Protocol"),
 ])
 def test_bad_input_is_one_input_error(call, match, tmp_path):
     with pytest.raises(InputError, match=match):

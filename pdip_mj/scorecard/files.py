@@ -1,5 +1,5 @@
 """A card's files: scores.json (the card), scores.csv (one row per criterion), runs.csv (every run's verdict) and
-score.png (`pdip_mj.score.plot`), each written aside and moved in, so an interrupted card leaves whole files."""
+score.png (`pdip_mj.scorecard.plot`), each written aside and moved in, so an interrupted card leaves whole files."""
 
 from __future__ import annotations
 
@@ -11,10 +11,10 @@ from typing import Any
 
 from pdip_mj import interrupts
 from pdip_mj.errors import InputError
-from pdip_mj.score.card import Scorecard
-from pdip_mj.score.plot import plot_card
-from pdip_mj.score.protocol import Case
-from pdip_mj.score.runs import METRICS
+from pdip_mj.scorecard.card import Scorecard
+from pdip_mj.scorecard.plot import plot_card
+from pdip_mj.scorecard.protocol import Case
+from pdip_mj.scorecard.runs import METRICS
 from pdip_mj.sweep.outcomes import text
 
 __all__ = ["CARD_FILES", "RUN_COLUMNS", "SCORE_COLUMNS", "read_card", "runs_csv", "scores_csv", "write_card"]

@@ -1,6 +1,6 @@
 """Making scorecards: `Entry` (a controller and its settings, what one card scores), `score` (one card) and
 `score_many` (several, through one pool of workers, each into its own folder, resumed from its runs.jsonl);
-see `pdip_mj.score`."""
+see `pdip_mj.scorecard`."""
 
 from __future__ import annotations
 
@@ -25,10 +25,10 @@ from pdip_mj.frozen import freeze, plain
 from pdip_mj.output_folders import SCORE, SCORES, check_kind, writable_dir
 from pdip_mj.progress import progress_bar
 from pdip_mj.run_description import Run
-from pdip_mj.score.card import MAX_ERRORS, Scorecard, tally
-from pdip_mj.score.files import write_card
-from pdip_mj.score.protocol import PROTOCOL_VERSION, STANDARD, Case, Protocol, cases, check_task
-from pdip_mj.score.runs import METRICS, score_run
+from pdip_mj.scorecard.card import MAX_ERRORS, Scorecard, tally
+from pdip_mj.scorecard.files import write_card
+from pdip_mj.scorecard.protocol import PROTOCOL_VERSION, STANDARD, Case, Protocol, cases, check_task
+from pdip_mj.scorecard.runs import METRICS, score_run
 from pdip_mj.sweep.executors import executor, jobs_of
 from pdip_mj.sweep.grid import MAX_RUNS, check_preset
 from pdip_mj.sweep.storage import RunLog
@@ -208,7 +208,7 @@ def score(controller: Any, task: str = "balance", *, preset: str | None = None,
           observer_options: Mapping[str, Any] | None = None, out: str | os.PathLike[str] | None = None,
           jobs: int = 1, scheduler: str | None = None, progress: bool = False,
           protocol: Protocol = STANDARD) -> Scorecard:
-    """The scorecard of ``controller`` on ``task`` (``"balance"`` or ``"swingup"``): see `pdip_mj.score`.
+    """The scorecard of ``controller`` on ``task`` (``"balance"`` or ``"swingup"``): see `pdip_mj.scorecard`.
 
     controller: a registered name, ``"module:Class"``, a controller class, or a controller object (called as a
     `pdip_mj.controllers.Policy`; sent to each run as a pickled copy, so every run starts from the object as
@@ -230,7 +230,7 @@ def score_many(cards: Sequence[tuple[Entry | Any, str, str | os.PathLike[str] | 
     cards' folders (`pdip_mj.output_folders.SCORES`), checked and marked with them."""
     jobs = jobs_of(jobs)
     if not isinstance(protocol, Protocol):
-        raise InputError(f"protocol must be a pdip_mj.score.Protocol, got {type(protocol).__name__}")
+        raise InputError(f"protocol must be a pdip_mj.scorecard.Protocol, got {type(protocol).__name__}")
     if not cards:
         raise InputError("no controller to score")
     outs = [None if out is None else pathlib.Path(out) for _, _, out in cards]

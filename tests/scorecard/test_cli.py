@@ -16,7 +16,7 @@ import time
 import pytest
 
 from pdip_mj.cli import main
-from pdip_mj.score import QUICK, read_card, score
+from pdip_mj.scorecard import QUICK, read_card, score
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 QUICKLY = ["--quick", "--quiet"]
