@@ -18,11 +18,14 @@ The names below are the MJCF's joint and actuator names and the columns of every
 from __future__ import annotations
 
 import dataclasses
+import json
+import os
+import pathlib
 import types
 from collections.abc import Mapping
 from typing import Any
 
-from pdip_mj.errors import InputError, checked_arguments, real
+from pdip_mj.errors import InputError, checked_arguments, json_data, real
 
 __all__ = ["ACTUATORS", "CART_OUTPUTS", "CONTROL_TIMESTEP", "DEFAULT_DURATION", "OUTPUTS", "PHYSICS_TIMESTEP",
            "POLE_OUTPUTS", "STATES", "UNITS", "Params", "as_params", "control_substeps"]
@@ -112,6 +115,34 @@ class Params:
             raise InputError(f"unknown Params field(s) {sorted(unknown)}; fields are {sorted(values)}")
         values.update(changes)
         return Params(**values)
+
+    def to_json(self, **dumps: Any) -> str:
+        """Every field as JSON (``Params.from_json(p.to_json()) == p``); what ``params.json`` holds."""
+        return json.dumps(dataclasses.asdict(self), **dumps)
+
+    @classmethod
+    def from_json(cls, text: str | bytes) -> Params:
+        """The `Params` of a JSON object of fields (`to_json`; a fitted ``params.json`` of ``pdip-mj identify``).
+        The text is data: reading it runs nothing.  Fields not given keep Table I's; text that is not JSON, a
+        value that is not an object, an unknown field or a bad value is an `InputError`."""
+        data = json_data(text, "a Params is a JSON object of its fields; this text")
+        if not isinstance(data, Mapping):
+            raise InputError(f"a Params is a JSON object of its fields, got {type(data).__name__}")
+        return cls(**data)
+
+    @classmethod
+    def from_file(cls, path: str | os.PathLike[str]) -> Params:
+        """`from_json` of the file at ``path`` (``--params``, ``--design-params``); a file that cannot be read
+        is an `InputError` naming it."""
+        path = pathlib.Path(path)
+        try:
+            text = path.read_text()
+        except (OSError, UnicodeDecodeError) as error:
+            raise InputError(f"cannot read {str(path)!r}: {getattr(error, 'strerror', None) or error}") from None
+        try:
+            return cls.from_json(text)
+        except InputError as error:
+            raise InputError(f"{str(path)!r}: {error}") from None
 
     def scaled_masses(self, factor: float) -> Params:
         """The same plant with every mass (carts and pendulums) multiplied by ``factor`` (> 0)."""

@@ -1,0 +1,374 @@
+"""`identify`: the fit, stage by stage (the method is `pdip_mj.identify`'s docstring).
+
+Stages, each `scipy.optimize.least_squares` (trust-region reflective) on the multiple-shooting problem
+(`pdip_mj.identify.problem`):
+
+0. the window start states alone, at the start parameters, on every other window;
+A. the *core* (`CORE`: the cart masses, the spring, the dry cart frictions and the delay as a continuous number of
+   physics steps), on every other window; then the other windows' start states alone;
+B. the identifiability screen (`pdip_mj.identify.screen`) on every window, from one Jacobian with every requested
+   parameter, the noise level now estimated: what the data cannot tell is fixed at its start value, and said;
+C. the delay over whole physics steps: the candidates around the continuous estimate, each refitted with the
+   Jacobian of the first held fixed (a chord iteration: one rollout of every window per evaluation), walking to a
+   neighbour while it is better; the least cost wins;
+D. every kept parameter at that delay, on every window, with fresh Jacobians; the intervals from the last one;
+   a parameter found unidentifiable there is fixed and D repeated.  The delay's 95 % set: every whole step whose
+   profile cost is within χ²₁(0.95)/2 · s² of the best's.
+
+The held-out windows (each log's last stretch) are then predicted window by window: each window's start state
+fitted on that window alone, the fitted parameters fixed.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import pathlib
+import sys
+import time
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+import numpy as np
+import scipy.stats
+
+from pdip_mj.controllers.blas_threads import one_blas_thread
+from pdip_mj.errors import InputError, real
+from pdip_mj.identify.logs import Log, read_log
+from pdip_mj.identify.parameters import (
+    CORE,
+    DEFAULT_FIT,
+    PARAMETERS,
+    ModelBuilder,
+    check_fit,
+    make_parameters,
+    to_params,
+)
+from pdip_mj.identify.problem import Problem, solve
+from pdip_mj.identify.result import Estimate, HeldOut, Identification
+from pdip_mj.identify.screen import marginal, relative, screen
+from pdip_mj.identify.toolbox import require
+from pdip_mj.identify.windows import Rollouts, Windows, make_windows
+from pdip_mj.params import OUTPUTS, PHYSICS_TIMESTEP, Params, as_params
+
+__all__ = ["identify"]
+
+#: The start of a fitted delay, s, unless one is given.
+DELAY_START = 0.025
+#: At least this many fitted windows.
+MIN_WINDOWS = 4
+
+
+class _Stages:
+    """The fit's state between stages: the current value of every parameter, every window's start state, the
+    noise level; the windows, the model builder, the rollout pool, and the history it prints."""
+
+    def __init__(self, logs: list[Log], start: Params, windows: Windows, delay_steps: float, max_delay_steps: int,
+                 threads: int, progress: bool) -> None:
+        self.logs, self.start, self.windows = logs, start, windows
+        self.build = ModelBuilder(start)
+        self.rollouts = Rollouts(threads)
+        self.max_delay_steps = max_delay_steps
+        self.values: dict[str, float] = {}
+        self.delay = float(delay_steps)
+        self.states = windows.initial_guess()
+        self.sigma = np.full(4, 1e-3)
+        self.progress, self.history = progress, []
+        self.clock, self.cpu = time.perf_counter(), time.process_time()
+        self.jacobians = self.evaluations = 0
+
+    def say(self, text: str) -> None:
+        line = f"[{time.perf_counter() - self.clock:6.1f} s] {text}"
+        self.history.append(line)
+        if self.progress:
+            print(f"pdip-mj identify: {line}", file=sys.stderr, flush=True)
+
+    def problem(self, free: Iterable[str], index: np.ndarray, delay: float | None = None) -> Problem:
+        values = {**self.values, "delay": self.delay if delay is None else float(delay)}
+        parameters = make_parameters(self.start, free, self.delay, self.max_delay_steps, values)
+        return Problem(parameters, self.windows.subset(index), self.sigma, self.rollouts, self.build)
+
+    def run(self, problem: Problem, index: np.ndarray, max_nfev: int, jac: Any = None) -> Any:
+        """Solve ``problem`` (its windows ``index``) from the current values; keep the result as current."""
+        result = solve(problem, problem.pack(self.states[index]), max_nfev, jac=jac)
+        self.absorb(problem, index, result.x)
+        self.jacobians += problem.jacobians
+        self.evaluations += problem.evaluations
+        problem.jacobians = problem.evaluations = 0
+        return result
+
+    def absorb(self, problem: Problem, index: np.ndarray, z: np.ndarray) -> None:
+        values, states = problem.unpack(z)
+        for name, value in zip(problem.names, values):
+            if name == "delay":
+                self.delay = float(value)
+            else:
+                self.values[name] = float(value)
+        self.states[index] = states
+
+    def noise(self, problem: Problem, residual: np.ndarray, unknowns: int) -> np.ndarray:
+        """The noise level of each channel from residuals in units of ``problem.sigma``, corrected for the
+        unknowns fitted."""
+        r = residual.reshape(-1, 4) * problem.sigma
+        return np.sqrt(np.mean(r**2, axis=0) * r.size / max(r.size - unknowns, 1))
+
+
+def identify(logs: str | os.PathLike[str] | Log | Sequence[str | os.PathLike[str] | Log],
+             fit: Iterable[str] | str = DEFAULT_FIT, params: Params | None = None, *,
+             input_delay: float | None = None, holdout: float | None = None, window: float = 1.0,
+             max_delay: float = 0.1, threads: int = 2, progress: bool = False) -> Identification:
+    """Identify the rig from its logs: the fitted `Params`, a 95 % interval for each fitted parameter, their
+    correlations, the residuals, the input delay, what the data cannot tell (`pdip_mj.identify`).
+
+    logs: a log or several (paths of CSVs, `pdip_mj.identify.read_log`, or `Log` values), one rate.
+    fit: the parameters to fit (`PARAMETERS`; default `DEFAULT_FIT`), the others fixed at ``params``.
+    params: the start, and every value not fitted (default Table I).  input_delay: s, the delay's start if
+    ``"delay"`` is fitted (default 25 ms), else its value (default 0).  holdout: s at the end of each log kept
+    out of the fit and predicted after it (default: a sixth of each log, in whole windows; 0: none).
+    window: s per shooting window (default 1).  max_delay: the longest delay searched, s.  threads: rollout
+    threads.  progress: a line per stage on stderr.
+
+    Raises:
+      InputError: a log cannot be read or is too short, an unknown parameter, a bad option.
+    """
+    require()
+    names = check_fit(fit)
+    start = as_params(params)
+    window = real("window", window, low=0.1, high=5.0, unit="s")
+    max_delay = real("max_delay", max_delay, low=PHYSICS_TIMESTEP, high=1.0, unit="s")
+    if isinstance(threads, bool) or not isinstance(threads, int) or not 1 <= threads <= 64:
+        raise InputError(f"threads must be an integer in 1 … 64, got {threads!r}")
+    logs_ = _read(logs)
+    max_steps = int(math.ceil(max_delay / PHYSICS_TIMESTEP - 1e-9))
+    if input_delay is None:
+        delay0 = DELAY_START / PHYSICS_TIMESTEP if "delay" in names else 0.0
+    else:
+        delay0 = real("input_delay", input_delay, low=0.0, high=max_delay, unit="s") / PHYSICS_TIMESTEP
+        if "delay" not in names and abs(delay0 - round(delay0)) > 1e-6:
+            raise InputError(f"input_delay must be a whole number of {PHYSICS_TIMESTEP:g} s physics steps, got "
+                             f"{input_delay!r}")
+    fit_until, held = _split(logs_, holdout, window)
+    pad = max_steps + 2
+    windows = make_windows(logs_, window, fit_until, pad)
+    if windows.n < MIN_WINDOWS:
+        raise InputError(f"the logs give {windows.n} fitted window(s) of {window:g} s (after {holdout if holdout is not None else 'a sixth'} "
+                         f"held out); a fit needs at least {MIN_WINDOWS}: give longer logs")
+    stages = _Stages(logs_, start, windows, delay0, max_steps, threads, progress)
+    try:
+        with one_blas_thread:  # SciPy's SVD of the Jacobian: 0.3 s on one thread, 11 s on two on a busy machine
+            result = _fit(stages, names, window)
+            heldout = _held_out(stages, result, logs_, fit_until, window, pad) if any(h > 0 for h in held) else None
+    finally:
+        stages.rollouts.close()
+    return result.with_heldout(heldout, stages.rollouts.physics_steps)
+
+
+def _read(logs: Any) -> list[Log]:
+    if isinstance(logs, (str, os.PathLike, Log)):
+        logs = [logs]
+    try:
+        items = list(logs)
+    except TypeError:
+        raise InputError(f"logs must be a log (a path or a Log) or several, got {type(logs).__name__}") from None
+    if not items:
+        raise InputError("identify needs at least one log")
+    out = []
+    for item in items:
+        if isinstance(item, Log):
+            out.append(item)
+        elif isinstance(item, (str, os.PathLike)):
+            out.append(read_log(pathlib.Path(item)))
+        else:
+            raise InputError(f"a log is a path or a pdip_mj.identify.Log, got {type(item).__name__}")
+    rates = sorted({log.steps for log in out})
+    if len(rates) > 1:
+        raise InputError(f"the logs are at different rates ({', '.join(f'{r * PHYSICS_TIMESTEP:g} s' for r in rates)}); "
+                         "give logs of one rate")
+    return out
+
+
+def _split(logs: list[Log], holdout: float | None, window: float) -> tuple[list[float], list[float]]:
+    """Each log's fitted stretch [0, until) and held-out length, s."""
+    until, held = [], []
+    for log in logs:
+        span = len(log) * log.Ts
+        if holdout is None:
+            h = math.floor(span / 6 / window) * window
+        else:
+            h = real("holdout", holdout, low=0.0, high=span, unit="s")
+        until.append(span - h)
+        held.append(h)
+    return until, held
+
+
+def _fit(st: _Stages, names: tuple[str, ...], window: float) -> Identification:
+    n = st.windows.n
+    everything = np.arange(n)
+    half, other = everything[::2], everything[1::2]
+    fit_delay = "delay" in names
+    core = [c for c in CORE if c in names]
+    # 0: the start states alone, at the start parameters
+    p = st.problem([], half)
+    r = st.run(p, half, 6)
+    st.say(f"stage 0: the start states of {len(half)} windows at the start parameters: cost {r.cost:.4g}")
+    # A: the core, continuous delay
+    if core:
+        p = st.problem(core, half)
+        st.say(f"stage A: fitting {', '.join(core)} on {len(half)} windows")
+        r = st.run(p, half, 30)
+        st.sigma = st.noise(p, r.fun, r.x.size)
+        st.say(f"stage A: cost {r.cost:.4g} after {r.nfev} evaluations; delay {st.delay * PHYSICS_TIMESTEP * 1e3:.2f} ms; "
+               f"noise {', '.join(f'{s * 1e3:.3g}' for s in st.sigma)} mm/mrad")
+    if len(other):
+        p = st.problem([], other)
+        r = st.run(p, other, 6)
+        st.say(f"stage A: the start states of the other {len(other)} windows: cost {r.cost:.4g}")
+    # B: the screen, every requested parameter, every window
+    p = st.problem(names, everything)
+    z = p.pack(st.states)
+    J = p.jacobian(z)
+    st.jacobians += 1
+    res = p.residual(z)
+    values = p.parameters.as_vector()
+    flagged, combos = screen(J, res, p.names, values, p.scale, n, st.windows.W * 4)
+    _, half_widths = marginal(J, res, p.ng, n, st.windows.W * 4)
+    screened = {name: float(h * s) for name, h, s in zip(p.names, half_widths, p.scale)}
+    for name, why in flagged.items():
+        st.say(f"screen: {name} not identifiable from these logs: {why}")
+    free = [name for name in names if name not in flagged]
+    # C: the delay over whole physics steps
+    costs: dict[int, float] = {}
+    if fit_delay:
+        best, costs = _delay_search(st, [f for f in free if f != "delay"], everything)
+        st.delay = float(best)
+    # D: every kept parameter at that delay, fresh Jacobians; intervals
+    kept = [f for f in free if f != "delay"]
+    while True:
+        p = st.problem(kept, everything)
+        st.say(f"stage D: fitting {', '.join(kept) or 'the start states'} on {n} windows"
+               f"{f' at the delay {st.delay * PHYSICS_TIMESTEP * 1e3:.1f} ms' if fit_delay else ''}")
+        r = st.run(p, everything, 12)
+        st.say(f"stage D: cost {r.cost:.4g} after {r.nfev} evaluations")
+        J, res = np.asarray(r.jac), r.fun
+        covariance, half_widths = marginal(J, res, p.ng, n, st.windows.W * 4)
+        values = p.unpack(r.x)[0]
+        rel = relative(p.names, values, half_widths * p.scale)
+        late = {name: f"95 % half-width {h * s:.3g} {PARAMETERS[name].unit} at the optimum ({100 * q:.0f} % of "
+                      "its value): fixed at its start value"
+                for name, h, s, q in zip(p.names, half_widths, p.scale, rel) if q > 0.5}
+        if not late:
+            break
+        for name, why in late.items():
+            st.say(f"stage D: {name} not identifiable from these logs: {why}")
+        flagged.update(late)
+        for name in late:
+            st.values.pop(name, None)
+        kept = [k for k in kept if k not in late]
+    if fit_delay:  # the profile at the final point: the 95 % set
+        costs.update(_profile(st, kept, everything, J, [int(st.delay) + k for k in (-2, -1, 1, 2)]))
+        costs[int(st.delay)] = float(r.cost)
+    s2 = float(res @ res / max(res.size - r.x.size, 1))
+    delay_set: tuple[int, ...] = ()
+    if fit_delay:
+        best_cost = costs[int(st.delay)]
+        threshold = 0.5 * float(scipy.stats.chi2.ppf(0.95, 1)) * s2
+        delay_set = tuple(sorted(d for d, c in costs.items() if c - best_cost <= threshold))
+    sigma_hat = st.noise(p, res, r.x.size)
+    cov_phys = covariance * np.outer(p.scale, p.scale)
+    d = np.sqrt(np.clip(np.diag(cov_phys), 1e-300, None))
+    correlation = cov_phys / np.outer(d, d) if len(d) else np.zeros((0, 0))
+    estimates = {name: Estimate(name, float(v), float(h * s), _start_value(st.start, name), PARAMETERS[name].unit,
+                                PARAMETERS[name].what)
+                 for name, v, h, s in zip(p.names, values, half_widths, p.scale)}
+    final = make_parameters(st.start, kept, st.delay, st.max_delay_steps, {**st.values, "delay": st.delay})
+    predicted = p.predict(r.x)
+    residuals = st.windows.y - predicted
+    wall, cpu = time.perf_counter() - st.clock, time.process_time() - st.cpu
+    st.say(f"done: s² {s2:.3f}, noise {', '.join(f'{s * 1e3:.3g}' for s in sigma_hat)} mm/mrad; "
+           f"{wall:.0f} s wall, {cpu:.0f} s CPU")
+    return Identification(
+        params=to_params(final, st.start), input_delay=round(st.delay) * PHYSICS_TIMESTEP if fit_delay
+        else st.delay * PHYSICS_TIMESTEP, delay_fitted=fit_delay,
+        delay_set=tuple(k * PHYSICS_TIMESTEP for k in delay_set),
+        delay_costs={k * PHYSICS_TIMESTEP: v for k, v in sorted(costs.items())},
+        gain=float(final["gain"].value[0]), estimates=estimates, correlation=correlation,
+        not_identifiable={name: why for name, why in flagged.items()}, combinations=tuple(combos),
+        screen_half_widths=screened, noise=dict(zip(OUTPUTS, sigma_hat.tolist())), s2=s2,
+        residuals=residuals, window_starts=tuple(zip(st.windows.log.tolist(), st.windows.t0.tolist())),
+        logs=tuple(log.describe() for log in st.logs), start=st.start, fit=names, window=window,
+        wall_s=wall, cpu_s=cpu, jacobians=st.jacobians, evaluations=st.evaluations, physics_steps=0,
+        history=tuple(st.history), heldout=None)
+
+
+def _start_value(start: Params, name: str) -> float:
+    if name == "gain":
+        return 1.0
+    if name == "delay":
+        return DELAY_START
+    return float(getattr(start, name))
+
+
+def _profile(st: _Stages, free: list[str], index: np.ndarray, J: np.ndarray, delays: Iterable[int],
+             max_nfev: int = 8) -> dict[int, float]:
+    """The cost of each whole-step delay with ``free`` and the start states refitted from the current point, the
+    Jacobian ``J`` (of ``free`` and the states, at the current point) held fixed.  Leaves the current point."""
+    values, delay, states = dict(st.values), st.delay, st.states.copy()
+    out = {}
+    for d in delays:
+        if not 0 <= d <= st.max_delay_steps:
+            continue
+        p = st.problem(free, index, delay=d)
+        r = solve(p, p.pack(states[index]), max_nfev, jac=J)
+        st.evaluations += p.evaluations
+        out[d] = float(r.cost)
+        st.say(f"  delay {d * PHYSICS_TIMESTEP * 1e3:.1f} ms: cost {r.cost:.6g}")
+    st.values, st.delay, st.states = values, delay, states
+    return out
+
+
+def _delay_search(st: _Stages, free: list[str], index: np.ndarray) -> tuple[int, dict[int, float]]:
+    """The whole-step delay of least profile cost around the continuous estimate (stage C), and the costs."""
+    tau = st.delay
+    first = int(round(tau))
+    st.delay = float(first)
+    p = st.problem(free, index)
+    st.say(f"stage C: the delay over whole physics steps from {tau * PHYSICS_TIMESTEP * 1e3:.2f} ms")
+    J = p.jacobian(p.pack(st.states[index]))
+    st.jacobians += 1
+    costs = _profile(st, free, index, J, [first - 1, first, first + 1])
+    while True:
+        best = min(costs, key=lambda d: costs[d])
+        nxt = [d for d in (best - 1, best + 1) if 0 <= d <= st.max_delay_steps and d not in costs]
+        if not nxt:
+            break
+        costs.update(_profile(st, free, index, J, nxt))
+    best = min(costs, key=lambda d: costs[d])
+    st.say(f"stage C: the delay is {best * PHYSICS_TIMESTEP * 1e3:.1f} ms ({best} physics steps)")
+    return best, costs
+
+
+def _held_out(st: _Stages, result: Identification, logs: list[Log], fit_until: list[float], window: float,
+              pad: int) -> HeldOut:
+    """Each held-out window predicted with its start state fitted on it alone, the fitted parameters and the
+    start's fixed (`HeldOut`)."""
+    windows = make_windows(logs, window, [None] * len(logs), pad, since=fit_until)
+    out: dict[str, Any] = {}
+    for label, params, delay in (("fitted", result.params, result.input_delay / PHYSICS_TIMESTEP),
+                                 ("start", st.start, 0.0)):
+        build = ModelBuilder(params)
+        parameters = make_parameters(params, [], delay, st.max_delay_steps)
+        p = Problem(parameters, windows, st.sigma, st.rollouts, build)
+        r = solve(p, p.pack(windows.initial_guess()), 20)
+        predicted = p.predict(r.x)
+        out[label] = predicted
+    sigma = st.sigma
+    err = (windows.y - out["fitted"]) / sigma
+    err0 = (windows.y - out["start"]) / sigma
+    st.say(f"held out: {windows.n} windows, rms {np.sqrt(np.mean(err**2)):.3f} σ (the start model "
+           f"{np.sqrt(np.mean(err0**2)):.3f} σ)")
+    return HeldOut(rms_over_sigma=float(np.sqrt(np.mean(err**2))),
+                   start_rms_over_sigma=float(np.sqrt(np.mean(err0**2))),
+                   per_window=tuple(np.sqrt(np.mean(err.reshape(windows.n, -1) ** 2, axis=1)).tolist()),
+                   sigma=tuple(sigma.tolist()), measured=windows.y, predicted=out["fitted"],
+                   start_predicted=out["start"], window_starts=tuple(zip(windows.log.tolist(), windows.t0.tolist())),
+                   Ts=logs[0].Ts)
