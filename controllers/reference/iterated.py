@@ -47,7 +47,7 @@ from pdip_mj.controllers.design import N_INPUTS, S_X_TILDE
 from pdip_mj.controllers.nmpc import NMPC, NMPCOptions
 from pdip_mj.controllers.options import option
 from pdip_mj.controllers.reference import bench_extra
-from pdip_mj.errors import integer, real
+from pdip_mj.errors import InputError, integer, real
 from pdip_mj.params import CART_OUTPUTS
 
 __all__ = ["LINE_SEARCH", "IteratedNMPC", "IteratedNMPCOptions"]
@@ -57,12 +57,16 @@ __all__ = ["LINE_SEARCH", "IteratedNMPC", "IteratedNMPCOptions"]
 class IteratedNMPCOptions(NMPCOptions):
     """The iterated NMPC's options: the package NMPC's and the iterations'."""
 
+    delay: float = option(0.0, "must be 0: its model has no input delay (the package's 'nmpc' takes one)")
     iterations: int = option(3, "the linearisations (QPs) per step at most, the package's first")
     tol: float = option(1e-6, "the move change that ends them, N")
     substeps: int = option(4, "RK4 steps per Ts of the nonlinear model")
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        if self.delay:
+            raise InputError(f"delay must be 0 for the iterated NMPC (its model has no input delay), got "
+                             f"{self.delay!r}; the package's 'nmpc' takes one")
         self._put("iterations", integer("iterations", self.iterations, low=1))
         self._put("tol", real("tol", self.tol, low=0.0))
         self._put("substeps", integer("substeps", self.substeps, low=1))
