@@ -18,12 +18,14 @@ from pdip_mj import controllers, lagrangian, paper, render  # noqa: E402
 from pdip_mj.closed_loop import simulate  # noqa: E402
 from pdip_mj.disturbance import Disturbance  # noqa: E402
 from pdip_mj.errors import InputError  # noqa: E402
+from pdip_mj.excitation import Excitation  # noqa: E402
+from pdip_mj.identification import identify  # noqa: E402
 from pdip_mj.model import build_model, build_spec, model_path  # noqa: E402
 from pdip_mj.params import CONTROL_TIMESTEP, Params  # noqa: E402
 from pdip_mj.run_description import Run  # noqa: E402
 from pdip_mj.tasks import SUITE, Physics, load  # noqa: E402
 from pdip_mj.trajectory import Trajectory  # noqa: E402
 
-__all__ = ["__version__", "CONTROL_TIMESTEP", "Disturbance", "InputError", "Params", "Physics", "SUITE",
-           "Run", "Trajectory", "build_model", "build_spec", "controllers", "lagrangian", "load", "model_path", "paper",
-           "render", "simulate"]
+__all__ = ["__version__", "CONTROL_TIMESTEP", "Disturbance", "Excitation", "InputError", "Params", "Physics",
+           "SUITE", "Run", "Trajectory", "build_model", "build_spec", "controllers", "identify", "lagrangian", "load",
+           "model_path", "paper", "render", "simulate"]

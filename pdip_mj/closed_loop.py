@@ -32,6 +32,7 @@ from pdip_mj import controllers
 from pdip_mj.controllers.base import Policy, as_policy
 from pdip_mj.disturbance import Disturbance
 from pdip_mj.errors import InputError, json_data
+from pdip_mj.excitation import Excited
 from pdip_mj.params import ACTUATORS, CART_OUTPUTS, STATES, Params, control_substeps
 from pdip_mj.progress import progress_bar
 from pdip_mj.run_description import Run, check_duration
@@ -143,6 +144,8 @@ def _options(policy: Policy) -> dict | None:
 
 
 def _simulate(run: Run, policy: Policy, progress: bool) -> Trajectory:
+    if run.excitation is not None:
+        policy = Excited(policy, run.excitation, run.params.u_max)
     Ts = getattr(policy, "Ts", None)
     if Ts is not None and run.Ts is not None and abs(Ts - run.Ts) > 1e-12:
         raise InputError(f"the controller runs at Ts = {Ts:g} s but the run says Ts = {run.Ts:g} s")

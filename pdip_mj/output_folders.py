@@ -17,8 +17,8 @@ from typing import Any
 from pdip_mj import interrupts
 from pdip_mj.errors import InputError
 
-__all__ = ["KINDS", "MANIFEST", "REPORT", "SWEEP", "Staging", "check_claim", "check_kind", "check_writable_dir",
-           "staged", "writable_dir"]
+__all__ = ["IDENTIFICATION", "KINDS", "MANIFEST", "REPORT", "SWEEP", "Staging", "check_claim", "check_kind",
+           "check_writable_dir", "staged", "writable_dir"]
 
 
 def check_writable_dir(path: str | os.PathLike[str]) -> pathlib.Path:
@@ -56,8 +56,11 @@ MANIFEST = "outputs.json"
 SWEEP = "sweep.json"
 #: The file that marks a robustness report's folder (`pdip_mj.robustness`).
 REPORT = "robustness.json"
+#: The file that marks an identification's folder (`pdip_mj.identification.report`).
+IDENTIFICATION = "identification.json"
 #: The file that marks each kind of output folder, and what the kind is called.
-KINDS = {MANIFEST: "a run's outputs", SWEEP: "a sweep", REPORT: "a robustness report"}
+KINDS = {MANIFEST: "a run's outputs", SWEEP: "a sweep", REPORT: "a robustness report",
+         IDENTIFICATION: "an identification"}
 
 
 def check_kind(path: str | os.PathLike[str], marker: str) -> pathlib.Path:

@@ -11,9 +11,10 @@ arguments, and what ``summary.json`` holds whole (``pdip_mj.closed_loop.rerun(su
 Names, one per fact, the same in the API, the CLI (``--initial-state``, ``--duration``, ...) and the files:
 ``task``, ``controller``, ``options``, ``observer``, ``observer_options``, ``params`` (the plant),
 ``initial_state``, ``duration`` (s), ``noise_snr_db``, ``noise_std``, ``seed``, ``disturbance``,
-``stop_on_fall``, and the rig's effects on the plant (`pdip_mj.rig`): ``input_delay`` (s), ``actuator_tau``
-(s), ``force_noise_std`` (N), ``encoder_resolution`` ((m, rad)).  dm_control's task factories take two of them
-under dm_control's names: ``time_limit`` (the duration) and ``random`` (the seed).
+``stop_on_fall``, ``excitation`` (`pdip_mj.excitation`), and the rig's effects on the plant (`pdip_mj.rig`):
+``input_delay`` (s), ``actuator_tau`` (s), ``force_noise_std`` (N), ``encoder_resolution`` ((m, rad)).
+dm_control's task factories take two of them under dm_control's names: ``time_limit`` (the duration) and
+``random`` (the seed).
 
 A run read from a file (`Run.from_dict`, `Run.from_json`, ``rerun``) is data: it may name a registered
 controller, or a ``"module:Class"`` one only with ``trust=True`` (importing a module runs its code), and its
@@ -34,6 +35,7 @@ from pdip_mj.controllers.base import as_policy
 from pdip_mj.controllers.observers import OBSERVERS
 from pdip_mj.disturbance import Disturbance
 from pdip_mj.errors import InputError, checked_arguments, integer, json_data, real
+from pdip_mj.excitation import Excitation
 from pdip_mj.frozen import freeze, plain
 from pdip_mj.model import check_integrable
 from pdip_mj.params import CONTROL_TIMESTEP, DEFAULT_DURATION, OUTPUTS, Params, as_params, control_substeps
@@ -89,6 +91,7 @@ class Run:
     first control step where a pendulum has fallen or a cart is past the rail end.  input_delay (s, a whole
     number of 2.5 ms physics steps), actuator_tau (s), force_noise_std (N), encoder_resolution ((m, rad) or
     None): the rig's effects on the plant (`pdip_mj.rig`; all zero: the ideal plant), `effects` together.
+    excitation: an `Excitation` added to the controller's command (an identification run), or None.
     """
 
     controller: str = "ofmpc"
@@ -109,6 +112,7 @@ class Run:
     actuator_tau: float = 0.0
     force_noise_std: float = 0.0
     encoder_resolution: tuple[float, float] | None = None
+    excitation: Excitation | None = None
 
     def __new__(cls, *args: Any, **kwargs: Any) -> Run:
         """Unknown or repeated field names are an `InputError` (`pdip_mj.errors.checked_arguments`)."""
@@ -159,6 +163,11 @@ class Run:
             raise InputError(f"seed must be <= 2**32 - 1 = {MAX_SEED} (numpy's seed range), got {self.seed}")
         if self.disturbance is not None and not isinstance(self.disturbance, Disturbance):
             raise InputError(f"disturbance must be a pdip_mj.Disturbance, got {type(self.disturbance).__name__}")
+        if isinstance(self.excitation, Mapping):
+            put("excitation", Excitation(**self.excitation))
+        if self.excitation is not None and not isinstance(self.excitation, Excitation):
+            raise InputError(f"excitation must be a pdip_mj.excitation.Excitation, got "
+                             f"{type(self.excitation).__name__}")
         if not isinstance(self.stop_on_fall, bool):
             raise InputError(f"stop_on_fall must be True or False, got {self.stop_on_fall!r}")
         for name, value in dataclasses.asdict(self.effects).items():  # checked, the delay as whole steps
@@ -215,16 +224,16 @@ class Run:
 
     def to_dict(self) -> dict:
         """Plain JSON types: `Params` as their fields, a `Disturbance` as `Disturbance.as_dict`; the rig's
-        effects only when one is not zero."""
+        effects only when one is not zero, the excitation only when there is one."""
         out = {}
         ideal = not self.effects.any
         for field in dataclasses.fields(self):
-            if ideal and field.name in EFFECTS:
+            if ideal and field.name in EFFECTS or field.name == "excitation" and self.excitation is None:
                 continue
             value = getattr(self, field.name)
             if isinstance(value, Params):
                 value = dataclasses.asdict(value)
-            elif isinstance(value, Disturbance):
+            elif isinstance(value, (Disturbance, Excitation)):
                 value = value.as_dict()
             out[field.name] = plain(value)
         return out

@@ -74,3 +74,31 @@ def test_as_params_is_the_one_normaliser():
     assert as_params(p) is p
     with pytest.raises(InputError, match=r"plant must be a pdip_mj.Params, got list"):
         as_params([1.096], name="plant")
+
+
+def test_params_round_trip_through_json_and_files(tmp_path):
+    plant = Params().replace(M1=1.3, ks=27.5, Fc1=0.1)
+    assert Params.from_json(plant.to_json()) == plant
+    path = tmp_path / "params.json"
+    path.write_text(plant.to_json(indent=2))
+    assert Params.from_file(path) == plant
+    assert Params.from_json('{"M2": 0.9}') == Params().replace(M2=0.9)  # fields not given: Table I's
+
+
+@pytest.mark.parametrize("text, message", [
+    ("M1 = 1.2", "is not JSON"),
+    ("[1.2]", "a Params is a JSON object of its fields, got list"),
+    ('{"mass": 1.2}', "mass"),
+    ('{"M1": -1}', "M1"),
+])
+def test_bad_params_json_is_one_line(text, message):
+    with pytest.raises(InputError, match=message):
+        Params.from_json(text)
+
+
+def test_an_unreadable_params_file_is_named(tmp_path):
+    with pytest.raises(InputError, match="cannot read '.*nowhere.json'"):
+        Params.from_file(tmp_path / "nowhere.json")
+    (tmp_path / "bad.json").write_text("{")
+    with pytest.raises(InputError, match="bad.json'.*is not JSON"):
+        Params.from_file(tmp_path / "bad.json")

@@ -15,7 +15,7 @@ import warnings
 from typing import Any, NoReturn
 
 from pdip_mj import interrupts
-from pdip_mj.cli import listing, model_report, robustness, simulate, sweep
+from pdip_mj.cli import identify, listing, model_report, robustness, simulate, sweep
 from pdip_mj.cli.simulate import runs_of
 from pdip_mj.cli.sweep import sweep_of
 from pdip_mj.errors import InputError
@@ -59,6 +59,7 @@ def build_parser() -> argparse.ArgumentParser:
     simulate.add_parsers(sub)
     sweep.add_parser(sub)
     robustness.add_parser(sub)
+    identify.add_parser(sub)
     listing.add_parsers(sub)
     return parser
 

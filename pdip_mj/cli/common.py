@@ -16,15 +16,15 @@ import numpy as np
 from pdip_mj import render
 from pdip_mj.controllers.observers import OBSERVERS
 from pdip_mj.errors import InputError
-from pdip_mj.params import OUTPUTS, PHYSICS_TIMESTEP
+from pdip_mj.params import OUTPUTS, PHYSICS_TIMESTEP, Params
 from pdip_mj.rig import RIGS
 from pdip_mj.run_description import EFFECTS, Run
 from pdip_mj.tasks import SUITE
 from pdip_mj.trajectory import SETTLING_BAND, SETTLING_HOLD, as_band
 
-__all__ = ["add_estimate_options", "add_rig_options", "add_run_options", "band_of_flag", "band_of_summary",
-           "check_preset_given_once", "controller_options", "floats", "folder_name", "hold_of_flag", "hold_of_summary",
-           "initial_state", "options_of", "rig_of", "size", "summary_line"]
+__all__ = ["add_estimate_options", "add_plant_options", "add_rig_options", "add_run_options", "band_of_flag",
+           "band_of_summary", "check_preset_given_once", "controller_options", "floats", "folder_name", "hold_of_flag",
+           "hold_of_summary", "initial_state", "options_of", "plant_of", "rig_of", "size", "summary_line"]
 
 
 def floats(text: str) -> list[float]:
@@ -235,12 +235,34 @@ def rig_of(args: argparse.Namespace) -> dict:
     return effects
 
 
+def add_plant_options(parser: argparse.ArgumentParser) -> None:
+    """``--params`` (the plant) and ``--design-params`` (the controllers' design model), each a params.json
+    (`pdip_mj.Params.from_file`; what ``pdip-mj identify`` writes); `plant_of` reads them."""
+    parser.add_argument("--params", metavar="PARAMS.json",
+                        help="the plant's parameters, a JSON object of Params fields (e.g. the params.json of "
+                             "pdip-mj identify; fields not given keep Table I's; default Table I)")
+    parser.add_argument("--design-params", metavar="PARAMS.json",
+                        help="the controllers' design model, as --params (their option params; default Table I)")
+
+
+def plant_of(args: argparse.Namespace) -> tuple[dict, dict]:
+    """(the `pdip_mj.Run` fields, the controller options) of ``--params`` and ``--design-params``."""
+    run = {} if args.params is None else {"params": Params.from_file(args.params)}
+    options = {} if args.design_params is None else {"params": Params.from_file(args.design_params)}
+    return run, options
+
+
 def add_run_options(sim: argparse.ArgumentParser) -> None:
     """Options shared by `simulate` and `compare`."""
     sim.add_argument("--task", choices=list(SUITE), help=f"the task (default {Run().task}, or the scenario's)")
     add_estimate_options(sim)
+    add_plant_options(sim)
     add_rig_options(sim)
     sim.add_argument("--initial-state", type=floats, help="x1,θ1,x2,θ2 (m, rad) or all 8 states (default x̿)")
+    sim.add_argument("--excite", nargs="?", const="prbs", metavar="KIND[:NAME=VALUE,...]",
+                     help="add an identification excitation to each controller's command (pdip_mj.excitation): prbs "
+                          "(the default: ±1 N common and ±0.3 N differential mode, held 1-3 periods) or chirp, e.g. "
+                          "prbs:common=0.5,differential=0.1; seeded by --seed unless seed= is given")
     sim.add_argument("--scenario", help="a named scenario (see `pdip-mj scenarios`)")
     sim.add_argument("--duration", type=float,
                      help=f"simulated time, s, a whole number of control periods Ts (default {Run().duration:g})")

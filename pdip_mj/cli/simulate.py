@@ -26,11 +26,13 @@ from pdip_mj.cli.common import (
     hold_of_summary,
     initial_state,
     options_of,
+    plant_of,
     rig_of,
     summary_line,
 )
 from pdip_mj.closed_loop import read_summary, rerun, simulate
 from pdip_mj.errors import InputError
+from pdip_mj.excitation import parse_excitation
 from pdip_mj.params import OUTPUTS
 from pdip_mj.run_description import Run
 from pdip_mj.sweep import check_preset
@@ -99,6 +101,10 @@ def runs_of(args: argparse.Namespace) -> tuple[list[Run], str]:
     if args.initial_state is not None:
         changes["initial_state"] = initial_state(args.initial_state)
     changes.update(rig_of(args))
+    plant, design = plant_of(args)
+    changes.update(plant)
+    if args.excite is not None:
+        changes["excitation"] = parse_excitation(args.excite, seed=base.seed if args.seed is None else args.seed)
     if args.duration is not None:
         changes["duration"] = args.duration
     name = args.controller or base.controller
@@ -107,6 +113,9 @@ def runs_of(args: argparse.Namespace) -> tuple[list[Run], str]:
     if twice:
         raise InputError(f"controller(s) {', '.join(twice)} named twice: each controller of a comparison runs once")
     options, own = controller_options(args.option, "--option", names, lambda n: controllers.describe(n)[1])
+    if design and ("params" in options or any("params" in mine for mine in own.values())):
+        raise InputError("the design model is given by --design-params and by --option ...params=...; give it once")
+    options.update(design)
     check_preset_given_once(args.preset, options, own)
     if args.preset is not None:
         check_preset(names, {"preset": args.preset})

@@ -17,9 +17,9 @@ import mujoco
 import numpy as np
 
 from pdip_mj.errors import InputError
+from pdip_mj.identification.toolbox import sysid
 from pdip_mj.model import build_spec
 from pdip_mj.params import PHYSICS_TIMESTEP, Params
-from pdip_mj.identify.toolbox import sysid
 
 __all__ = ["CORE", "DEFAULT_FIT", "FIX_PRIORITY", "PARAMETERS", "ModelBuilder", "Spec", "check_fit",
            "make_parameters", "to_params"]
@@ -64,7 +64,7 @@ PARAMETERS: dict[str, Spec] = {s.name: s for s in (
 #: only on request: a gain is degenerate with a common scale of every mass, spring and friction).
 DEFAULT_FIT = ("M1", "M2", "m1", "m2", "ks", "mu1", "mu2", "v1", "v2", "Fc1", "Fc2", "delay")
 #: Fitted first, before the identifiability screen: what every rig differs in.
-CORE = ("M1", "M2", "ks", "Fc1", "Fc2", "delay")
+CORE = ("M1", "M2", "ks", "Fc1", "Fc2")
 #: Which member of a pair the data cannot tell apart is fixed (the one a user can measure on the bench: weigh
 #: a pendulum, measure a rod, calibrate the amplifier), the earlier first.
 FIX_PRIORITY = ("gain", "l1", "l2", "m1", "m2", "Tc1", "Tc2", "mu1", "mu2", "v1", "v2", "Fc1", "Fc2", "ks", "M1",
@@ -166,6 +166,12 @@ def scale_of(name: str, parameters: Any) -> float:
     return spec.scale
 
 
+def inertia_ratio(params: Params, j: str) -> float:
+    """J_j / (m_j l_j²) of pendulum ``j`` ("1" or "2"): 4/3 for Table I (ERRATA 2), kept when m_j or l_j is
+    fitted."""
+    return float(getattr(params, f"J{j}")) / (getattr(params, f"m{j}") * getattr(params, f"l{j}") ** 2)
+
+
 class ModelBuilder:
     """The `mujoco.sysid.BuildModelFn` of this plant: the start `Params`' spec without its visuals (what
     `mujoco.sysid.remove_visuals` does), every parameter's modifier applied
@@ -178,8 +184,7 @@ class ModelBuilder:
         # (RuntimeError "Caught an unknown exception!", then a crash at exit): the same discard on a fresh spec.
         self.spec = build_spec(start)
         self.spec.discard_visual()
-        self.ratio = {j: getattr(start, f"J{j}") / (getattr(start, f"m{j}") * getattr(start, f"l{j}") ** 2)
-                      for j in "12"}
+        self.ratio = {j: inertia_ratio(start, j) for j in "12"}
 
     def __call__(self, parameters: Any) -> mujoco.MjModel:
         spec = sysid.apply_param_modifiers_spec(parameters, self.spec)
@@ -197,10 +202,8 @@ def to_params(parameters: Any, start: Params) -> Params:
     inertias at their start ratio, and a gain g ≠ 1 folded in (every mass, inertia, spring and friction divided
     by g gives the same motion for the same command: the equations of motion are homogeneous in them)."""
     fields = {name: float(parameters[name].value[0]) for name in PARAMETERS if name not in ("gain", "delay")}
-    ratio = {j: start.J1 / (start.m1 * start.l1**2) if j == "1" else start.J2 / (start.m2 * start.l2**2)
-             for j in "12"}
     for j in "12":
-        fields[f"J{j}"] = ratio[j] * fields[f"m{j}"] * fields[f"l{j}"] ** 2
+        fields[f"J{j}"] = inertia_ratio(start, j) * fields[f"m{j}"] * fields[f"l{j}"] ** 2
     gain = float(parameters["gain"].value[0])
     if gain != 1.0:
         for name in ("M1", "M2", "m1", "m2", "J1", "J2", "ks", "mu1", "mu2", "v1", "v2", "Fc1", "Fc2", "Tc1", "Tc2"):

@@ -14,7 +14,7 @@ the residuals rescaled so that s² counts every unknown.
    combination the data determine is reported (the least-variance direction of the pair in log coordinates,
    e.g. ks · m1^−1.02: a pendulum's own equation fixes only ks / m_j).
 
-The delay is never screened: its whole-step search (`pdip_mj.identify.fit`) has a test of its own.
+The delay is never screened: its whole-step search (`pdip_mj.identification.fit`) has a test of its own.
 """
 
 from __future__ import annotations
@@ -23,8 +23,8 @@ import dataclasses
 
 import numpy as np
 
-from pdip_mj.identify.parameters import FIX_PRIORITY, PARAMETERS
-from pdip_mj.identify.toolbox import sysid
+from pdip_mj.identification.parameters import FIX_PRIORITY, PARAMETERS
+from pdip_mj.identification.toolbox import sysid
 
 __all__ = ["Combination", "marginal", "screen"]
 

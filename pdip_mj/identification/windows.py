@@ -5,9 +5,8 @@ A window of W samples starts at a log's sample s; its prediction of sample s + i
 i × ``steps`` physics steps after its start state [q, q̇] (sample i = 0 is the start itself).  The force acting
 at each physics step is the logged command held over its sample (zero-order hold, exactly as a rig holds it:
 `mujoco.sysid`'s linear resampling would ramp it), shifted by the input delay; the force before a log's first
-sample is 0 N.  A delay of τ = d + f physics steps (0 ≤ f < 1) applies at step n the blend (1 − f) u(n − d) +
-f u(n − d − 1): the mean force over the step of a command that arrives f into it (exact for whole steps, and it
-makes the cost continuous in τ).
+sample is 0 N.  A delay of d whole physics steps applies at step n the command of step n − d (exactly as
+`pdip_mj.rig` delays it).
 """
 
 from __future__ import annotations
@@ -20,7 +19,7 @@ import numpy as np
 from mujoco import rollout as mj_rollout
 
 from pdip_mj.errors import InputError
-from pdip_mj.identify.logs import Log
+from pdip_mj.identification.logs import Log
 
 __all__ = ["Rollouts", "Windows", "make_windows"]
 
@@ -56,15 +55,11 @@ class Windows:
         return dataclasses.replace(self, log=self.log[index], first=self.first[index], base=self.base[index],
                                    y=self.y[index], t0=self.t0[index])
 
-    def controls(self, tau: float) -> np.ndarray:
-        """(n, nstep, 2): the force at each physics step of each window for a delay of ``tau`` physics steps."""
-        d = int(np.floor(tau))
-        f = float(tau - d)
-        index = self.base[:, None] + np.arange(self.nstep)[None, :] - d
-        c = self.u_phys[index]
-        if f > 0.0:
-            c = (1.0 - f) * c + f * self.u_phys[index - 1]
-        return c
+    def controls(self, delay: float) -> np.ndarray:
+        """(n, nstep, 2): the force at each physics step of each window for a delay of ``delay`` whole physics
+        steps."""
+        index = self.base[:, None] + np.arange(self.nstep)[None, :] - round(delay)
+        return self.u_phys[index]
 
     def initial_guess(self) -> np.ndarray:
         """Start states (n, 8): the measured positions at the window's first sample smoothed, and the velocities,
@@ -80,8 +75,9 @@ class Windows:
 
 def make_windows(logs: Sequence[Log], seconds: float, until: Sequence[float | None], pad: int,
                  since: Sequence[float] | None = None) -> Windows:
-    """Disjoint windows of ``seconds`` (that many seconds of samples: 20 at 20 Hz, spanning 0.95 s) over each log's
-    samples in [``since``, ``until``) (s; default from 0 to its end), with ``pad`` physics steps of 0 N before each log (the longest delay)."""
+    """Disjoint windows of ``seconds`` (that many seconds of samples: 20 at 20 Hz, spanning 0.95 s) over each
+    log's samples in [``since``, ``until``) (s; default from 0 to its end), with ``pad`` physics steps of 0 N
+    before each log (the longest delay)."""
     steps = logs[0].steps
     W = int(round(seconds / logs[0].Ts))
     if W < 3:
@@ -92,7 +88,8 @@ def make_windows(logs: Sequence[Log], seconds: float, until: Sequence[float | No
         u_phys = np.concatenate([np.zeros((pad, 2)), np.repeat(log.u, steps, axis=0), np.zeros((steps, 2))])
         parts.append(u_phys)
         start = 0 if since is None else int(round(since[i] / log.Ts))
-        stop = len(log) if until[i] is None else min(len(log), int(round(until[i] / log.Ts)))
+        end = until[i]
+        stop = len(log) if end is None else min(len(log), int(round(end / log.Ts)))
         for first in range(start, stop - W + 1, W):  # each sample in one window only
             logs_.append(i)
             firsts.append(first)

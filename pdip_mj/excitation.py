@@ -17,11 +17,12 @@ a large spring-held oscillation and is lost.  So the differential part is kept s
 the bulk.  The defaults (±1.0 N common, ±0.3 N differential, PRBS held 1–3 periods) are what the identification
 floors were recorded with (60 s, 50 s of it fitted; see `pdip_mj.identify`).
 
-`Excited` adds it to a controller's command (``u = clip(controller(time_step) + e(k), ±u_max)``), and pauses it
+A `pdip_mj.Run`'s ``excitation`` (``pdip-mj simulate --excite``): `pdip_mj.simulate` wraps the controller in
+`Excited`, which adds it to the controller's command (``u = clip(controller(time_step) + e(k), ±u_max)``), and pauses it
 (e = 0) while a measured cart is beyond ``x_guard`` m or a measured pendulum beyond ``theta_guard`` rad, until
 both are back within half of that: the rig stays inside ±5 N and ±1 m.  The controller is not told of the
 excitation (as on a rig where the signal is added after the controller): its observer sees it as a disturbance.
-The command the trajectory records, and a rig logs, is the sum.
+The command the trajectory records (``u1``, ``u2`` of trajectory.csv), and a rig logs, is the sum.
 """
 
 from __future__ import annotations
@@ -118,15 +119,14 @@ def _chirp_phase(t: np.ndarray, f0: float, f1: float, T: float) -> np.ndarray:
 
 
 class Excited:
-    """A controller with an `Excitation` added to its command (module docstring): a `pdip_mj.controllers.Policy`
-    for `pdip_mj.simulate` (``simulate(run, policy=Excited(run.make_controller(), excitation))``).  Its
-    ``settings`` are the controller's with ``excitation`` added (summary.json records them); ``paused`` counts
-    the control steps the guard held the excitation at 0."""
+    """A controller with an `Excitation` added to its command (module docstring), as `pdip_mj.simulate` runs a
+    `pdip_mj.Run` with one.  Its ``settings`` are the controller's (the run records the excitation);
+    ``paused`` counts the control steps the guard held the excitation at 0."""
 
     def __init__(self, controller: Any, excitation: Excitation, u_max: float = 5.0,
                  Ts: float | None = None) -> None:
         if not isinstance(excitation, Excitation):
-            raise InputError(f"excitation must be a pdip_mj.identify.Excitation, got {type(excitation).__name__}")
+            raise InputError(f"excitation must be a pdip_mj.identification.Excitation, got {type(excitation).__name__}")
         self.controller, self.excitation, self.u_max = controller, excitation, float(u_max)
         self.Ts = getattr(controller, "Ts", None) if Ts is None else Ts
         self.name = str(getattr(controller, "name", "controller"))
@@ -137,9 +137,7 @@ class Excited:
     @property
     def settings(self) -> dict[str, Any] | None:
         inner = getattr(self.controller, "settings", None)
-        if not isinstance(inner, Mapping):
-            return None
-        return {**inner, "excitation": self.excitation.as_dict()}
+        return dict(inner) if isinstance(inner, Mapping) else None
 
     @property
     def diagnostics(self) -> Any:

@@ -1,19 +1,24 @@
-"""`identify`: the fit, stage by stage (the method is `pdip_mj.identify`'s docstring).
+"""`identify`: the fit, stage by stage (the method is `pdip_mj.identification`'s docstring).
 
-Stages, each `scipy.optimize.least_squares` (trust-region reflective) on the multiple-shooting problem
-(`pdip_mj.identify.problem`):
+Each stage is `scipy.optimize.least_squares` (trust-region reflective) on the multiple-shooting problem
+(`pdip_mj.identification.problem`), stopped by the gain criterion (`pdip_mj.identification.problem.GAIN`):
 
-0. the window start states alone, at the start parameters, on every other window;
-A. the *core* (`CORE`: the cart masses, the spring, the dry cart frictions and the delay as a continuous number of
-   physics steps), on every other window; then the other windows' start states alone;
-B. the identifiability screen (`pdip_mj.identify.screen`) on every window, from one Jacobian with every requested
-   parameter, the noise level now estimated: what the data cannot tell is fixed at its start value, and said;
-C. the delay over whole physics steps: the candidates around the continuous estimate, each refitted with the
-   Jacobian of the first held fixed (a chord iteration: one rollout of every window per evaluation), walking to a
-   neighbour while it is better; the least cost wins;
-D. every kept parameter at that delay, on every window, with fresh Jacobians; the intervals from the last one;
-   a parameter found unidentifiable there is fixed and D repeated.  The delay's 95 % set: every whole step whose
-   profile cost is within χ²₁(0.95)/2 · s² of the best's.
+0. the window start states alone, at the start parameters, on `CORE_WINDOWS` windows spread over the logs;
+A. on those windows, the *core* (`CORE`: the cart masses, the spring, the dry cart frictions) at the start
+   delay; then every `SCAN_STEP`-th whole-step delay by chord iterations (that fit's Jacobian held fixed: one
+   rollout per evaluation), to rank them; the noise level from the residuals;
+C. the delay over whole physics steps on the same windows: the core and the states fitted at each candidate
+   with fresh Jacobians, from the scan's best, walking downhill until the best has both neighbours, then
+   outward while within χ²₁(0.95)/2 · s² of it (the delay's 95 % set); then the other windows' start states;
+B. the identifiability screen (`pdip_mj.identification.screen`) at that delay on every window, from one
+   Jacobian with every requested parameter: what the data cannot tell is fixed at its start value, and said;
+D. every kept parameter on every window, fresh Jacobians; the intervals from the last one; a parameter whose
+   interval is still over half its value is fixed and D repeated.
+
+Why whole steps and no continuous delay: the rig's effects delay by whole 2.5 ms steps, and a blend of two
+neighbouring shifts (the prototype's continuous relaxation) is a low-pass of the input the other parameters
+partly absorb (3.4 steps for a true 2 in the prototype; 22.8 ms for a true 10 here): the search is cheaper done
+on whole steps from the start.
 
 The held-out windows (each log's last stretch) are then predicted window by window: each window's start state
 fitted on that window alone, the fitted parameters fixed.
@@ -34,21 +39,22 @@ import scipy.stats
 
 from pdip_mj.controllers.blas_threads import one_blas_thread
 from pdip_mj.errors import InputError, real
-from pdip_mj.identify.logs import Log, read_log
-from pdip_mj.identify.parameters import (
+from pdip_mj.identification.logs import Log, read_log
+from pdip_mj.identification.parameters import (
     CORE,
     DEFAULT_FIT,
     PARAMETERS,
     ModelBuilder,
     check_fit,
     make_parameters,
+    start_value,
     to_params,
 )
-from pdip_mj.identify.problem import Problem, solve
-from pdip_mj.identify.result import Estimate, HeldOut, Identification
-from pdip_mj.identify.screen import marginal, relative, screen
-from pdip_mj.identify.toolbox import require
-from pdip_mj.identify.windows import Rollouts, Windows, make_windows
+from pdip_mj.identification.problem import Problem, solve
+from pdip_mj.identification.result import Estimate, HeldOut, Identification
+from pdip_mj.identification.screen import marginal, relative, screen
+from pdip_mj.identification.toolbox import require
+from pdip_mj.identification.windows import Rollouts, Windows, make_windows
 from pdip_mj.params import OUTPUTS, PHYSICS_TIMESTEP, Params, as_params
 
 __all__ = ["identify"]
@@ -57,6 +63,21 @@ __all__ = ["identify"]
 DELAY_START = 0.025
 #: At least this many fitted windows.
 MIN_WINDOWS = 4
+#: Stages 0 and A fit this many windows, spread over the logs (12 s of a 20 Hz log: enough for a start, at a
+#: quarter of the cost of 50).
+CORE_WINDOWS = 12
+#: Each of stage A's fits stops after this many evaluations (a start for the screen and the delay search).
+CORE_EVALUATIONS = 10
+#: A fit of window start states alone stops after this many evaluations; the windows are fitted `STATE_CHUNK`
+#: at a time, each chunk its own problem (one trust region for many independent windows moves as slowly as the
+#: worst of them: 38 windows 12 at a time were left at 6-9× the noise's cost, 4 at a time at ...).
+STATE_EVALUATIONS = 15
+STATE_CHUNK = 4
+#: Stage A scans the delay in whole physics steps of this stride (chord iterations: cheap, enough to rank).
+SCAN_STEP = 2
+#: A converged fit (stage A's with the delay, each delay candidate's, stage D's) stops after at most this many
+#: evaluations; the gain criterion (`pdip_mj.identification.problem.GAIN`) ends it sooner.
+FIT_EVALUATIONS = 15
 
 
 class _Stages:
@@ -73,7 +94,7 @@ class _Stages:
         self.delay = float(delay_steps)
         self.states = windows.initial_guess()
         self.sigma = np.full(4, 1e-3)
-        self.progress, self.history = progress, []
+        self.progress, self.history = progress, list[str]()
         self.clock, self.cpu = time.perf_counter(), time.process_time()
         self.jacobians = self.evaluations = 0
 
@@ -120,7 +141,7 @@ def identify(logs: str | os.PathLike[str] | Log | Sequence[str | os.PathLike[str
     """Identify the rig from its logs: the fitted `Params`, a 95 % interval for each fitted parameter, their
     correlations, the residuals, the input delay, what the data cannot tell (`pdip_mj.identify`).
 
-    logs: a log or several (paths of CSVs, `pdip_mj.identify.read_log`, or `Log` values), one rate.
+    logs: a log or several (paths of CSVs, `pdip_mj.identification.read_log`, or `Log` values), one rate.
     fit: the parameters to fit (`PARAMETERS`; default `DEFAULT_FIT`), the others fixed at ``params``.
     params: the start, and every value not fitted (default Table I).  input_delay: s, the delay's start if
     ``"delay"`` is fitted (default 25 ms), else its value (default 0).  holdout: s at the end of each log kept
@@ -151,8 +172,8 @@ def identify(logs: str | os.PathLike[str] | Log | Sequence[str | os.PathLike[str
     pad = max_steps + 2
     windows = make_windows(logs_, window, fit_until, pad)
     if windows.n < MIN_WINDOWS:
-        raise InputError(f"the logs give {windows.n} fitted window(s) of {window:g} s (after {holdout if holdout is not None else 'a sixth'} "
-                         f"held out); a fit needs at least {MIN_WINDOWS}: give longer logs")
+        raise InputError(f"the logs give {windows.n} fitted window(s) of {window:g} s after {sum(held):g} s held out; "
+                         f"a fit needs at least {MIN_WINDOWS}: give longer logs")
     stages = _Stages(logs_, start, windows, delay0, max_steps, threads, progress)
     try:
         with one_blas_thread:  # SciPy's SVD of the Jacobian: 0.3 s on one thread, 11 s on two on a busy machine
@@ -179,11 +200,11 @@ def _read(logs: Any) -> list[Log]:
         elif isinstance(item, (str, os.PathLike)):
             out.append(read_log(pathlib.Path(item)))
         else:
-            raise InputError(f"a log is a path or a pdip_mj.identify.Log, got {type(item).__name__}")
+            raise InputError(f"a log is a path or a pdip_mj.identification.Log, got {type(item).__name__}")
     rates = sorted({log.steps for log in out})
     if len(rates) > 1:
-        raise InputError(f"the logs are at different rates ({', '.join(f'{r * PHYSICS_TIMESTEP:g} s' for r in rates)}); "
-                         "give logs of one rate")
+        periods = ", ".join(f"{r * PHYSICS_TIMESTEP:g} s" for r in rates)
+        raise InputError(f"the logs are at different rates ({periods}); give logs of one rate")
     return out
 
 
@@ -204,27 +225,45 @@ def _split(logs: list[Log], holdout: float | None, window: float) -> tuple[list[
 def _fit(st: _Stages, names: tuple[str, ...], window: float) -> Identification:
     n = st.windows.n
     everything = np.arange(n)
-    half, other = everything[::2], everything[1::2]
+    half = np.unique(np.linspace(0, n - 1, min(n, CORE_WINDOWS)).round().astype(int))
+    other = np.setdiff1d(everything, half)
     fit_delay = "delay" in names
     core = [c for c in CORE if c in names]
     # 0: the start states alone, at the start parameters
     p = st.problem([], half)
-    r = st.run(p, half, 6)
+    r = st.run(p, half, STATE_EVALUATIONS)
     st.say(f"stage 0: the start states of {len(half)} windows at the start parameters: cost {r.cost:.4g}")
-    # A: the core, continuous delay
+    # A: the core at the start delay; a whole-step scan of the delay by chord iterations
+
     if core:
         p = st.problem(core, half)
-        st.say(f"stage A: fitting {', '.join(core)} on {len(half)} windows")
-        r = st.run(p, half, 30)
-        st.sigma = st.noise(p, r.fun, r.x.size)
-        st.say(f"stage A: cost {r.cost:.4g} after {r.nfev} evaluations; delay {st.delay * PHYSICS_TIMESTEP * 1e3:.2f} ms; "
-               f"noise {', '.join(f'{s * 1e3:.3g}' for s in st.sigma)} mm/mrad")
+        r = st.run(p, half, CORE_EVALUATIONS)
+        st.say(f"stage A: {', '.join(core)} on {len(half)} windows: cost {r.cost:.4g} after {r.nfev} evaluations")
+    if fit_delay:
+        scan = _profile(st, core, half, np.asarray(r.jac), range(0, st.max_delay_steps + 1, SCAN_STEP), quiet=True)
+        best = min(scan, key=lambda d: scan[d][0])
+        _, problem, x = scan[best]
+        st.absorb(problem, half, x)
+        st.delay = float(best)
+        st.say(f"stage A: delay scan every {SCAN_STEP * PHYSICS_TIMESTEP * 1e3:g} ms: least cost at "
+               f"{best * PHYSICS_TIMESTEP * 1e3:g} ms")
+    st.sigma = st.noise(p, r.fun, r.x.size)
+    st.say(f"noise estimate {', '.join(f'{s * 1e3:.3g}' for s in st.sigma)} mm/mrad")
+    # C: the delay over whole physics steps on the same windows, each candidate's fit converged
+    costs: dict[int, float] = {}
+    delay_set: tuple[int, ...] = ()
+    if fit_delay:
+        costs, delay_set = _delay_search(st, core, half)
+    # the other windows' start states, a chunk at a time
+    cost = 0.0
+    for chunk in np.array_split(other, math.ceil(len(other) / STATE_CHUNK)) if len(other) else ():
+        cost += st.run(st.problem([], chunk), chunk, STATE_EVALUATIONS).cost
     if len(other):
-        p = st.problem([], other)
-        r = st.run(p, other, 6)
-        st.say(f"stage A: the start states of the other {len(other)} windows: cost {r.cost:.4g}")
-    # B: the screen, every requested parameter, every window
-    p = st.problem(names, everything)
+        st.say(f"stage C: the start states of the other {len(other)} windows, {STATE_CHUNK} at a time: cost "
+               f"{cost:.4g}")
+    # B: the screen at that delay, every requested parameter, every window
+    screened_names = [name for name in names if name != "delay"]
+    p = st.problem(screened_names, everything)
     z = p.pack(st.states)
     J = p.jacobian(z)
     st.jacobians += 1
@@ -235,19 +274,13 @@ def _fit(st: _Stages, names: tuple[str, ...], window: float) -> Identification:
     screened = {name: float(h * s) for name, h, s in zip(p.names, half_widths, p.scale)}
     for name, why in flagged.items():
         st.say(f"screen: {name} not identifiable from these logs: {why}")
-    free = [name for name in names if name not in flagged]
-    # C: the delay over whole physics steps
-    costs: dict[int, float] = {}
-    if fit_delay:
-        best, costs = _delay_search(st, [f for f in free if f != "delay"], everything)
-        st.delay = float(best)
-    # D: every kept parameter at that delay, fresh Jacobians; intervals
-    kept = [f for f in free if f != "delay"]
+    kept = [name for name in screened_names if name not in flagged]
+    # D: every kept parameter at that delay, every window, fresh Jacobians; the intervals from the last one
     while True:
         p = st.problem(kept, everything)
         st.say(f"stage D: fitting {', '.join(kept) or 'the start states'} on {n} windows"
                f"{f' at the delay {st.delay * PHYSICS_TIMESTEP * 1e3:.1f} ms' if fit_delay else ''}")
-        r = st.run(p, everything, 12)
+        r = st.run(p, everything, FIT_EVALUATIONS)
         st.say(f"stage D: cost {r.cost:.4g} after {r.nfev} evaluations")
         J, res = np.asarray(r.jac), r.fun
         covariance, half_widths = marginal(J, res, p.ng, n, st.windows.W * 4)
@@ -264,20 +297,12 @@ def _fit(st: _Stages, names: tuple[str, ...], window: float) -> Identification:
         for name in late:
             st.values.pop(name, None)
         kept = [k for k in kept if k not in late]
-    if fit_delay:  # the profile at the final point: the 95 % set
-        costs.update(_profile(st, kept, everything, J, [int(st.delay) + k for k in (-2, -1, 1, 2)]))
-        costs[int(st.delay)] = float(r.cost)
     s2 = float(res @ res / max(res.size - r.x.size, 1))
-    delay_set: tuple[int, ...] = ()
-    if fit_delay:
-        best_cost = costs[int(st.delay)]
-        threshold = 0.5 * float(scipy.stats.chi2.ppf(0.95, 1)) * s2
-        delay_set = tuple(sorted(d for d, c in costs.items() if c - best_cost <= threshold))
     sigma_hat = st.noise(p, res, r.x.size)
     cov_phys = covariance * np.outer(p.scale, p.scale)
     d = np.sqrt(np.clip(np.diag(cov_phys), 1e-300, None))
     correlation = cov_phys / np.outer(d, d) if len(d) else np.zeros((0, 0))
-    estimates = {name: Estimate(name, float(v), float(h * s), _start_value(st.start, name), PARAMETERS[name].unit,
+    estimates = {name: Estimate(name, float(v), float(h * s), start_value(name, st.start, 0.0), PARAMETERS[name].unit,
                                 PARAMETERS[name].what)
                  for name, v, h, s in zip(p.names, values, half_widths, p.scale)}
     final = make_parameters(st.start, kept, st.delay, st.max_delay_steps, {**st.values, "delay": st.delay})
@@ -300,18 +325,11 @@ def _fit(st: _Stages, names: tuple[str, ...], window: float) -> Identification:
         history=tuple(st.history), heldout=None)
 
 
-def _start_value(start: Params, name: str) -> float:
-    if name == "gain":
-        return 1.0
-    if name == "delay":
-        return DELAY_START
-    return float(getattr(start, name))
-
-
 def _profile(st: _Stages, free: list[str], index: np.ndarray, J: np.ndarray, delays: Iterable[int],
-             max_nfev: int = 8) -> dict[int, float]:
-    """The cost of each whole-step delay with ``free`` and the start states refitted from the current point, the
-    Jacobian ``J`` (of ``free`` and the states, at the current point) held fixed.  Leaves the current point."""
+             max_nfev: int = 8, quiet: bool = False) -> dict[int, tuple[float, Problem, np.ndarray]]:
+    """(cost, problem, solution) of each whole-step delay with ``free`` and the start states refitted from the
+    current point, the Jacobian ``J`` (of ``free`` and the states, at the current point) held fixed (a chord
+    iteration).  Leaves the current point as it was."""
     values, delay, states = dict(st.values), st.delay, st.states.copy()
     out = {}
     for d in delays:
@@ -320,48 +338,79 @@ def _profile(st: _Stages, free: list[str], index: np.ndarray, J: np.ndarray, del
         p = st.problem(free, index, delay=d)
         r = solve(p, p.pack(states[index]), max_nfev, jac=J)
         st.evaluations += p.evaluations
-        out[d] = float(r.cost)
-        st.say(f"  delay {d * PHYSICS_TIMESTEP * 1e3:.1f} ms: cost {r.cost:.6g}")
+        out[d] = (float(r.cost), p, r.x)
+        if not quiet:
+            st.say(f"  delay {d * PHYSICS_TIMESTEP * 1e3:.1f} ms: cost {r.cost:.6g}")
     st.values, st.delay, st.states = values, delay, states
     return out
 
 
-def _delay_search(st: _Stages, free: list[str], index: np.ndarray) -> tuple[int, dict[int, float]]:
-    """The whole-step delay of least profile cost around the continuous estimate (stage C), and the costs."""
+def _delay_search(st: _Stages, free: list[str], index: np.ndarray) -> tuple[dict[int, float], tuple[int, ...]]:
+    """Stage C: the whole steps around the scan's best, ``free`` and the windows ``index``'s states
+    fitted at each from the current point (fresh Jacobians), walking to a neighbour while it is better, and
+    on while within χ²₁(0.95)/2 · s² of the best.  Moves the current point to the best; the cost of each delay
+    tried, and the 95 % set (the delays within that threshold)."""
+    values, states = dict(st.values), st.states.copy()
     tau = st.delay
-    first = int(round(tau))
-    st.delay = float(first)
-    p = st.problem(free, index)
     st.say(f"stage C: the delay over whole physics steps from {tau * PHYSICS_TIMESTEP * 1e3:.2f} ms")
-    J = p.jacobian(p.pack(st.states[index]))
-    st.jacobians += 1
-    costs = _profile(st, free, index, J, [first - 1, first, first + 1])
-    while True:
-        best = min(costs, key=lambda d: costs[d])
-        nxt = [d for d in (best - 1, best + 1) if 0 <= d <= st.max_delay_steps and d not in costs]
+    fits: dict[int, tuple[float, Problem, np.ndarray, float]] = {}
+
+    def fit(d: int) -> None:
+        st.values, st.delay, st.states = dict(values), float(d), states.copy()
+        p = st.problem(free, index)
+        r = solve(p, p.pack(states[index]), FIT_EVALUATIONS)
+        st.evaluations += p.evaluations
+        st.jacobians += p.jacobians
+        fits[d] = (float(r.cost), p, r.x, float(r.fun @ r.fun / max(r.fun.size - r.x.size, 1)))
+        st.say(f"  delay {d * PHYSICS_TIMESTEP * 1e3:.1f} ms: cost {r.cost:.6g} after {r.nfev} evaluations")
+
+    fit(round(tau))
+    while True:  # downhill, until the best has both neighbours fitted
+        best = min(fits, key=lambda d: fits[d][0])
+        nxt = [d for d in (best - 1, best + 1) if 0 <= d <= st.max_delay_steps and d not in fits]
         if not nxt:
             break
-        costs.update(_profile(st, free, index, J, nxt))
-    best = min(costs, key=lambda d: costs[d])
-    st.say(f"stage C: the delay is {best * PHYSICS_TIMESTEP * 1e3:.1f} ms ({best} physics steps)")
-    return best, costs
+        for d in nxt:
+            fit(d)
+    best = min(fits, key=lambda d: fits[d][0])
+    threshold = 0.5 * float(scipy.stats.chi2.ppf(0.95, 1)) * fits[best][3]
+    for step in (-1, 1):  # outward while within the threshold
+        d = best + step
+        while 0 <= d <= st.max_delay_steps:
+            if d not in fits:
+                fit(d)
+            if fits[d][0] - fits[best][0] > threshold:
+                break
+            d += step
+    cost, p, x, _ = fits[best]
+    st.values, st.states = values, states
+    st.absorb(p, index, x)
+    st.delay = float(best)
+    costs = {d: c for d, (c, _, _, _) in sorted(fits.items())}
+    delay_set = tuple(d for d, c in costs.items() if c - cost <= threshold)
+    st.say(f"stage C: the delay is {best * PHYSICS_TIMESTEP * 1e3:.1f} ms ({best} physics steps); 95 % set "
+           f"{', '.join(f'{d * PHYSICS_TIMESTEP * 1e3:g}' for d in delay_set)} ms")
+    return costs, delay_set
 
 
 def _held_out(st: _Stages, result: Identification, logs: list[Log], fit_until: list[float], window: float,
               pad: int) -> HeldOut:
-    """Each held-out window predicted with its start state fitted on it alone, the fitted parameters and the
-    start's fixed (`HeldOut`)."""
+    """Each held-out window predicted with its start state fitted on it alone (`STATE_CHUNK` at a time), the
+    fitted parameters fixed, and the start's (no delay, unless it was given) (`HeldOut`)."""
+    sigma = np.array([result.noise[name] for name in OUTPUTS])  # the fit's noise estimate
     windows = make_windows(logs, window, [None] * len(logs), pad, since=fit_until)
     out: dict[str, Any] = {}
+    start_delay = 0.0 if result.delay_fitted else result.input_delay / PHYSICS_TIMESTEP
     for label, params, delay in (("fitted", result.params, result.input_delay / PHYSICS_TIMESTEP),
-                                 ("start", st.start, 0.0)):
+                                 ("start", st.start, start_delay)):
         build = ModelBuilder(params)
         parameters = make_parameters(params, [], delay, st.max_delay_steps)
-        p = Problem(parameters, windows, st.sigma, st.rollouts, build)
-        r = solve(p, p.pack(windows.initial_guess()), 20)
-        predicted = p.predict(r.x)
+        predicted = np.empty_like(windows.y)
+        guess = windows.initial_guess()
+        for chunk in np.array_split(np.arange(windows.n), math.ceil(windows.n / STATE_CHUNK)):
+            p = Problem(parameters, windows.subset(chunk), sigma, st.rollouts, build)
+            predicted[chunk] = p.predict(solve(p, p.pack(guess[chunk]), STATE_EVALUATIONS).x)
         out[label] = predicted
-    sigma = st.sigma
     err = (windows.y - out["fitted"]) / sigma
     err0 = (windows.y - out["start"]) / sigma
     st.say(f"held out: {windows.n} windows, rms {np.sqrt(np.mean(err**2)):.3f} σ (the start model "

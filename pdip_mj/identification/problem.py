@@ -17,11 +17,14 @@ from typing import Any
 import numpy as np
 import scipy.optimize
 
-from pdip_mj.identify.parameters import ModelBuilder, scale_of
-from pdip_mj.identify.windows import Rollouts, Windows
+from pdip_mj.identification.parameters import ModelBuilder, scale_of
+from pdip_mj.identification.windows import Rollouts, Windows
 
-__all__ = ["STATE_SCALE", "Problem", "solve"]
+__all__ = ["GAIN", "STATE_SCALE", "Problem", "solve"]
 
+#: A step that lowers the cost ½ Σ r² (r in noise units) by less than this ends a fit: 2.6 % of the 1.92 by which
+#: a 95 % interval's end exceeds the optimum, so the stop moves a parameter by about 0.1 of its interval.
+GAIN = 0.05
 #: The optimiser's unit of the start states: 1 cm (rad) for positions, 0.1 m/s (rad/s) for velocities.
 STATE_SCALE = np.array([0.01, 0.01, 0.01, 0.01, 0.1, 0.1, 0.1, 0.1])
 
@@ -124,9 +127,11 @@ class Problem:
         return J
 
 
-def solve(problem: Problem, z0: np.ndarray, max_nfev: int, jac: Any = None, ftol: float = 1e-8) -> Any:
+def solve(problem: Problem, z0: np.ndarray, max_nfev: int, jac: Any = None, gain: float = GAIN) -> Any:
     """`scipy.optimize.least_squares` (trust-region reflective, bounds, ``x_scale="jac"``) from z0 with the
-    problem's Jacobian (or ``jac``: a fixed array, for a profile), at most ``max_nfev`` evaluations."""
+    problem's Jacobian (or ``jac``: a fixed array, a chord iteration), at most ``max_nfev`` evaluations; it stops
+    when a step lowers the cost ½ Σ r² by less than ``gain`` (its ``ftol`` relative to ½ m, the cost of m
+    residuals at the noise level)."""
     low, high = problem.bounds()
     z0 = np.clip(z0, low, high)
     if jac is None:
@@ -138,5 +143,5 @@ def solve(problem: Problem, z0: np.ndarray, max_nfev: int, jac: Any = None, ftol
             return fixed
 
     return scipy.optimize.least_squares(problem.residual, z0, jac=jac_fn, bounds=(low, high), method="trf",
-                                        tr_solver="exact", x_scale="jac", max_nfev=max_nfev, ftol=ftol,
-                                        xtol=1e-10, gtol=1e-10)
+                                        tr_solver="exact", x_scale="jac", max_nfev=max_nfev,
+                                        ftol=gain / (0.5 * problem.size), xtol=1e-10, gtol=1e-10)

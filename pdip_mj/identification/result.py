@@ -3,17 +3,20 @@
 ``params.json``: the fitted plant, `pdip_mj.Params` as JSON (`pdip_mj.Params.from_json`; ``--params``,
 ``--design-params``), data only.  ``identification.json``: everything else (`Identification.to_dict`); it marks
 the folder as an identification's (`pdip_mj.output_folders.KINDS`).  ``report.html`` and ``heldout.png``
-(`pdip_mj.identify.report`).
+(`pdip_mj.identification.report`).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
+from pdip_mj.errors import InputError, json_data
+from pdip_mj.identification.screen import Combination
 from pdip_mj.params import OUTPUTS, Params
 from pdip_mj.version import __version__
 
@@ -70,12 +73,32 @@ class HeldOut:
     def to_dict(self) -> dict[str, Any]:
         return {"rms_over_sigma": self.rms_over_sigma, "start_rms_over_sigma": self.start_rms_over_sigma,
                 "per_window_rms_over_sigma": list(self.per_window), "sigma": list(self.sigma),
-                "windows": [{"log": log, "t0_s": t0} for log, t0 in self.window_starts]}
+                "window_starts": [list(w) for w in self.window_starts], "Ts": self.Ts,
+                "measured": self.measured.tolist(), "predicted": self.predicted.tolist(),
+                "start_predicted": self.start_predicted.tolist()}
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> HeldOut:
+        return cls(rms_over_sigma=float(data["rms_over_sigma"]),
+                   start_rms_over_sigma=float(data["start_rms_over_sigma"]),
+                   per_window=tuple(map(float, data["per_window_rms_over_sigma"])),
+                   sigma=tuple(map(float, data["sigma"])), measured=_array(data["measured"]),
+                   predicted=_array(data["predicted"]), start_predicted=_array(data["start_predicted"]),
+                   window_starts=tuple((int(log), float(t0)) for log, t0 in data["window_starts"]),
+                   Ts=float(data["Ts"]))
+
+
+def _array(value: Any) -> np.ndarray:
+    """A float array of JSON lists (n, W, 4)."""
+    array = np.array(value, dtype=float)
+    if array.ndim != 3 or array.shape[2] != len(OUTPUTS):
+        raise ValueError(f"expected (windows, samples, {len(OUTPUTS)}) numbers, got shape {array.shape}")
+    return array
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class Identification:
-    """What `pdip_mj.identify.identify` found.
+    """What `pdip_mj.identification.identify` found.
 
     params: the fitted plant in the logged command's units (a fitted gain folded in), every field not fitted at
     its start value: what ``params.json`` holds.  input_delay: s (a whole number of physics steps when fitted);
@@ -102,7 +125,7 @@ class Identification:
     estimates: dict[str, Estimate]
     correlation: np.ndarray
     not_identifiable: dict[str, str]
-    combinations: tuple[Any, ...]
+    combinations: tuple[Combination, ...]
     screen_half_widths: dict[str, float]
     noise: dict[str, float]
     s2: float
@@ -128,10 +151,11 @@ class Identification:
         """The fitted parameters the fit reports as identifiable (with intervals), the delay included."""
         return tuple(self.estimates) + (("delay",) if self.delay_fitted else ())
 
-    def rig_flags(self) -> str:
-        """The command-line flags of the fitted rig for `simulate`, `compare`, `sweep`: ``--params params.json``
-        and the delay."""
-        return f"--params params.json --input-delay {self.input_delay:g}"
+    def rig_flags(self, path: Any = "params.json") -> str:
+        """The command-line flags of `simulate`, `compare` and `sweep` for the fitted rig as the plant and as the
+        controllers' design model (``path``: its params.json), the delay told to both."""
+        return (f"--params {path} --input-delay {self.input_delay:g} --design-params {path} "
+                f"--option delay={self.input_delay:g}")
 
     def to_dict(self) -> dict[str, Any]:
         """identification.json (plain JSON types)."""
@@ -153,18 +177,63 @@ class Identification:
             "noise": {name: self.noise[name] for name in OUTPUTS}, "s2": self.s2,
             "residual_rms": {name: float(np.sqrt(np.mean(self.residuals[:, :, i] ** 2)))
                              for i, name in enumerate(OUTPUTS)},
-            "windows": len(self.window_starts), "window_s": self.window,
+            "residuals": self.residuals.tolist(), "window_starts": [list(w) for w in self.window_starts],
+            "window_s": self.window,
             "logs": list(self.logs), "start": dataclasses.asdict(self.start), "fit": list(self.fit),
             "heldout": None if self.heldout is None else self.heldout.to_dict(),
             "timing": {"wall_s": self.wall_s, "cpu_s": self.cpu_s, "jacobians": self.jacobians,
                        "evaluations": self.evaluations, "physics_steps": self.physics_steps},
             "history": list(self.history),
-            "use": f"pdip-mj simulate {self.rig_flags()} --design-params params.json …; "
-                   "pdip_mj.Params.from_json(open('params.json').read())",
+            "use": f"pdip-mj simulate --controller ofmpc {self.rig_flags()}; "
+                   "pdip_mj.Params.from_file('params.json')",
         }
 
     def to_json(self, **dumps: Any) -> str:
         return json.dumps(self.to_dict(), **dumps)
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> Identification:
+        """The result `to_dict` wrote; anything else is an `InputError`."""
+        try:
+            if data.get("format") != FORMAT:
+                raise ValueError(f"format {data.get('format')!r}, not {FORMAT}")
+            names = list(data["correlation"]["names"])
+            estimates = {name: Estimate(name, float(e["value"]), float(e["half_width_95"]), float(e["start"]),
+                                        str(e["unit"]), str(e["what"])) for name, e in data["estimates"].items()}
+            if names != list(estimates):
+                raise ValueError("the correlation's names are not the estimates'")
+            correlation = np.array(data["correlation"]["matrix"], dtype=float).reshape(len(names), len(names))
+            combinations = tuple(Combination(str(c["fixed"]), str(c["partner"]), float(c["exponent"]),
+                                             float(c["rel"]), float(c["rho"])) for c in data["combinations"])
+            timing = data["timing"]
+            return cls(params=Params(**data["params"]), input_delay=float(data["input_delay_s"]),
+                       delay_fitted=bool(data["delay_fitted"]), delay_set=tuple(map(float, data["delay_set_s"])),
+                       delay_costs={float(d["delay_s"]): float(d["cost"]) for d in data["delay_costs"]},
+                       gain=float(data["gain"]), estimates=estimates, correlation=correlation,
+                       not_identifiable={str(k): str(v) for k, v in data["not_identifiable"].items()},
+                       combinations=combinations,
+                       screen_half_widths={str(k): float(v) for k, v in data["screen_half_widths_95"].items()},
+                       noise={name: float(data["noise"][name]) for name in OUTPUTS}, s2=float(data["s2"]),
+                       residuals=_array(data["residuals"]),
+                       window_starts=tuple((int(log), float(t0)) for log, t0 in data["window_starts"]),
+                       logs=tuple(dict(log) for log in data["logs"]), start=Params(**data["start"]),
+                       fit=tuple(map(str, data["fit"])), window=float(data["window_s"]),
+                       wall_s=float(timing["wall_s"]), cpu_s=float(timing["cpu_s"]),
+                       jacobians=int(timing["jacobians"]), evaluations=int(timing["evaluations"]),
+                       physics_steps=int(timing["physics_steps"]), history=tuple(map(str, data["history"])),
+                       heldout=None if data["heldout"] is None else HeldOut.from_dict(data["heldout"]))
+        except InputError as error:
+            raise InputError(f"not an identification.json: {error}") from None
+        except (AttributeError, KeyError, TypeError, ValueError) as error:
+            raise InputError(f"not an identification.json of pdip-mj (format {FORMAT}): {error!r}") from None
+
+    @classmethod
+    def from_json(cls, text: str | bytes) -> Identification:
+        """`from_dict` of JSON text (identification.json)."""
+        data = json_data(text, "an identification.json")
+        if not isinstance(data, Mapping):
+            raise InputError(f"an identification.json is a JSON object, got {type(data).__name__}")
+        return cls.from_dict(data)
 
     def summary(self) -> str:
         """What a user reads first: the fitted parameters with intervals, the delay, what is not identifiable."""

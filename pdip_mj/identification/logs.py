@@ -136,7 +136,7 @@ def log_from_arrays(t: np.ndarray, u: np.ndarray, y: np.ndarray, name: str = "lo
     t_, u_, y_ = arrays
     if not len(t_) == len(u_) == len(y_):
         raise InputError(f"{where}: t, u and y must have one row per sample, got {len(t_)}, {len(u_)}, {len(y_)}")
-    for label, array, names in (("t", t_[:, None], ("t",)), ("u", u_, ACTUATORS), ("y", y_, OUTPUTS)):
+    for array, names in ((t_[:, None], ("t",)), (u_, ACTUATORS), (y_, OUTPUTS)):
         bad = np.argwhere(~np.isfinite(array))
         if bad.size:
             r, c = bad[0]
