@@ -66,6 +66,7 @@ def measure(name: str, plant: Params, delay: float, seed: int, out: pathlib.Path
     folder = out / name
     trajectory = record(plant, delay, seed)
     fell = trajectory.fell_at is not None
+    (folder / "log").mkdir(parents=True, exist_ok=True)
     trajectory.write_files(folder / "log")
     result = pdip_mj.identify(folder / "log" / "trajectory.csv", holdout=10.0, progress=True)
     write(result, folder / "fit")

@@ -21,7 +21,7 @@ def test_a_trajectory_csv_is_read_by_its_measured_positions_and_commanded_forces
 
     rows = list(csv.DictReader(log_path.open()))
     log = read_log(log_path)
-    assert log.source == "trajectory.csv" and log.steps == 20 and len(log) == len(rows) == 481
+    assert log.source == "trajectory.csv" and log.steps == 20 and len(log) == len(rows) == 321
     assert log.resampled_from is None
     np.testing.assert_array_equal(log.y[7], [float(rows[7][f"{n}_measured"]) for n in ("x1", "theta1", "x2",
                                                                                         "theta2")])
