@@ -240,7 +240,7 @@ def _fit(st: _Stages, names: tuple[str, ...], window: float) -> Identification:
         r = st.run(p, half, CORE_EVALUATIONS)
         st.say(f"stage A: {', '.join(core)} on {len(half)} windows: cost {r.cost:.4g} after {r.nfev} evaluations")
     if fit_delay:
-        scan = _profile(st, core, half, np.asarray(r.jac), range(0, st.max_delay_steps + 1, SCAN_STEP), quiet=True)
+        scan = _scan(st, core, half, np.asarray(r.jac), range(0, st.max_delay_steps + 1, SCAN_STEP))
         best = min(scan, key=lambda d: scan[d][0])
         _, problem, x = scan[best]
         st.absorb(problem, half, x)
@@ -325,22 +325,18 @@ def _fit(st: _Stages, names: tuple[str, ...], window: float) -> Identification:
         history=tuple(st.history), heldout=None)
 
 
-def _profile(st: _Stages, free: list[str], index: np.ndarray, J: np.ndarray, delays: Iterable[int],
-             max_nfev: int = 8, quiet: bool = False) -> dict[int, tuple[float, Problem, np.ndarray]]:
+def _scan(st: _Stages, free: list[str], index: np.ndarray, J: np.ndarray, delays: Iterable[int],
+          max_nfev: int = 8) -> dict[int, tuple[float, Problem, np.ndarray]]:
     """(cost, problem, solution) of each whole-step delay with ``free`` and the start states refitted from the
-    current point, the Jacobian ``J`` (of ``free`` and the states, at the current point) held fixed (a chord
-    iteration).  Leaves the current point as it was."""
+    current point by chord iterations (the Jacobian ``J`` of ``free`` and the states, at the current point, held
+    fixed: one rollout per evaluation).  Leaves the current point as it was."""
     values, delay, states = dict(st.values), st.delay, st.states.copy()
     out = {}
     for d in delays:
-        if not 0 <= d <= st.max_delay_steps:
-            continue
         p = st.problem(free, index, delay=d)
         r = solve(p, p.pack(states[index]), max_nfev, jac=J)
         st.evaluations += p.evaluations
         out[d] = (float(r.cost), p, r.x)
-        if not quiet:
-            st.say(f"  delay {d * PHYSICS_TIMESTEP * 1e3:.1f} ms: cost {r.cost:.6g}")
     st.values, st.delay, st.states = values, delay, states
     return out
 

@@ -19,7 +19,7 @@ import numpy as np
 from pdip_mj.errors import InputError
 from pdip_mj.identification.toolbox import sysid
 from pdip_mj.model import build_spec
-from pdip_mj.params import PHYSICS_TIMESTEP, Params
+from pdip_mj.params import Params
 
 __all__ = ["CORE", "DEFAULT_FIT", "FIX_PRIORITY", "PARAMETERS", "ModelBuilder", "Spec", "check_fit",
            "make_parameters", "to_params"]
@@ -68,7 +68,7 @@ CORE = ("M1", "M2", "ks", "Fc1", "Fc2")
 #: Which member of a pair the data cannot tell apart is fixed (the one a user can measure on the bench: weigh
 #: a pendulum, measure a rod, calibrate the amplifier), the earlier first.
 FIX_PRIORITY = ("gain", "l1", "l2", "m1", "m2", "Tc1", "Tc2", "mu1", "mu2", "v1", "v2", "Fc1", "Fc2", "ks", "M1",
-                "M2", "delay")
+                "M2")
 #: Dry frictions start off their bound 0 (a start exactly at a bound stalls the trust region there), N or N·m.
 _DRY_START = {"Fc1": 0.05, "Fc2": 0.05, "Tc1": 0.001, "Tc2": 0.001}
 
@@ -156,13 +156,10 @@ def make_parameters(start: Params, free: Iterable[str], delay_steps: float, max_
 
 
 def scale_of(name: str, parameters: Any) -> float:
-    """The optimiser's unit of parameter ``name``: its start value if relative, else `Spec.scale` (the delay's
-    in physics steps)."""
+    """The optimiser's unit of parameter ``name``: its start value if relative, else `Spec.scale`."""
     spec = PARAMETERS[name]
     if spec.relative:
         return abs(float(parameters[name].nominal[0])) or 1.0
-    if name == "delay":
-        return spec.scale / PHYSICS_TIMESTEP
     return spec.scale
 
 

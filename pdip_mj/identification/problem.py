@@ -38,6 +38,8 @@ class Problem:
         self.parameters, self.windows, self.rollouts, self.build = parameters, windows, rollouts, build
         self.sigma = np.asarray(sigma, dtype=float)
         self.names: list[str] = list(parameters.get_non_frozen_parameter_names())
+        if "delay" in self.names:
+            raise ValueError("the delay is searched over whole physics steps (pdip_mj.identification.fit), not fitted")
         self.scale = np.array([scale_of(name, parameters) for name in self.names])
         self.ng = len(self.names)
         self.fd_step = fd_step
@@ -101,10 +103,10 @@ class Problem:
             steps.append(h)
             zj = z[:self.ng].copy()
             zj[j] += h
-            model, tau = self._model_and_delay(zj * self.scale)
+            model, _ = self._model_and_delay(zj * self.scale)
             models += [model] * n
             x0s.append(states)
-            controls.append(base_controls if tau == base_tau else w.controls(tau))
+            controls.append(base_controls)
         for c in range(8):  # component c of every window's start state, all windows at once
             shifted = states.copy()
             shifted[:, c] += self.fd_step * STATE_SCALE[c]

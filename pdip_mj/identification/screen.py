@@ -14,7 +14,7 @@ the residuals rescaled so that s² counts every unknown.
    combination the data determine is reported (the least-variance direction of the pair in log coordinates,
    e.g. ks · m1^−1.02: a pendulum's own equation fixes only ks / m_j).
 
-The delay is never screened: its whole-step search (`pdip_mj.identification.fit`) has a test of its own.
+The delay is not screened: its whole-step search (`pdip_mj.identification.fit`) gives its 95 % set.
 """
 
 from __future__ import annotations
@@ -95,18 +95,15 @@ def screen(J: np.ndarray, r: np.ndarray, names: list[str], values: np.ndarray, s
     """({name: why it is not identifiable}, [the combinations reported]) of the parameters ``names`` (J's first
     columns, scaled by ``scale``) at ``values`` (module docstring)."""
     ng = len(names)
-    keep = [i for i in range(ng) if names[i] != "delay"]
-    delay = [i for i in range(ng) if names[i] == "delay"]
+    keep = list(range(ng))
     flagged: dict[str, str] = {}
     combos: list[Combination] = []
 
     def analyse() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        cols = keep + delay
-        cov, half = marginal(J, r, ng, n, rows, cols)
-        k = len(keep)
+        cov, half = marginal(J, r, ng, n, rows, keep)
         sc = scale[keep]
-        cov_phys = cov[:k, :k] * np.outer(sc, sc)
-        hw = half[:k] * sc
+        cov_phys = cov * np.outer(sc, sc)
+        hw = half * sc
         return cov_phys, hw, relative([names[i] for i in keep], values[keep], hw), _correlation(cov_phys)
 
     def pair(a: int, b: int, cov: np.ndarray, rel: np.ndarray, rho: float) -> int:
