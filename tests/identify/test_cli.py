@@ -52,3 +52,16 @@ def test_bad_input_is_one_line_and_exit_2(log_path, tmp_path, args, message):
     assert result.returncode == 2
     assert result.stderr.startswith("pdip-mj: error: ") and message in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1 and "Traceback" not in result.stderr
+
+
+def test_simulate_takes_a_params_json_as_plant_and_as_design_model(tmp_path):
+    plant = tmp_path / "params.json"
+    plant.write_text(PLANT.to_json())
+    assert main(["simulate", "--controller", "lqr", "--params", str(plant), "--design-params", str(plant),
+                 "--duration", "1", "--out", str(tmp_path / "run"), "--quiet"]) == 0
+    run = json.loads((tmp_path / "run" / "summary.json").read_text())["run"]
+    assert Params(**run["params"]) == PLANT and Params(**run["options"]["params"]) == PLANT
+    with pytest.raises(SystemExit) as stop:
+        main(["simulate", "--design-params", str(plant), "--option", f"params={PLANT.to_json()}", "--duration",
+              "1", "--out", str(tmp_path / "twice"), "--quiet"])
+    assert stop.value.code == 2
