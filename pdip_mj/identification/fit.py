@@ -68,9 +68,9 @@ MIN_WINDOWS = 4
 CORE_WINDOWS = 12
 #: Each of stage A's fits stops after this many evaluations (a start for the screen and the delay search).
 CORE_EVALUATIONS = 10
-#: A fit of window start states alone stops after this many evaluations; the windows are fitted `STATE_CHUNK`
-#: at a time, each chunk its own problem (one trust region for many independent windows moves as slowly as the
-#: worst of them: 38 windows 12 at a time were left at 6-9× the noise's cost, 4 at a time at ...).
+#: A fit of window start states alone runs this many evaluations; the windows are fitted `STATE_CHUNK` at a
+#: time, each chunk its own problem (one trust region for many independent windows moves as slowly as the worst
+#: of them: 38 windows fitted 12 at a time were left at 6-9× the cost of the noise).
 STATE_EVALUATIONS = 15
 STATE_CHUNK = 4
 #: Stage A scans the delay in whole physics steps of this stride (chord iterations: cheap, enough to rank).

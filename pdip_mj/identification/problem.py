@@ -129,11 +129,13 @@ class Problem:
         return J
 
 
-def solve(problem: Problem, z0: np.ndarray, max_nfev: int, jac: Any = None, gain: float = GAIN) -> Any:
+def solve(problem: Problem, z0: np.ndarray, max_nfev: int, jac: Any = None) -> Any:
     """`scipy.optimize.least_squares` (trust-region reflective, bounds, ``x_scale="jac"``) from z0 with the
-    problem's Jacobian (or ``jac``: a fixed array, a chord iteration), at most ``max_nfev`` evaluations; it stops
-    when a step lowers the cost ½ Σ r² by less than ``gain`` (its ``ftol`` relative to ½ m, the cost of m
-    residuals at the noise level)."""
+    problem's Jacobian (or ``jac``: a fixed array, a chord iteration), at most ``max_nfev`` evaluations.  With
+    free parameters it stops when a step lowers the cost ½ Σ r² by less than `GAIN` near the noise level (its
+    ``ftol`` relative to ½ m, the cost of m residuals at the noise); SciPy's ``ftol`` is relative to the current
+    cost, so far above it a step gaining more would stop it too, which the start states alone (started far off,
+    each window's own) cannot afford: they run their ``max_nfev``."""
     low, high = problem.bounds()
     z0 = np.clip(z0, low, high)
     if jac is None:
@@ -146,4 +148,5 @@ def solve(problem: Problem, z0: np.ndarray, max_nfev: int, jac: Any = None, gain
 
     return scipy.optimize.least_squares(problem.residual, z0, jac=jac_fn, bounds=(low, high), method="trf",
                                         tr_solver="exact", x_scale="jac", max_nfev=max_nfev,
-                                        ftol=gain / (0.5 * problem.size), xtol=1e-10, gtol=1e-10)
+                                        ftol=GAIN / (0.5 * problem.size) if problem.ng else 1e-12, xtol=1e-10,
+                                        gtol=1e-10)
