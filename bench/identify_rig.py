@@ -70,7 +70,8 @@ def measure(name: str, plant: Params, delay: float, seed: int, out: pathlib.Path
     trajectory.write_files(folder / "log")
     result = pdip_mj.identify(folder / "log" / "trajectory.csv", holdout=10.0, progress=True)
     write(result, folder / "fit")
-    errors = {k: e.value / getattr(plant, k) - 1 for k, e in result.estimates.items()}
+    errors = {k: e.value / getattr(plant, k) - 1 if getattr(plant, k) else e.value  # relative, or absolute at 0
+              for k, e in result.estimates.items()}
     inside = {k: e.contains(getattr(plant, k)) for k, e in result.estimates.items()}
     inside["delay"] = any(abs(d - delay) < 1e-9 for d in result.delay_set)
     held = result.heldout
@@ -112,6 +113,8 @@ def main() -> None:
     parser.add_argument("--plants", type=int, default=5)
     parser.add_argument("--seed", type=int, default=2026)
     parser.add_argument("--skip-ofmpc", action="store_true")
+    parser.add_argument("--reuse-plants", action="store_true",
+                        help="take the 5 plants' rows from an earlier run's floors.json in --out")
     args = parser.parse_args()
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -122,8 +125,8 @@ def main() -> None:
                                                 for k, (p, d) in enumerate(plants)} |
                                                {"mass13": {"params": dataclasses.asdict(mass13), "input_delay": 0.0}},
                                                indent=1))
-    rows = []
-    for k, (plant, delay) in enumerate(plants):
+    rows = json.loads((out / "floors.json").read_text())["plants"] if args.reuse_plants else []
+    for k, (plant, delay) in list(enumerate(plants))[len(rows):]:
         print(f"plant{k}: delay {delay * 1e3:g} ms", flush=True)
         rows.append(measure(f"plant{k}", plant, delay, seed=k, out=out))
         _print(rows[-1])

@@ -254,13 +254,23 @@ def _fit(st: _Stages, names: tuple[str, ...], window: float) -> Identification:
     delay_set: tuple[int, ...] = ()
     if fit_delay:
         costs, delay_set = _delay_search(st, core, half)
-    # the other windows' start states, a chunk at a time
-    cost = 0.0
-    for chunk in np.array_split(other, math.ceil(len(other) / STATE_CHUNK)) if len(other) else ():
-        cost += st.run(st.problem([], chunk), chunk, STATE_EVALUATIONS).cost
+    # the other windows' start states, a chunk at a time, each started where its fitted predecessor ends
+    fitted, cost = set(half.tolist()), 0.0
+    while len(fitted) < n:
+        after = np.array([i for i in range(1, n) if i not in fitted and i - 1 in fitted
+                          and st.windows.log[i] == st.windows.log[i - 1]
+                          and st.windows.first[i] == st.windows.first[i - 1] + st.windows.W], dtype=int)
+        batch = after if len(after) else np.array(sorted(set(range(n)) - fitted), dtype=int)
+        if len(after):
+            p = st.problem([], after - 1)
+            st.states[after] = st.rollouts.onward(p.build(p.parameters), st.windows.subset(after - 1),
+                                                  st.states[after - 1], st.delay)
+        for chunk in np.array_split(batch, math.ceil(len(batch) / STATE_CHUNK)):
+            cost += st.run(st.problem([], chunk), chunk, STATE_EVALUATIONS).cost
+        fitted.update(batch.tolist())
     if len(other):
-        st.say(f"stage C: the start states of the other {len(other)} windows, {STATE_CHUNK} at a time: cost "
-               f"{cost:.4g}")
+        st.say(f"stage C: the start states of the other {len(other)} windows, each from where the one before "
+               f"ends, {STATE_CHUNK} at a time: cost {cost:.4g}")
     # B: the screen at that delay, every requested parameter, every window
     screened_names = [name for name in names if name != "delay"]
     p = st.problem(screened_names, everything)
@@ -391,8 +401,9 @@ def _delay_search(st: _Stages, free: list[str], index: np.ndarray) -> tuple[dict
 
 def _held_out(st: _Stages, result: Identification, logs: list[Log], fit_until: list[float], window: float,
               pad: int) -> HeldOut:
-    """Each held-out window predicted with its start state fitted on it alone (`STATE_CHUNK` at a time), the
-    fitted parameters fixed, and the start's (no delay, unless it was given) (`HeldOut`)."""
+    """Each held-out window predicted with its start state fitted on it alone, started where the window before
+    it ends (the last fitted window's fitted state, rolled on), the fitted parameters fixed; and the same with
+    the start's (no delay, unless it was given) (`HeldOut`)."""
     sigma = np.array([result.noise[name] for name in OUTPUTS])  # the fit's noise estimate
     windows = make_windows(logs, window, [None] * len(logs), pad, since=fit_until)
     out: dict[str, Any] = {}
@@ -402,10 +413,21 @@ def _held_out(st: _Stages, result: Identification, logs: list[Log], fit_until: l
         build = ModelBuilder(params)
         parameters = make_parameters(params, [], delay, st.max_delay_steps)
         predicted = np.empty_like(windows.y)
-        guess = windows.initial_guess()
-        for chunk in np.array_split(np.arange(windows.n), math.ceil(windows.n / STATE_CHUNK)):
-            p = Problem(parameters, windows.subset(chunk), sigma, st.rollouts, build)
-            predicted[chunk] = p.predict(solve(p, p.pack(guess[chunk]), STATE_EVALUATIONS).x)
+        model = build(parameters)
+        previous: tuple[int, np.ndarray] | None = None  # (log, where it ends) of the window before
+        for i, state in enumerate(windows.initial_guess()):
+            log, t0 = int(windows.log[i]), float(windows.t0[i])
+            before = [j for j in range(st.windows.n) if st.windows.log[j] == log
+                      and abs(st.windows.t0[j] + window - t0) < 1e-9]
+            if before:  # the last fitted window of its log: start where it ends
+                j = before[0]
+                state = st.rollouts.onward(model, st.windows.subset([j]), st.states[[j]], delay)[0]
+            elif previous is not None and previous[0] == log:
+                state = previous[1]
+            p = Problem(parameters, windows.subset([i]), sigma, st.rollouts, build)
+            x = solve(p, p.pack(state[None]), STATE_EVALUATIONS).x
+            predicted[i] = p.predict(x)[0]
+            previous = (log, st.rollouts.onward(model, windows.subset([i]), p.unpack(x)[1], delay)[0])
         out[label] = predicted
     err = (windows.y - out["fitted"]) / sigma
     err0 = (windows.y - out["start"]) / sigma

@@ -130,5 +130,17 @@ class Rollouts:
         out[:, 1:] = state[:, steps - 1::steps, 1:5][:, :W - 1]
         return out
 
+    def onward(self, model: mujoco.MjModel, windows: Windows, x0: np.ndarray, delay: float) -> np.ndarray:
+        """The states (n, 8) one sample past the end of each of ``windows`` rolled out from ``x0`` (n, 8): where
+        the next window starts."""
+        index = windows.base[:, None] + np.arange(windows.W * windows.steps)[None, :] - round(delay)
+        state0 = np.zeros((windows.n, 1 + 8))
+        state0[:, 1:] = x0
+        if self.datas is None:
+            self.datas = [mujoco.MjData(model) for _ in range(self.threads)]
+        state, _ = self.pool.rollout([model] * windows.n, self.datas, state0, windows.u_phys[index])
+        self.physics_steps += index.size
+        return state[:, -1, 1:]
+
     def close(self) -> None:
         self.pool.close()
