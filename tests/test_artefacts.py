@@ -45,7 +45,8 @@ PLOTS = [(c, cp) for c, cp in COPIES if c[0] != "sweep"]
 def test_every_committed_artefact_has_its_command():
     made = {c[c.index("--video") + 1] for c in VIDEOS} | {cp[2] for _, cp in COPIES}
     made |= {v.replace(".mp4", ".png") for v in made if v.endswith(".mp4")}
-    committed = {str(p.relative_to(ROOT)) for folder in ("videos", "docs") for p in (ROOT / folder).rglob("*.*")}
+    committed = {str(p.relative_to(ROOT)) for folder in ("videos", "docs") for p in (ROOT / folder).rglob("*.*")
+                 if p.suffix != ".md"}  # the pages are written, not made
     assert committed == made
 
 
