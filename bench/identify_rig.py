@@ -132,16 +132,17 @@ def main() -> None:
         _print(rows[-1])
         (out / "floors.json").write_text(json.dumps({"plants": rows}, indent=1))
     floors: dict = {"plants": rows}
-    worst = max(abs(r["errors"][k]) for r in rows for k in ("M1", "M2", "ks") if k in r["errors"])
-    inside = [v for r in rows for v in r["inside_95"].values()]
-    floors["summary"] = {
-        "worst_mass_or_spring_error": worst,
-        "delay_steps_off": [round(abs(r["delay_fitted_s"] - r["delay_s"]) / PHYSICS_TIMESTEP) for r in rows],
-        "coverage": [sum(inside), len(inside)],
-        "mu_flagged": [all(m in r["not_identifiable"] for m in ("mu1", "mu2")) for r in rows],
-        "heldout_rms_over_sigma": [r["heldout_rms_over_sigma_true"] for r in rows],
-        "wall_s": [r["wall_s"] for r in rows], "cpu_s": [r["cpu_s"] for r in rows]}
-    print(json.dumps(floors["summary"], indent=1), flush=True)
+    if rows:
+        worst = max(abs(r["errors"][k]) for r in rows for k in ("M1", "M2", "ks") if k in r["errors"])
+        inside = [v for r in rows for v in r["inside_95"].values()]
+        floors["summary"] = {
+            "worst_mass_or_spring_error": worst,
+            "delay_steps_off": [round(abs(r["delay_fitted_s"] - r["delay_s"]) / PHYSICS_TIMESTEP) for r in rows],
+            "coverage": [sum(inside), len(inside)],
+            "mu_flagged": [all(m in r["not_identifiable"] for m in ("mu1", "mu2")) for r in rows],
+            "heldout_rms_over_sigma": [r["heldout_rms_over_sigma_true"] for r in rows],
+            "wall_s": [r["wall_s"] for r in rows], "cpu_s": [r["cpu_s"] for r in rows]}
+        print(json.dumps(floors["summary"], indent=1), flush=True)
     if not args.skip_ofmpc:
         print("mass13: cart masses x1.3, no delay", flush=True)
         row = measure("mass13", mass13, 0.0, seed=100, out=out)
