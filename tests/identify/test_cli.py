@@ -25,7 +25,7 @@ def test_identify_writes_params_the_result_and_the_heldout_figure(log_path, tmp_
     assert result.fit == ("ks",) and result.input_delay == DELAY and not result.delay_fitted
     fitted = Params.from_file(out / "params.json")
     assert fitted == result.params and fitted.M1 == PLANT.M1  # the start's carts, not Table I's
-    assert abs(fitted.ks / PLANT.ks - 1) < 0.05  # achieved: see the printout of this test's fit
+    assert abs(fitted.ks / PLANT.ks - 1) < 0.05  # achieved: 26.965 ± 1.5 N/m for 27 (-0.13 %)
     assert (out / "heldout.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # the folder is an identification's: another identification may replace it, a run may not write there
     again = subprocess.run([sys.executable, "-m", "pdip_mj", "simulate", "--duration", "1", "--out", str(out),
