@@ -11,7 +11,7 @@ DOCS_STAMP := $(VENV)/.docs-installed-stamp
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e ".[test]"
+	$(PY) -m pip install --quiet -e ".[test,sysid]"
 	touch $(STAMP)
 
 $(DOCS_STAMP): $(STAMP)
