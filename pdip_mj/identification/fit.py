@@ -3,16 +3,16 @@
 Each stage is `scipy.optimize.least_squares` (trust-region reflective) on the multiple-shooting problem
 (`pdip_mj.identification.problem`), stopped by the gain criterion (`pdip_mj.identification.problem.GAIN`):
 
-0. the window start states alone, at the start parameters, on `CORE_WINDOWS` windows spread over the logs;
-A. on those windows, the *core* (`CORE`: the cart masses, the spring, the dry cart frictions) at the start
+- 0: the window start states alone, at the start parameters, on `CORE_WINDOWS` windows spread over the logs;
+- A: on those windows, the *core* (`CORE`: the cart masses, the spring, the dry cart frictions) at the start
    delay; then every `SCAN_STEP`-th whole-step delay by chord iterations (that fit's Jacobian held fixed: one
    rollout per evaluation), to rank them; the noise level from the residuals;
-C. the delay over whole physics steps on the same windows: the core and the states fitted at each candidate
+- C: the delay over whole physics steps on the same windows: the core and the states fitted at each candidate
    with fresh Jacobians, from the scan's best, walking downhill until the best has both neighbours, then
    outward while within χ²₁(0.95)/2 · s² of it (the delay's 95 % set); then the other windows' start states;
-B. the identifiability screen (`pdip_mj.identification.screen`) at that delay on every window, from one
+- B: the identifiability screen (`pdip_mj.identification.screen`) at that delay on every window, from one
    Jacobian with every requested parameter: what the data cannot tell is fixed at its start value, and said;
-D. every kept parameter on every window, fresh Jacobians; the intervals from the last one; a parameter whose
+- D: every kept parameter on every window, fresh Jacobians; the intervals from the last one; a parameter whose
    interval is still over half its value is fixed and D repeated.
 
 Why whole steps and no continuous delay: the rig's effects delay by whole 2.5 ms steps, and a blend of two
