@@ -136,7 +136,7 @@ def make_parameters(start: Params, free: Iterable[str], delay_steps: float, max_
     the delay in physics steps, bounded by ``max_delay_steps``."""
     free = set(free)
     values = dict(values or {})
-    parameters = sysid.ParameterDict()
+    parameters = sysid().ParameterDict()
     for name, spec in PARAMETERS.items():
         nominal = start_value(name, start, delay_steps)
         if spec.relative:
@@ -148,7 +148,7 @@ def make_parameters(start: Params, free: Iterable[str], delay_steps: float, max_
         value = values.get(name, nominal)
         if name in free and name not in values and name in _DRY_START and value < _DRY_START[name]:
             value = _DRY_START[name]
-        parameter = sysid.Parameter(name, nominal=nominal, min_value=low, max_value=high, frozen=name not in free,
+        parameter = sysid().Parameter(name, nominal=nominal, min_value=low, max_value=high, frozen=name not in free,
                                     modifier=_modifier(name))
         parameter.value = np.atleast_1d(float(np.clip(value, low, high)))
         parameters.add(parameter)
@@ -186,7 +186,7 @@ class ModelBuilder:
     def __call__(self, parameters: Any) -> mujoco.MjModel:
         """The model of ``parameters``: the start spec with their modifiers applied, each pendulum's inertia at
         its start ratio to m l², compiled."""
-        spec = sysid.apply_param_modifiers_spec(parameters, self.spec)
+        spec = sysid().apply_param_modifiers_spec(parameters, self.spec)
         for j in "12":
             J = self.ratio[j] * float(parameters[f"m{j}"].value[0]) * float(parameters[f"l{j}"].value[0]) ** 2
             spec.body(f"pole{j}").inertia = [J, J, min(1e-6, J)]

@@ -71,7 +71,7 @@ def marginal(J: np.ndarray, r: np.ndarray, ng: int, n: int, rows: int,
     G = project_out_states(J, columns, ng, n, rows)
     dof = r.size - len(columns) - 8 * n
     adjusted = r * np.sqrt((r.size - len(columns)) / max(dof, 1))
-    covariance, half = sysid.calculate_intervals([adjusted], G)
+    covariance, half = sysid().calculate_intervals([adjusted], G)
     return np.asarray(covariance), np.asarray(half)
 
 

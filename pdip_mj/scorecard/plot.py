@@ -9,14 +9,15 @@ import json
 import os
 import pathlib
 from collections.abc import Sequence
-
-from matplotlib import colormaps
-from matplotlib.figure import Figure
+from typing import TYPE_CHECKING
 
 from pdip_mj.render import POSTER_KEY
 from pdip_mj.scorecard.board import committed_cards
 from pdip_mj.scorecard.card import Scorecard
 from pdip_mj.scorecard.protocol import RIG_RANGES, ROBUSTNESS
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 __all__ = ["metadata", "plot_card", "plot_scores"]
 
@@ -54,6 +55,9 @@ def plot_scores(cards: Sequence[Scorecard], others: Sequence[Scorecard], title: 
     criterion the fraction of runs that succeeded at each value."""
     everyone = list(cards) + list(others)
     names = [c.name for c in everyone[0].criteria] if everyone else []
+    from matplotlib import colormaps  # here: `import pdip_mj` stays without matplotlib (0.4 s)
+    from matplotlib.figure import Figure
+
     fig = Figure(figsize=(15, 8.5), layout="constrained")
     grid = fig.add_gridspec(2, len(ROBUSTNESS), height_ratios=(1.25, 1.0))
     bars = fig.add_subplot(grid[0, :])

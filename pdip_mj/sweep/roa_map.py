@@ -1,5 +1,7 @@
 """The region-of-attraction map of a sweep, roa.png: every run in exactly one cell (`plot_roa`), coloured by
-its outcome (`pdip_mj.sweep.outcomes`) or its settling time.  Built without pyplot, so no display is needed."""
+its outcome (`pdip_mj.sweep.outcomes`) or its settling time.  Built without pyplot, so no display is needed;
+matplotlib is imported where a map is drawn, so that ``import pdip_mj`` (which imports the sweeps for the
+scorecards) does not pay its 0.4 s."""
 
 from __future__ import annotations
 
@@ -11,12 +13,6 @@ import textwrap
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
-from matplotlib import colormaps
-from matplotlib.axes import Axes
-from matplotlib.cm import ScalarMappable
-from matplotlib.colors import Normalize, to_rgba
-from matplotlib.figure import Figure, SubFigure
-from matplotlib.patches import Patch
 
 from pdip_mj import paper
 from pdip_mj.params import STATES, UNITS
@@ -25,6 +21,10 @@ from pdip_mj.sweep.outcomes import outcome
 from pdip_mj.trajectory import band_text
 
 if TYPE_CHECKING:  # for the annotations only
+    from matplotlib.axes import Axes
+    from matplotlib.colors import Normalize
+    from matplotlib.figure import Figure, SubFigure
+
     from pdip_mj.sweep.grid import Axis, SweepGrid
 
 __all__ = ["plot_roa"]
@@ -96,6 +96,10 @@ def plot_roa(sweep: SweepGrid, rows: list[dict[str, Any]], path: _Path = None) -
     height += 0.2 * (len(split) + 1) if split else 0.0  # the panel titles
     block_width, legend_height = panel_cols * width, 1.1
     fig_width = max(7.0, len(sweep.controllers) * block_width + 0.3)
+    from matplotlib import colormaps
+    from matplotlib.colors import Normalize, to_rgba
+    from matplotlib.figure import Figure
+
     fig = Figure(figsize=(fig_width, panel_rows * height + 0.9 + legend_height), layout="constrained")
     maps, legend = fig.subfigures(2, 1, squeeze=False, height_ratios=[panel_rows * height + 0.9, legend_height])[:, 0]
     blocks: list[SubFigure] = list(maps.subfigures(1, len(sweep.controllers), squeeze=False, wspace=0.03)[0])
@@ -226,6 +230,11 @@ def _cell_borders(ax: Axes, shape: tuple[int, ...], extent: list[float]) -> None
 def _roa_legend(strip: SubFigure, sweep: SweepGrid, pooled: bool, runs_per_cell: int, settle_norm: Normalize,
                 width: float) -> None:
     """Below the maps: the colour scale and, for cells of one run, the outcomes that are not a settling time."""
+    from matplotlib import colormaps
+    from matplotlib.cm import ScalarMappable
+    from matplotlib.colors import Normalize
+    from matplotlib.patches import Patch
+
     cax = strip.add_axes((0.5 / width, 0.62, 2.8 / width, 0.16))  # 2.8 in long whatever the figure's width
     beside = (3.8 / width, 0.5)
     if pooled:
