@@ -1,5 +1,5 @@
-"""The delay-aware controllers' floors (issue 26), measured on the package: each part prints a markdown table and
-the whole writes out/bench/delay.json (with the commit and the versions).
+"""How far the delay-aware controllers hold a delayed plant: each part prints a markdown table and the whole
+writes out/bench/delay.json (with the commit and the versions).
 
 - ``table``: full state from x̿ on a plant with ``input_delay`` D, each controller told ``delay=D`` and told nothing:
   the 1 cm / 0.01 rad settling time (or when it fell).

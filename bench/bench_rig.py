@@ -3,7 +3,7 @@ delay and lag only, and with the whole ``typical`` bundle (`pdip_mj.rig.RIGS`), 
 
 Run: ``.venv/bin/python bench/bench_rig.py [--rounds R]`` (default 15, about 30 s).  The controller is told
 nothing in every case (the same controller code), so only the plant's stepping differs.  Printed: each case's
-median wall time and its ratio to the ideal plant's (issue 26's floor: the bundle within 1.15×); the ideal
+median wall time and its ratio to the ideal plant's (the budget: the bundle within 1.15×); the ideal
 plant against the code before the effects is ``bench/bench_versions.py COMMIT`` (within 1.05×).
 """
 

@@ -3,7 +3,7 @@ from nothing (a fresh folder) with ``--jobs`` local workers, as ``pdip-mj score`
 
 Run: ``.venv/bin/python bench/bench_score.py [--jobs 2] [CONTROLLER:PRESET ...]`` (default the robust OfMPC, NMPC
 and LQR; about 5 min on 2 cores).  Printed: each card's wall time, its runs' summed simulation time (what one core
-would take) and its overall score; issue 27's floor is the OfMPC's card within 5 min on 2 cores.
+would take) and its overall score; the budget is the OfMPC's card within 5 min on 2 cores.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import time
 
 import pdip_mj
 
-#: Issue 27's floor for the OfMPC's balance card, s.
+#: The time budget of the OfMPC's balance card, s.
 FLOOR_S = 300.0
 
 

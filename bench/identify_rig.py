@@ -1,4 +1,4 @@
-"""The identification floors of issue 28, measured: 5 plants unlike Table I drawn with a fixed seed, each
+"""How well identification recovers a rig, measured: 5 plants unlike Table I drawn with a fixed seed, each
 recorded for 60 s at 20 Hz on the package's plant (`pdip_mj.Run`'s ``input_delay``; 35 dB noise on the measured
 positions only) under the package's robust LQR told an assumed 25 ms delay, with the default excitation
 (`pdip_mj.Excitation`: PRBS ±1 N common, ±0.3 N differential), then identified by `pdip_mj.identify` (the last

@@ -17,7 +17,7 @@ def test_example_runs(script, tmp_path):
 
 
 def test_there_is_an_example_per_use():
-    """The gallery's uses (issue 29): Figs. 4-5, a video, your own controller, a map, a robustness check, the
+    """The gallery's uses: Figs. 4-5, a video, your own controller, a map, a robustness check, the
     swing-up, Gymnasium, the rig and a delay-aware controller, a scorecard, an identification."""
     assert {p.stem for p in EXAMPLES} >= {"simulate_and_plot", "compare_controllers", "plugin_controller",
                                           "sweep_region", "robustness_check", "swingup", "gymnasium_record_video",

@@ -33,7 +33,7 @@ def _plant(**effects):
 @pytest.mark.parametrize("first", [40, 43])  # the step commanded on the control grid (t0 = 0.1 s) and off it
 def test_a_force_step_starts_the_carts_acceleration_exactly_the_delay_late(delay, first):
     """1 N on cart 1 commanded at physics step ``first`` (0 N before): the cart is at rest through
-    t0 + input_delay and moving one physics step later (the delay to one physics step, as the issue asks)."""
+    t0 + input_delay and moving one physics step later (the delay exact to one physics step)."""
     physics = _plant(input_delay=delay)
     physics.command(np.zeros(2))
     physics.advance(first)
@@ -50,7 +50,7 @@ def test_a_force_step_starts_the_carts_acceleration_exactly_the_delay_late(delay
                                         (0.011, 0.0), (0.0333, 0.01)])
 def test_the_lag_reaches_63_percent_one_time_constant_after_the_step_arrives(tau, delay):
     """A 1 N step through τ u̇_a = c_d − u_a, discretised exactly at the physics step: the force held over the
-    step that starts τ after the step arrives is 1 − e⁻¹ = 63.21 % (± 1 %, the issue's tolerance); for τ between
+    step that starts τ after the step arrives is 1 − e⁻¹ = 63.21 % (± 1 %); for τ between
     two steps, between the forces of those two steps."""
     physics = _plant(input_delay=delay, actuator_tau=tau)
     physics.command(np.array([1.0, 0.0]))
