@@ -31,7 +31,7 @@ from numpy.typing import ArrayLike
 from pdip_mj import controllers
 from pdip_mj.controllers.base import Policy, as_policy
 from pdip_mj.disturbance import Disturbance
-from pdip_mj.errors import InputError, json_data
+from pdip_mj.errors import InputError, json_data, read_text
 from pdip_mj.excitation import Excited
 from pdip_mj.params import ACTUATORS, CART_OUTPUTS, STATES, Params, control_substeps
 from pdip_mj.progress import progress_bar
@@ -249,10 +249,7 @@ def rerun(summary: Mapping[str, Any] | str | pathlib.Path, trust: bool = False) 
 def read_summary(path: str | os.PathLike[str]) -> Any:
     """The data of the summary.json at ``path``, else an `InputError` (unreadable, or not JSON)."""
     path = pathlib.Path(path)
-    try:
-        text = path.read_text()
-    except (OSError, UnicodeDecodeError) as error:
-        raise InputError(f"cannot read {str(path)!r}: {getattr(error, 'strerror', None) or error}") from None
+    text = read_text(path)
     return json_data(text, f"{str(path)!r}, a run's summary,")
 
 

@@ -12,11 +12,13 @@ import dataclasses
 import json
 import math
 import numbers
+import os
+import pathlib
 from typing import Any
 
 import numpy as np
 
-__all__ = ["InputError", "checked_arguments", "integer", "json_data", "real", "vector"]
+__all__ = ["InputError", "checked_arguments", "integer", "json_data", "read_text", "real", "vector"]
 
 
 class InputError(ValueError):
@@ -61,6 +63,15 @@ def vector(name: str, value: object, size: int, what: str) -> np.ndarray:
     if not np.isfinite(array).all():
         raise InputError(f"{name} must be finite, got {array.tolist()}")
     return array
+
+
+def read_text(path: str | os.PathLike[str], what: str = "") -> str:
+    """The text of the file at ``path``, else an `InputError` naming it (``what``: e.g. ``"log "``) and why."""
+    path = pathlib.Path(path)
+    try:
+        return path.read_text()
+    except (OSError, UnicodeDecodeError) as error:
+        raise InputError(f"cannot read {what}{str(path)!r}: {getattr(error, 'strerror', None) or error}") from None
 
 
 def json_data(text: str | bytes, what: str) -> Any:

@@ -25,7 +25,7 @@ import types
 from collections.abc import Mapping
 from typing import Any
 
-from pdip_mj.errors import InputError, checked_arguments, json_data, real
+from pdip_mj.errors import InputError, checked_arguments, json_data, read_text, real
 
 __all__ = ["ACTUATORS", "CART_OUTPUTS", "CONTROL_TIMESTEP", "DEFAULT_DURATION", "OUTPUTS", "PHYSICS_TIMESTEP",
            "POLE_OUTPUTS", "STATES", "UNITS", "Params", "as_params", "control_substeps"]
@@ -135,10 +135,7 @@ class Params:
         """`from_json` of the file at ``path`` (``--params``, ``--design-params``); a file that cannot be read
         is an `InputError` naming it."""
         path = pathlib.Path(path)
-        try:
-            text = path.read_text()
-        except (OSError, UnicodeDecodeError) as error:
-            raise InputError(f"cannot read {str(path)!r}: {getattr(error, 'strerror', None) or error}") from None
+        text = read_text(path)
         try:
             return cls.from_json(text)
         except InputError as error:

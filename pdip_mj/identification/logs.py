@@ -25,7 +25,7 @@ import pathlib
 
 import numpy as np
 
-from pdip_mj.errors import InputError
+from pdip_mj.errors import InputError, read_text
 from pdip_mj.params import ACTUATORS, OUTPUTS, PHYSICS_TIMESTEP
 
 __all__ = ["GAP_FACTOR", "LOG_COLUMNS", "Log", "log_from_arrays", "read_log"]
@@ -79,10 +79,7 @@ class Log:
 def read_log(path: str | os.PathLike[str]) -> Log:
     """The `Log` of the CSV at ``path`` (module docstring), or an `InputError` naming the row and column."""
     path = pathlib.Path(path)
-    try:
-        text = path.read_text()
-    except (OSError, UnicodeDecodeError) as error:
-        raise InputError(f"cannot read log {str(path)!r}: {getattr(error, 'strerror', None) or error}") from None
+    text = read_text(path, "log ")
     rows = list(csv.reader(io.StringIO(text)))
     rows = [row for row in rows if any(cell.strip() for cell in row)]
     if not rows:

@@ -10,7 +10,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from pdip_mj import interrupts
-from pdip_mj.errors import InputError
+from pdip_mj.errors import read_text
 from pdip_mj.scorecard.card import Scorecard
 from pdip_mj.scorecard.plot import plot_card
 from pdip_mj.scorecard.protocol import Case
@@ -83,8 +83,5 @@ def read_card(path: str | os.PathLike[str]) -> Scorecard:
     path = pathlib.Path(path)
     if path.is_dir():
         path = path / "scores.json"
-    try:
-        content = path.read_text()
-    except (OSError, UnicodeDecodeError) as error:
-        raise InputError(f"cannot read {str(path)!r}: {getattr(error, 'strerror', None) or error}") from None
+    content = read_text(path)
     return Scorecard.from_json(content)
