@@ -35,10 +35,10 @@ from collections.abc import Iterable, Sequence
 from typing import Any
 
 import numpy as np
-import scipy.special
 
 from pdip_mj.controllers.blas_threads import one_blas_thread
 from pdip_mj.errors import InputError, real
+from pdip_mj.identification import delay_search
 from pdip_mj.identification.logs import Log, read_log
 from pdip_mj.identification.parameters import (
     CORE,
@@ -240,7 +240,7 @@ def _fit(st: _Stages, names: tuple[str, ...], window: float) -> Identification:
         r = st.run(p, half, CORE_EVALUATIONS)
         st.say(f"stage A: {', '.join(core)} on {len(half)} windows: cost {r.cost:.4g} after {r.nfev} evaluations")
     if fit_delay:
-        scan = _scan(st, core, half, np.asarray(r.jac), range(0, st.max_delay_steps + 1, SCAN_STEP))
+        scan = delay_search.scan(st, core, half, np.asarray(r.jac), range(0, st.max_delay_steps + 1, SCAN_STEP))
         best = min(scan, key=lambda d: scan[d][0])
         _, problem, x = scan[best]
         st.absorb(problem, half, x)
@@ -253,7 +253,7 @@ def _fit(st: _Stages, names: tuple[str, ...], window: float) -> Identification:
     costs: dict[int, float] = {}
     delay_set: tuple[int, ...] = ()
     if fit_delay:
-        costs, delay_set = _delay_search(st, core, half)
+        costs, delay_set = delay_search.search(st, core, half, FIT_EVALUATIONS)
     # the other windows' start states, a chunk at a time, each started where its fitted predecessor ends
     fitted, cost = set(half.tolist()), 0.0
     while len(fitted) < n:
@@ -333,70 +333,6 @@ def _fit(st: _Stages, names: tuple[str, ...], window: float) -> Identification:
         logs=tuple(log.describe() for log in st.logs), start=st.start, fit=names, window=window,
         wall_s=wall, cpu_s=cpu, jacobians=st.jacobians, evaluations=st.evaluations, physics_steps=0,
         history=tuple(st.history), heldout=None)
-
-
-def _scan(st: _Stages, free: list[str], index: np.ndarray, J: np.ndarray, delays: Iterable[int],
-          max_nfev: int = 8) -> dict[int, tuple[float, Problem, np.ndarray]]:
-    """(cost, problem, solution) of each whole-step delay with ``free`` and the start states refitted from the
-    current point by chord iterations (the Jacobian ``J`` of ``free`` and the states, at the current point, held
-    fixed: one rollout per evaluation).  Leaves the current point as it was."""
-    values, delay, states = dict(st.values), st.delay, st.states.copy()
-    out = {}
-    for d in delays:
-        p = st.problem(free, index, delay=d)
-        r = solve(p, p.pack(states[index]), max_nfev, jac=J)
-        st.evaluations += p.evaluations
-        out[d] = (float(r.cost), p, r.x)
-    st.values, st.delay, st.states = values, delay, states
-    return out
-
-
-def _delay_search(st: _Stages, free: list[str], index: np.ndarray) -> tuple[dict[int, float], tuple[int, ...]]:
-    """Stage C: the whole steps around the scan's best, ``free`` and the windows ``index``'s states
-    fitted at each from the current point (fresh Jacobians), walking to a neighbour while it is better, and
-    on while within χ²₁(0.95)/2 · s² of the best.  Moves the current point to the best; the cost of each delay
-    tried, and the 95 % set (the delays within that threshold)."""
-    values, states = dict(st.values), st.states.copy()
-    tau = st.delay
-    st.say(f"stage C: the delay over whole physics steps from {tau * PHYSICS_TIMESTEP * 1e3:.2f} ms")
-    fits: dict[int, tuple[float, Problem, np.ndarray, float]] = {}
-
-    def fit(d: int) -> None:
-        st.values, st.delay, st.states = dict(values), float(d), states.copy()
-        p = st.problem(free, index)
-        r = solve(p, p.pack(states[index]), FIT_EVALUATIONS)
-        st.evaluations += p.evaluations
-        st.jacobians += p.jacobians
-        fits[d] = (float(r.cost), p, r.x, float(r.fun @ r.fun / max(r.fun.size - r.x.size, 1)))
-        st.say(f"  delay {d * PHYSICS_TIMESTEP * 1e3:.1f} ms: cost {r.cost:.6g} after {r.nfev} evaluations")
-
-    fit(round(tau))
-    while True:  # downhill, until the best has both neighbours fitted
-        best = min(fits, key=lambda d: fits[d][0])
-        nxt = [d for d in (best - 1, best + 1) if 0 <= d <= st.max_delay_steps and d not in fits]
-        if not nxt:
-            break
-        for d in nxt:
-            fit(d)
-    best = min(fits, key=lambda d: fits[d][0])
-    threshold = 0.5 * float(scipy.special.chdtri(1, 1 - 0.95)) * fits[best][3]
-    for step in (-1, 1):  # outward while within the threshold
-        d = best + step
-        while 0 <= d <= st.max_delay_steps:
-            if d not in fits:
-                fit(d)
-            if fits[d][0] - fits[best][0] > threshold:
-                break
-            d += step
-    cost, p, x, _ = fits[best]
-    st.values, st.states = values, states
-    st.absorb(p, index, x)
-    st.delay = float(best)
-    costs = {d: c for d, (c, _, _, _) in sorted(fits.items())}
-    delay_set = tuple(d for d, c in costs.items() if c - cost <= threshold)
-    st.say(f"stage C: the delay is {best * PHYSICS_TIMESTEP * 1e3:.1f} ms ({best} physics steps); 95 % set "
-           f"{', '.join(f'{d * PHYSICS_TIMESTEP * 1e3:g}' for d in delay_set)} ms")
-    return costs, delay_set
 
 
 def _held_out(st: _Stages, result: Identification, logs: list[Log], fit_until: list[float], window: float,

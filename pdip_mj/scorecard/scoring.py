@@ -22,13 +22,14 @@ from pdip_mj.controllers.observers import OBSERVERS
 from pdip_mj.controllers.registry import is_controller_class
 from pdip_mj.errors import InputError
 from pdip_mj.frozen import freeze, plain
-from pdip_mj.output_folders import SCORE, SCORES, check_kind, writable_dir
+from pdip_mj.output_folders import SCORE, SCORES
 from pdip_mj.progress import progress_bar
 from pdip_mj.run_description import Run
 from pdip_mj.scorecard.card import MAX_ERRORS, Scorecard, tally
 from pdip_mj.scorecard.files import write_card
+from pdip_mj.scorecard.folders import check_marker, read_log, write_marker
 from pdip_mj.scorecard.protocol import PROTOCOL_VERSION, STANDARD, Case, Protocol, cases, check_task
-from pdip_mj.scorecard.runs import METRICS, score_run
+from pdip_mj.scorecard.runs import score_run
 from pdip_mj.sweep.executors import executor, jobs_of
 from pdip_mj.sweep.grid import MAX_RUNS, check_preset
 from pdip_mj.sweep.storage import RunLog
@@ -37,8 +38,6 @@ __all__ = ["LOG", "Entry", "score", "score_many"]
 
 #: A card folder's finished runs, one line each (as a sweep's).
 LOG = "runs.jsonl"
-#: The version of the folders' marker files.
-_MARKER_FORMAT = 1
 
 
 @dataclasses.dataclass(frozen=True)
@@ -242,21 +241,21 @@ def score_many(cards: Sequence[tuple[Entry | Any, str, str | os.PathLike[str] | 
     if total > MAX_RUNS:
         raise InputError(f"these scorecards are {total:,} runs; at most {MAX_RUNS:,} run at once")
     if parent is not None:
-        _check_marker(parent[0], SCORES, parent[1], "scorecards")
+        check_marker(parent[0], SCORES, parent[1], "scorecards")
     for card in prepared:
         if card.out is not None:
-            _check_marker(card.out, SCORE, _card_marker(card), "a scorecard")
+            check_marker(card.out, SCORE, _card_marker(card), "a scorecard")
     runner = executor(jobs, scheduler, score_run)  # an unreachable scheduler is refused before anything is written
     done: dict[str, dict] = {}
     logs: dict[pathlib.Path, RunLog] = {}
     stale: dict[str, set[str]] = {}
     try:
         if parent is not None:
-            _write_marker(parent[0], SCORES, parent[1], stale)
+            write_marker(parent[0], SCORES, parent[1], stale)
         for card in prepared:
             if card.out is not None:
-                _write_marker(card.out, SCORE, _card_marker(card), stale)
-                rows, others = _read_log(card.out / LOG)
+                write_marker(card.out, SCORE, _card_marker(card), stale)
+                rows, others = read_log(card.out / LOG)
                 mine = set(card.keys)
                 done.update({k: v for k, v in rows.items() if k in mine})
                 if others:
@@ -333,75 +332,3 @@ def _scorecard(card: _Card, rows: list[dict], protocol: Protocol) -> Scorecard:
 
 def _card_marker(card: _Card) -> dict[str, Any]:
     return {"card": card.identity()}
-
-
-def _check_marker(out: pathlib.Path, marker: str, contents: dict[str, Any], what: str) -> None:
-    """An `InputError` unless ``out`` can hold ``what`` (new, empty, or holding the same; of another pdip-mj or
-    protocol version too, whose runs are then computed again)."""
-    check_kind(out, marker)
-    path = out / marker
-    if not path.exists():
-        return
-    try:
-        held = json.loads(path.read_text())
-        assert isinstance(held, dict)
-    except (OSError, ValueError, AssertionError):
-        raise InputError(f"{str(path)!r} is not a pdip-mj marker; use another folder") from None
-    mine = {k: v for k, v in held.items() if k not in ("format", "pdip_mj", "protocol")}
-    if mine != json.loads(json.dumps(contents)):
-        raise InputError(f"{str(out)!r} holds {what} of {_describe(held)}; use another folder (or the same command "
-                         "as before, to resume it)")
-
-
-def _describe(held: dict[str, Any]) -> str:
-    card = held.get("card")
-    if isinstance(card, dict):
-        return f"{card.get('controller')!r} on {card.get('task')!r}" + (
-            f" (preset {card['preset']})" if card.get("preset") else "") + (" with other settings" if card.get(
-                "options") or card.get("observer") else "")
-    return "other controllers"
-
-
-def _write_marker(out: pathlib.Path, marker: str, contents: dict[str, Any], stale: dict[str, set[str]]) -> None:
-    out = writable_dir(out)
-    path = out / marker
-    if path.exists():
-        held = json.loads(path.read_text())
-        if (held.get("pdip_mj"), held.get("protocol")) != (version.__version__, PROTOCOL_VERSION):
-            stale.setdefault(str(out), set()).add(_made_by(held.get("pdip_mj"), held.get("protocol")))
-    path.write_text(json.dumps({"format": _MARKER_FORMAT, "pdip_mj": version.__version__,
-                                "protocol": PROTOCOL_VERSION, **contents}, indent=2) + "\n")
-
-
-def _made_by(package: Any, protocol: Any) -> str:
-    return f"pdip-mj {package} (scorecard protocol {protocol})"
-
-
-#: A runs.jsonl row's fields and their JSON types (None: null).
-_NUMBER = (int, float, type(None))
-_ROW_TYPES: dict[str, tuple[type, ...]] = {"key": (str,), "pdip_mj": (str,), "protocol": (int,), "success": (bool,),
-                                           "fell": (bool,), "error": (str, type(None)), "wall_s": (int, float),
-                                           **{name: _NUMBER for name in METRICS}}
-
-
-def _read_log(path: pathlib.Path) -> tuple[dict[str, dict], set[str]]:
-    """(key → row of runs.jsonl made by this pdip-mj and protocol version; the other versions it holds).  A line
-    cut short by a kill, or not a row, is skipped (that run is simply redone)."""
-    rows: dict[str, dict] = {}
-    others: set[str] = set()
-    if not path.exists():
-        return rows, others
-    for line in path.read_text().splitlines():
-        try:
-            row = json.loads(line)
-        except ValueError:
-            continue
-        if not isinstance(row, dict) or not all(
-                name in row and isinstance(row[name], types) and not (isinstance(row[name], bool) and bool not in types)
-                for name, types in _ROW_TYPES.items()):
-            continue
-        if (row["pdip_mj"], row["protocol"]) == (version.__version__, PROTOCOL_VERSION):
-            rows[row["key"]] = row
-        else:
-            others.add(_made_by(row["pdip_mj"], row["protocol"]))
-    return rows, others
